@@ -1,0 +1,303 @@
+"""One robot as a sans-I/O state machine (Algorithms 1-3, distributed).
+
+The auction of Algorithm 1 is sequential: one auction at a time, a single
+turn that moves from robot to robot.  The agent holding the turn is the
+auctioneer candidate; it decides from its own (current) view whether it is
+asleep, picks v_a (Rules 1-3), asks only the robots that can bid non-zero
+(the owner of v_a and the owners of its neighbours), awards the vertex and
+hands the turn on.  Every decision is a pure function of the map, the starts,
+the config and the award log, so any transport that delivers the messages
+yields the same trees.
+
+Awards reach the others lazily: the turn and each announcement carry the
+awards since the last batch, and every ``batch`` auctions the auctioneer
+sends one batch to all.  A message that arrives before the awards it depends
+on is held until they are in.
+
+``handle(msg)`` returns a list of ``(destination, message)`` pairs, where the
+destination is a robot id, ``ALL`` or ``COORD``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from protocol.messages import (ALL, COORD, Announce, Award, Batch, Begin, Bid, Done, Report,
+                               Turn)
+from stc.graph import StcGraph
+from stc.roots import Root, lead_in_walk
+from stc.trajectory import coverage_path, meets, reversed_tour
+from stc.tree import GraphTables, Removal, SpanningTree
+
+from .auctioneer import PsuCache, choose_rule1, choose_rule2, rule1_candidates
+from .view import OwnershipView
+
+ROUND_ROBIN = "round-robin"
+MIN_COST = "min-cost"
+POLICIES = (ROUND_ROBIN, MIN_COST)
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    robot: int
+    roots: tuple[Root, ...]      # every robot's root (same on every agent)
+    auctioneer: str = ROUND_ROBIN
+    max_iter: int = 0
+    batch: int = 64
+
+
+@dataclass
+class _Auction:
+    k: int
+    vertex: int
+    waiting: set[int]
+    bids: dict[int, Bid] = field(default_factory=dict)
+
+
+Out = list[tuple[int, object]]
+
+
+class Agent:
+    def __init__(self, graph: StcGraph, tables: GraphTables, cfg: AgentConfig,
+                 view: OwnershipView | None = None):
+        if cfg.auctioneer not in POLICIES:
+            raise ValueError(f"unknown auctioneer policy {cfg.auctioneer!r}")
+        self.g = graph
+        self.t = tables
+        self.cfg = cfg
+        self.me = cfg.robot
+        n = len(cfg.roots)
+        self.root_vertices = [r.vertex for r in cfg.roots]
+        self.tree = SpanningTree(tables, self.root_vertices[self.me])
+        self.view = view if view is not None else OwnershipView(
+            graph.size, self.root_vertices, [tables.cost[v][0] for v in self.root_vertices])
+        self.psu = PsuCache(graph.pos, self.me)
+        self.alive = [True] * n
+        self.members = list(range(n))
+        self.applied = 0                   # awards this agent has processed
+        self.early: dict[int, Award] = {}  # awards received past a gap
+        self.held: list[object] = []       # messages waiting for earlier awards
+        self.auction: _Auction | None = None
+        self.spec: tuple[int, int, Removal] | None = None  # loss prepared at bid time
+        self.done = False
+        self.report: Report | None = None
+        self.stats = {"auctions": 0, "passes": 0, "announces": 0, "bids": 0}
+
+    # -- entry point --------------------------------------------------------
+    def handle(self, msg: object) -> Out:
+        out: Out = []
+        self._dispatch(msg, out)
+        return out
+
+    def _dispatch(self, msg: object, out: Out) -> None:
+        if self.done:
+            return
+        if isinstance(msg, Bid):
+            self._on_bid(msg, out)
+        elif isinstance(msg, Batch):
+            self._learn(msg.awards, out)
+        elif isinstance(msg, (Turn, Announce, Done)):
+            self._learn(msg.tail, out)
+            if msg.k > self.applied:
+                self.held.append(msg)
+            elif msg.k == self.applied:
+                self._act(msg, out)
+            # else: a stale duplicate of something already acted on
+        elif isinstance(msg, Begin):
+            self.members = [r for r in msg.robots]
+            self.alive = [r in set(msg.robots) for r in range(len(self.alive))]
+            if self._first_holder() == self.me:
+                self._take_turn(0, 0, out)
+
+    def _act(self, msg: object, out: Out) -> None:
+        if isinstance(msg, Turn):
+            self._take_turn(msg.k, msg.passes, out)
+        elif isinstance(msg, Announce):
+            out.append((msg.auctioneer, self._bid(msg.k, msg.vertex)))
+            self.stats["bids"] += 1
+        elif isinstance(msg, Done):
+            self._finish(out)
+
+    # -- the award log ------------------------------------------------------
+    def _learn(self, awards, out: Out) -> None:
+        progressed = False
+        for a in awards:
+            if a.k > self.applied and a.k not in self.early:
+                self.early[a.k] = a
+        while self.applied + 1 in self.early:
+            self._apply(self.early.pop(self.applied + 1))
+            progressed = True
+        if progressed and self.held:
+            ready = [m for m in self.held if m.k <= self.applied]
+            self.held = [m for m in self.held if m.k > self.applied]
+            for m in ready:
+                if m.k == self.applied:
+                    self._act(m, out)
+
+    def _apply(self, a: Award) -> None:
+        self.view.apply(a)
+        me = self.me
+        tree = self.tree
+        if a.winner == me and a.vertex not in tree:
+            cost, d = tree.attach_option(a.vertex)
+            tree.add(a.vertex, d)
+        elif a.loser == me and a.winner != me:
+            spec = self.spec
+            rem = spec[2] if spec and spec[0] == a.k and spec[1] == a.vertex else None
+            tree.apply_removal(rem or tree.plan_removal(a.vertex))
+        self.spec = None
+        self.applied = a.k
+        said = a.winner_cost if a.winner == me else a.loser_cost if a.loser == me else None
+        if said is not None and tree.cost != said:
+            raise AssertionError(f"robot {me}: cost {tree.cost} but award {a.k} says {said}")
+
+    def _tail(self) -> tuple[Award, ...]:
+        b = self.cfg.batch
+        return tuple(self.view.log[(self.applied // b) * b:self.applied])
+
+    # -- the turn (Algorithm 1) --------------------------------------------
+    def _holder_after(self, current: int | None, passes: int) -> int | None:
+        """Who holds the turn next, after ``passes`` consecutive passes;
+        None when all have passed (every robot asleep)."""
+        members = self.members
+        if passes >= len(members):
+            return None
+        if self.cfg.auctioneer == ROUND_ROBIN:
+            if current is None:
+                return members[0]
+            later = [r for r in members if r > current]
+            return later[0] if later else members[0]
+        cost = self.view.cost
+        order = sorted(members, key=lambda r: (cost[r], r))
+        return order[passes]
+
+    def _first_holder(self) -> int:
+        """The first auctioneer, from the initial state (not the view, which
+        agents sharing one view may already have moved on)."""
+        if self.cfg.auctioneer == ROUND_ROBIN:
+            return self.members[0]
+        c0 = self.t.cost
+        return min(self.members, key=lambda r: (c0[self.root_vertices[r]][0], r))
+
+    def _choose(self, k: int) -> int | None:
+        """Algorithm 2: the auction vertex, or None when asleep.
+
+        Past maxIter only Rule 1 auctions are held, so the plan still covers
+        every reachable vertex (the paper sets maxIter large enough for that).
+        """
+        cands = rule1_candidates(self.tree, self.view, self.t)
+        if cands:
+            return choose_rule1(cands, self.psu, self.view)
+        if k >= self.cfg.max_iter:
+            return None
+        return choose_rule2(self.me, self.tree, self.view, self.t, self.root_vertices,
+                            self.g.pos, self.alive)
+
+    def _take_turn(self, k: int, passes: int, out: Out) -> None:
+        while True:
+            v = self._choose(k)
+            if v is None:
+                self.stats["passes"] += 1
+                passes += 1
+                nxt = self._holder_after(self.me, passes)
+                if nxt is None:
+                    self._end(k, out)
+                else:
+                    out.append((nxt, Turn(k, passes, self._tail())))
+                return
+            owner = self.view.owner
+            bidders = {owner[u] for u in self.t.nbr[v] if u >= 0 and owner[u] >= 0}
+            if owner[v] >= 0:
+                bidders.add(owner[v])
+            bidders.discard(self.me)
+            bidders = {b for b in bidders if self.alive[b]}
+            auction = _Auction(k, v, set(bidders))
+            auction.bids[self.me] = self._bid(k, v)
+            self.auction = auction
+            if bidders:
+                tail = self._tail()
+                for b in sorted(bidders):
+                    out.append((b, Announce(k, self.me, v, tail)))
+                self.stats["announces"] += len(bidders)
+                return
+            k = self._award(out)
+            if self._holder_after(self.me, 0) != self.me:
+                out.append((self._holder_after(self.me, 0), Turn(k, 0, self._tail())))
+                return
+            passes = 0
+
+    def _on_bid(self, bid: Bid, out: Out) -> None:
+        a = self.auction
+        if a is None or bid.k != a.k or bid.vertex != a.vertex or bid.bidder not in a.waiting:
+            return  # not for the auction in progress
+        a.waiting.discard(bid.bidder)
+        a.bids[bid.bidder] = bid
+        if a.waiting:
+            return
+        k = self._award(out)
+        nxt = self._holder_after(self.me, 0)
+        if nxt == self.me:
+            self._take_turn(k, 0, out)
+        else:
+            out.append((nxt, Turn(k, 0, self._tail())))
+
+    def _award(self, out: Out) -> int:
+        """Line 14 of Algorithm 1: the highest bid wins; apply and log it."""
+        a = self.auction
+        self.auction = None
+        prev = self.view.owner[a.vertex]
+
+        def rank(b: Bid):
+            # infinite > any 1/C > 0; equal bids keep the vertex where it is,
+            # then go to the lowest robot id
+            tier = 2 if b.infinite else (1 if b.cost > 0 else 0)
+            return (tier, -b.cost if tier == 1 else 0, b.bidder == prev, -b.bidder)
+
+        win = max(a.bids.values(), key=rank)
+        if prev >= 0 and prev != win.bidder:
+            loser_cost = a.bids[prev].cost_if_lose
+        else:
+            loser_cost = win.cost
+        award = Award(a.k + 1, a.vertex, win.bidder, win.cost, prev, loser_cost)
+        self._learn((award,), out)
+        self.stats["auctions"] += 1
+        if award.k % self.cfg.batch == 0:
+            out.append((ALL, Batch(tuple(self.view.log[award.k - self.cfg.batch:award.k]))))
+        return award.k
+
+    # -- bidding (Algorithm 3) ---------------------------------------------
+    def _bid(self, k: int, v: int) -> Bid:
+        tree = self.tree
+        if v == tree.root:
+            return Bid(k, self.me, v, True, tree.cost, -1)
+        if v in tree:
+            rem = tree.plan_removal(v)
+            if rem is None:  # cannot give it up and stay connected
+                return Bid(k, self.me, v, True, tree.cost, -1)
+            self.spec = (k + 1, v, rem)
+            return Bid(k, self.me, v, False, tree.cost, rem.cost)
+        if v in tree.frontier:
+            cost, _ = tree.attach_option(v)
+            return Bid(k, self.me, v, False, cost, -1)
+        return Bid(k, self.me, v, False, 0, -1)
+
+    # -- termination --------------------------------------------------------
+    def _end(self, k: int, out: Out) -> None:
+        out.append((ALL, Done(k, self._tail())))
+        self._finish(out)
+
+    def _finish(self, out: Out) -> None:
+        root = self.cfg.roots[self.me]
+        path = coverage_path(self.g, self.tree.mask, root.vertex, root.entry, list(root.lead_in))
+        # A robot walking in from a shared start mega cell crosses other
+        # robots' cells for a few steps; walk the closed tour the other way
+        # round when that keeps clear of it.
+        walks = [lead_in_walk(r) for j, r in enumerate(self.cfg.roots)
+                 if j != self.me and r.lead_in]
+        if any(meets(path, w, len(w) - 1) for w in walks):
+            other = reversed_tour(path, len(root.lead_in))
+            if not any(meets(other, w, len(w) - 1) for w in walks):
+                path = other
+        self.report = Report(self.me, self.tree.cost, tuple(self.tree.edges()),
+                             tuple(sorted(self.tree.mask)), tuple(path))
+        self.done = True
+        out.append((COORD, self.report))

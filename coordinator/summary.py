@@ -1,0 +1,45 @@
+"""The terminal summary of a plan (a rich table)."""
+from __future__ import annotations
+
+from rich.console import Console
+from rich.table import Table
+
+
+def summary_rows(plan: dict) -> list[tuple[str, str]]:
+    m = plan["metrics"]
+    robots = plan["robots"]
+    alive = sum(1 for r in robots if r["alive"])
+    free = sum(row.count(".") for row in plan["map"]["grid"])
+    lb = m["lower_bound"]
+    return [
+        ("robots", str(alive) if alive == len(robots) else f"{alive} of {len(robots)} alive"),
+        ("free cells", str(free)),
+        ("lower bound (LB)", f"{lb:.2f}"),
+        ("makespan", str(m["makespan"])),
+        ("makespan / LB", f"{m['makespan'] / lb:.3f}" if lb else "-"),
+        ("coverage rate Cr", f"{m['coverage_rate']:.3f}"),
+        ("repeated coverage Rc", f"{m['repeated_coverage']:.3f}"),
+        ("bias ratio Br", f"{m['bias_ratio']:.3f}"),
+        ("auctions", str(m["auctions"])),
+        ("messages", str(m["messages"])),
+        ("time (s)", f"{m['runtime_s']:.3f}"),
+    ]
+
+
+def summary_table(plan: dict) -> Table:
+    mp, cfg = plan["map"], plan["config"]
+    t = Table(title=f"{mp['name']} {mp['rows']}x{mp['cols']}, {cfg['transport']}, "
+                    f"{cfg['auctioneer']}", show_header=False)
+    t.add_column("metric")
+    t.add_column("value", justify="right")
+    for k, v in summary_rows(plan):
+        t.add_row(k, v)
+    return t
+
+
+def print_summary(plan: dict, pockets: list[int], console: Console | None = None) -> None:
+    console = console or Console()
+    console.print(summary_table(plan))
+    if pockets:
+        console.print(f"note: {sum(pockets)} free cells in {len(pockets)} area(s) no robot can "
+                      f"reach (largest {pockets[0]}); they are not part of the plan")

@@ -1,0 +1,92 @@
+"""Every message the agents and the coordinator exchange.
+
+Messages are NamedTuples so they encode as compact msgpack arrays (see
+``codec``) and cost nothing to build in the hot path.  Robot ids are ints;
+vertices are STC vertex numbers (row-major, see ``stc.graph``).
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+PROTOCOL_VERSION = 1
+
+# Destinations of an outgoing message, besides a robot id (>= 0).
+ALL = -1
+COORD = -2
+
+
+
+class Award(NamedTuple):
+    """The result of auction number ``k`` (1-based): ``vertex`` goes to ``winner``.
+
+    ``loser`` is the vertex's previous owner (-1 when it was unassigned; equal
+    to ``winner`` when the owner kept it).  Both new estimated costs travel
+    with it, so every view stays exact without asking anyone.
+    """
+    k: int
+    vertex: int
+    winner: int
+    winner_cost: int
+    loser: int
+    loser_cost: int
+
+
+class Begin(NamedTuple):
+    """Coordinator -> all: every agent is ready; the first auctioneer starts."""
+    robots: tuple[int, ...]  # the members, in id order
+
+
+class Turn(NamedTuple):
+    """Holder -> next auctioneer: your turn, after ``k`` auctions and ``passes``
+    consecutive passes.  ``tail`` holds the awards since the last batch."""
+    k: int
+    passes: int
+    tail: tuple[Award, ...]
+
+
+class Announce(NamedTuple):
+    """Auctioneer -> an eligible bidder: auction number ``k + 1`` is for ``vertex``."""
+    k: int
+    auctioneer: int
+    vertex: int
+    tail: tuple[Award, ...]
+
+
+class Bid(NamedTuple):
+    """Bidder -> auctioneer (Algorithm 3).
+
+    ``cost`` is the bidder's C_i when it owns the vertex, or C*_i (Eq. 13)
+    when the vertex is next to its tree: the bid is 1/cost.  ``cost`` 0 is a
+    bid of 0 (not adjacent).  ``infinite`` marks the bid for one's own start
+    vertex (``cost`` then still holds C_i).  ``cost_if_lose`` is the owner's
+    cost once it has deleted the vertex and rebuilt its tree (else -1).
+    """
+    k: int
+    bidder: int
+    vertex: int
+    infinite: bool
+    cost: int
+    cost_if_lose: int
+
+
+class Batch(NamedTuple):
+    """Auctioneer -> all, every few auctions: the awards since the last batch."""
+    awards: tuple[Award, ...]
+
+
+class Done(NamedTuple):
+    """Holder -> all: every robot is asleep (or maxIter is spent)."""
+    k: int
+    tail: tuple[Award, ...]
+
+
+class Report(NamedTuple):
+    """Agent -> coordinator: its final tree, cost and path."""
+    robot: int
+    cost: int
+    edges: tuple[tuple[int, int], ...]
+    vertices: tuple[int, ...]
+    path: tuple[tuple[int, int], ...]
+
+
+MESSAGE_TYPES = (Award, Begin, Turn, Announce, Bid, Batch, Done, Report)

@@ -1,0 +1,90 @@
+"""Robot start cells: parsed from ``--starts`` / .starts files, or drawn at random.
+
+Random starts sit in distinct mega cells because STC plans on mega cells:
+two robots in one mega cell would start on the same tree node.
+"""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from stc.errors import InputError
+from stc.grid import GridMap
+
+_CELL = re.compile(r"\s*(-?\d+)\s*,\s*(-?\d+)\s*")
+
+
+def _cells(text: str, where: str) -> list[tuple[int, int]]:
+    """Cells from 'R,C' items split by ';' or whitespace."""
+    out = []
+    for item in re.split(r"[;\s]+", text.strip()):
+        if not item:
+            continue
+        m = _CELL.fullmatch(item)
+        if not m:
+            raise InputError(f"{where}: bad cell {item!r} (expected ROW,COL)")
+        out.append((int(m[1]), int(m[2])))
+    return out
+
+
+def load_starts_file(path: str | Path) -> list[tuple[int, int]]:
+    """Cells of a benchmark .starts file: ``r,c;r,c;...`` (one or more lines)."""
+    try:
+        text = Path(path).read_text()
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"{path}: cannot read: {getattr(e, 'strerror', None) or e}") from None
+    out = []
+    for n, line in enumerate(text.splitlines(), start=1):
+        out += _cells(line, f"{path}:{n}")
+    if not out:
+        raise InputError(f"{path}: no starts in file")
+    return out
+
+
+def parse_starts(tokens: list[str], grid: GridMap) -> list[tuple[int, int]]:
+    """Validate ``--starts`` tokens ('R,C', 'R,C;R,C' or '@FILE') against the map."""
+    starts: list[tuple[int, int]] = []
+    for tok in tokens:
+        if tok.startswith("@"):
+            try:
+                starts += load_starts_file(tok[1:])
+            except InputError as e:
+                raise InputError(f"--starts: {e}") from None
+        else:
+            starts += _cells(tok, "--starts")
+    if not starts:
+        raise InputError("--starts: no robots")
+    seen: dict[tuple[int, int], int] = {}
+    for i, (r, c) in enumerate(starts):
+        if not (0 <= r < grid.rows and 0 <= c < grid.cols):
+            raise InputError(f"--starts: robot {i} at [{r}, {c}] is off the "
+                             f"{grid.rows}x{grid.cols} map")
+        if not grid.free[r, c]:
+            raise InputError(f"--starts: robot {i} at [{r}, {c}] is on an obstacle")
+        if (r, c) in seen:
+            raise InputError(f"--starts: robots {seen[(r, c)]} and {i} share cell [{r}, {c}]")
+        seen[(r, c)] = i
+    return starts
+
+
+def random_starts(grid: GridMap, n: int, seed: int) -> list[tuple[int, int]]:
+    """n random free cells in distinct mega cells, the same for the same seed."""
+    if n < 1:
+        raise InputError("--robots: need at least 1 robot")
+    cells = np.argwhere(grid.free)                  # row-major, so the order is fixed
+    mega = (cells[:, 0] // 2) * ((grid.cols + 1) // 2) + cells[:, 1] // 2
+    megas = np.unique(mega)
+    if n > len(megas):
+        raise InputError(f"--robots: {n} robots but only {len(megas)} mega cells "
+                         "have a free cell")
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in rng.choice(len(megas), size=n, replace=False):
+        inside = cells[mega == megas[k]]
+        r, c = inside[rng.integers(len(inside))]
+        out.append((int(r), int(c)))
+    return out

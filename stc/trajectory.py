@@ -1,0 +1,152 @@
+"""STC circumnavigation: one robot's spanning tree -> a closed coverage path.
+
+Each vertex contributes a ring of its four corner sub-cells (TL, TR, BR, BL);
+each tree edge splices two rings (it drops the two ring edges along the
+shared border and adds the two crossing edges).  The result is one cycle
+around the tree that passes every corner once: on mega cells that are wholly
+free, a Hamiltonian cycle (Gabriely and Rimon, 2002).  Corners that are
+blocked, or belong to the other half of a diagonal mega cell, are skipped;
+where the two cells on either side of a skipped corner are not neighbours the
+robot takes the shortest way between them through its own cells.  That is the
+only source of repeated cells, and it keeps every move between 4-neighbours,
+inside the robot's own vertices and off obstacles.
+"""
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from .graph import CORNER_DC, CORNER_DR, CROSSINGS, StcGraph
+
+Cell = tuple[int, int]
+
+
+def tour_cycle(g: StcGraph, mask: dict[int, int], start_vertex: int, start_cell: Cell) -> list[Cell]:
+    """The real cells of the spliced ring cycle, in order, from ``start_cell``."""
+    verts = sorted(mask)
+    idx = {v: i for i, v in enumerate(verts)}
+    n = 4 * len(verts)
+    # adj[node] = [next, prev] around the ring, clockwise.
+    adj = [[0, 0] for _ in range(n)]
+    for i in range(len(verts)):
+        b = 4 * i
+        for c in range(4):
+            adj[b + c][0] = b + (c + 1) % 4
+            adj[b + c][1] = b + (c - 1) % 4
+    nbr = g.nbr
+
+    def replace(a: int, old: int, new: int) -> None:
+        slot = adj[a]
+        slot[0 if slot[0] == old else 1] = new
+
+    for v in verts:
+        m = mask[v]
+        for d in range(4):
+            if not m >> d & 1:
+                continue
+            u = int(nbr[v, d])
+            if v > u:
+                continue  # each edge once
+            bv, bu = 4 * idx[v], 4 * idx[u]
+            (a1, t1), (a2, t2) = CROSSINGS[d]
+            # ring edges along the shared border: v's side d and u's side OPP[d]
+            va, vb = bv + a1, bv + a2
+            ua, ub = bu + t1, bu + t2
+            # v: a1-a2 ring edge becomes a1-t1 and a2-t2 crossings
+            replace(va, vb, ua)
+            replace(vb, va, ub)
+            replace(ua, ub, va)
+            replace(ub, ua, vb)
+
+    mega = g.mega
+    cells_mask = g.cells
+
+    def cell(node: int) -> Cell | None:
+        v = verts[node >> 2]
+        c = node & 3
+        if not int(cells_mask[v]) >> c & 1:
+            return None
+        return (2 * int(mega[v, 0]) + CORNER_DR[c], 2 * int(mega[v, 1]) + CORNER_DC[c])
+
+    sr, sc = start_cell
+    R, C = int(mega[start_vertex, 0]), int(mega[start_vertex, 1])
+    corner = [(CORNER_DR[k], CORNER_DC[k]) for k in range(4)].index((sr - 2 * R, sc - 2 * C))
+    first = 4 * idx[start_vertex] + corner
+    out = [start_cell]
+    prev, cur = first, adj[first][0]
+    while cur != first:
+        x = cell(cur)
+        if x is not None:
+            out.append(x)
+        nxt = adj[cur][0] if adj[cur][0] != prev else adj[cur][1]
+        prev, cur = cur, nxt
+    return out
+
+
+def _shortest(region: np.ndarray, a: Cell, b: Cell) -> list[Cell]:
+    """Cells strictly between a and b on a shortest 4-connected way inside region."""
+    rows, cols = region.shape
+    parent = {a: None}
+    q = deque([a])
+    while q:
+        x = q.popleft()
+        if x == b:
+            break
+        r, c = x
+        for y in ((r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1)):
+            if 0 <= y[0] < rows and 0 <= y[1] < cols and region[y] and y not in parent:
+                parent[y] = x
+                q.append(y)
+    if b not in parent:
+        raise ValueError(f"no way from {a} to {b} inside the robot's cells")
+    way = []
+    x = parent[b]
+    while x is not None and x != a:
+        way.append(x)
+        x = parent[x]
+    way.reverse()
+    return way
+
+
+def coverage_path(g: StcGraph, mask: dict[int, int], start_vertex: int, start_cell: Cell,
+                  lead_in: list[Cell] | None = None) -> list[Cell]:
+    """The robot's path: ``lead_in`` (cells walked before reaching its own
+    vertices, when its start cell lies in another robot's vertex), then the
+    closed tour of its tree from ``start_cell``.  The final move back to the
+    start is not listed (plan format)."""
+    cyc = tour_cycle(g, mask, start_vertex, start_cell)
+    region = np.zeros((g.rows, g.cols), dtype=bool)
+    for v in mask:
+        for r, c in g.unit_cells(v):
+            region[r, c] = True
+    path = list(lead_in or [])
+    path.append(cyc[0])
+    for a, b in zip(cyc, cyc[1:]):
+        if abs(a[0] - b[0]) + abs(a[1] - b[1]) != 1:
+            path.extend(_shortest(region, a, b))
+        path.append(b)
+    last = cyc[-1]
+    if len(cyc) > 1 and abs(last[0] - cyc[0][0]) + abs(last[1] - cyc[0][1]) != 1:
+        path.extend(_shortest(region, last, cyc[0]))
+    return path
+
+
+def reversed_tour(path: list[Cell], lead: int = 0) -> list[Cell]:
+    """The same closed tour walked the other way round (after ``lead`` lead-in cells)."""
+    head, tour = path[:lead], path[lead:]
+    return head + tour[:1] + tour[:0:-1]
+
+
+def meets(path: list[Cell], other: list[Cell], until: int) -> bool:
+    """Do two robots on these paths share a cell, or swap cells, at a step <= until?"""
+    n = min(len(path), len(other), until + 1)
+    for t in range(n):
+        if path[t] == other[t]:
+            return True
+        if t and path[t] == other[t - 1] and path[t - 1] == other[t]:
+            return True
+    return False
+
+
+__all__ = ["coverage_path", "tour_cycle", "reversed_tour", "meets"]

@@ -1,0 +1,217 @@
+"""One robot's spanning tree Tr_{s,i} over G_s, with its estimated cost C_i.
+
+Each vertex has at most one neighbour per direction, so a tree is stored as a
+map vertex -> 4-bit mask of the sides that carry tree edges.  The cost C_i is
+the sum of Fig. 3's per-vertex costs and is updated incrementally; so is the
+neighbour set V*_{s,i} of Eq. 9 (``frontier``: vertex -> number of tree
+vertices it touches).
+"""
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass
+
+from .cost import cost_table
+from .graph import OPP, StcGraph
+
+
+class GraphTables:
+    """Plain-Python copies of the graph arrays used in hot loops."""
+
+    def __init__(self, g: StcGraph):
+        self.g = g
+        self.nbr: list[tuple[int, int, int, int]] = [tuple(int(x) for x in row) for row in g.nbr]
+        self.cost: list[list[int]] = cost_table(g).tolist()
+        self.changed: list[bool] = [bool(k >= 2) for k in g.kind.tolist()]
+
+
+@dataclass(frozen=True)
+class Removal:
+    """The outcome of deleting a vertex and reconstructing the tree."""
+
+    vertex: int
+    masks: dict[int, int]  # new masks of every vertex whose mask changes
+    cost: int
+
+
+class SpanningTree:
+    def __init__(self, t: GraphTables, root: int):
+        self.t = t
+        self.root = root
+        self.mask: dict[int, int] = {root: 0}
+        self.cost: int = t.cost[root][0]
+        self.frontier: dict[int, int] = {}
+        for u in t.nbr[root]:
+            if u >= 0:
+                self.frontier[u] = 1
+
+    def __contains__(self, v: int) -> bool:
+        return v in self.mask
+
+    def __len__(self) -> int:
+        return len(self.mask)
+
+    def edges(self) -> list[tuple[int, int]]:
+        """Tree edges (u, w) with u < w."""
+        out = []
+        nbr = self.t.nbr
+        for v, m in self.mask.items():
+            for d in range(4):
+                if m >> d & 1:
+                    u = nbr[v][d]
+                    if v < u:
+                        out.append((v, u))
+        return sorted(out)
+
+    # -- Eq. 13: the best edge to attach a neighbour vertex ---------------------
+    def attach_option(self, v: int) -> tuple[int, int] | None:
+        """(C*_i, d) for adding v as a leaf through its side d, or None.
+
+        Tries each of v's up to 4 edges into the tree and keeps the cheapest;
+        the increment is v's leaf cost plus the change of the tree vertex it
+        hangs from (e.g. a 2D leaf that becomes a branch adds 2D).
+        """
+        t = self.t
+        best = None
+        cv = t.cost[v]
+        for d, u in enumerate(t.nbr[v]):
+            if u < 0:
+                continue
+            mu = self.mask.get(u)
+            if mu is None:
+                continue
+            cu = t.cost[u]
+            delta = cv[1 << d] + cu[mu | 1 << OPP[d]] - cu[mu]
+            if best is None or delta < best[0]:
+                best = (delta, d)
+        if best is None:
+            return None
+        return self.cost + best[0], best[1]
+
+    def add(self, v: int, d: int) -> None:
+        """Add v as a leaf hanging from its neighbour in direction d."""
+        t = self.t
+        u = t.nbr[v][d]
+        mu = self.mask[u]
+        cu = t.cost[u]
+        self.cost += t.cost[v][1 << d] + cu[mu | 1 << OPP[d]] - cu[mu]
+        self.mask[u] = mu | 1 << OPP[d]
+        self.mask[v] = 1 << d
+        self.frontier.pop(v, None)
+        for w in t.nbr[v]:
+            if w >= 0 and w not in self.mask:
+                self.frontier[w] = self.frontier.get(w, 0) + 1
+
+    # -- Algorithm 3 line 19: delete and reconstruct ----------------------------
+    def plan_removal(self, v: int) -> Removal | None:
+        """What deleting v would leave, without changing the tree.
+
+        A leaf just goes.  Otherwise the part still joined to the start keeps
+        its edges and the cut-off vertices are re-attached greedily, vertices
+        with unchanged costs first (section 3.2), each through its cheapest
+        edge.  None when v is the start or the rest cannot be reconnected.
+        """
+        if v == self.root or v not in self.mask:
+            return None
+        t = self.t
+        nbr = t.nbr
+        m = self.mask[v]
+        if m & (m - 1) == 0:  # degree <= 1
+            masks: dict[int, int] = {}
+            cost = self.cost - t.cost[v][m]
+            if m:
+                d = m.bit_length() - 1
+                u = nbr[v][d]
+                mu = self.mask[u]
+                nm = mu & ~(1 << OPP[d])
+                masks[u] = nm
+                cost += t.cost[u][nm] - t.cost[u][mu]
+            return Removal(v, masks, cost)
+
+        # The component of the root once v is gone, by tree edges.
+        base = {self.root}
+        stack = [self.root]
+        mask = self.mask
+        while stack:
+            x = stack.pop()
+            mx = mask[x]
+            for d in range(4):
+                if mx >> d & 1:
+                    y = nbr[x][d]
+                    if y != v and y not in base:
+                        base.add(y)
+                        stack.append(y)
+        new: dict[int, int] = {}
+        for d in range(4):
+            if m >> d & 1:
+                u = nbr[v][d]
+                if u in base:
+                    new[u] = mask[u] & ~(1 << OPP[d])
+        orphans = {x for x in mask if x not in base and x != v}
+        for x in orphans:
+            new[x] = 0
+
+        def cur(x: int) -> int:
+            return new[x] if x in new else mask[x]
+
+        attached = base  # grows as orphans are re-attached
+        heap: list[tuple[bool, int]] = []
+        queued: set[int] = set()
+        for x in orphans:
+            if any(u >= 0 and u in attached for u in nbr[x]):
+                heap.append((t.changed[x], x))
+                queued.add(x)
+        heapq.heapify(heap)
+        left = len(orphans)
+        while heap:
+            _, x = heapq.heappop(heap)
+            best = None
+            cx = t.cost[x]
+            for d, u in enumerate(nbr[x]):
+                if u < 0 or u not in attached:
+                    continue
+                mu = cur(u)
+                cu = t.cost[u]
+                delta = cx[1 << d] + cu[mu | 1 << OPP[d]] - cu[mu]
+                if best is None or delta < best[0]:
+                    best = (delta, d, u)
+            _, d, u = best
+            new[u] = cur(u) | 1 << OPP[d]
+            new[x] = 1 << d
+            attached.add(x)
+            left -= 1
+            for y in nbr[x]:
+                if y >= 0 and y in orphans and y not in queued:
+                    queued.add(y)
+                    heapq.heappush(heap, (t.changed[y], y))
+        if left:
+            return None
+        cost = self.cost - t.cost[v][m]
+        for x, nm in new.items():
+            cost += t.cost[x][nm] - t.cost[x][mask[x]]
+        return Removal(v, new, cost)
+
+    def apply_removal(self, rem: Removal) -> None:
+        v = rem.vertex
+        del self.mask[v]
+        self.mask.update(rem.masks)
+        self.cost = rem.cost
+        t = self.t
+        touching = 0
+        for u in t.nbr[v]:
+            if u < 0:
+                continue
+            if u in self.mask:
+                touching += 1
+            else:
+                c = self.frontier[u] - 1
+                if c:
+                    self.frontier[u] = c
+                else:
+                    del self.frontier[u]
+        if touching:
+            self.frontier[v] = touching
+
+    def recompute_cost(self) -> int:
+        """C_i from scratch (for checks)."""
+        return sum(self.t.cost[v][m] for v, m in self.mask.items())
