@@ -12,6 +12,7 @@ from collections import deque
 
 from agents.agent import Agent, AgentConfig
 from agents.view import OwnershipView
+from protocol.codec import Limits, decode, encode
 from protocol.messages import ALL, COORD, Begin, Report
 from stc.graph import StcGraph
 from stc.roots import Root
@@ -19,15 +20,33 @@ from stc.tree import GraphTables
 
 
 class InMemoryNetwork:
-    def __init__(self, agents: list[Agent]):
+    """Delivers in FIFO order; with ``shuffle`` (a ``random.Random``) it picks
+    any pending message instead, and with ``wire`` (codec limits) every
+    message is encoded and decoded on the way, as on the bus."""
+
+    def __init__(self, agents: list[Agent], *, shuffle=None, wire: Limits | None = None):
         self.agents = {a.me: a for a in agents}
         self.queue: deque = deque()
         self.reports: dict[int, Report] = {}
         self.delivered = 0
+        self.shuffle = shuffle
+        self.wire = wire
 
     def post(self, src: int, out) -> None:
         for dest, msg in out:
+            if self.wire is not None:
+                _, _, msg = decode(encode(msg, src), self.wire)
             self.queue.append((src, dest, msg))
+
+    def _next(self):
+        q = self.queue
+        if self.shuffle is None or len(q) == 1:
+            return q.popleft()
+        i = self.shuffle.randrange(len(q))
+        q.rotate(-i)
+        item = q.popleft()
+        q.rotate(i)
+        return item
 
     def run(self, max_deliveries: int | None = None) -> dict[int, Report]:
         members = tuple(sorted(self.agents))
@@ -36,7 +55,7 @@ class InMemoryNetwork:
         q = self.queue
         agents = self.agents
         while q:
-            src, dest, msg = q.popleft()
+            src, dest, msg = self._next()
             if dest == COORD:
                 self.reports[msg.robot] = msg
                 continue

@@ -1,0 +1,158 @@
+"""msgpack encoding of the messages, and a decoder that never raises into an agent.
+
+On the wire a message is one msgpack array::
+
+    [version, type code, sender, epoch, body]
+
+where ``body`` is the message's NamedTuple as an array (nested awards too), so
+nothing is converted field by field on the way out.  ``decode`` checks the
+version, the size, the type code, the body's shape and every id's range, and
+raises ``DecodeError`` for anything else; transports count those and drop them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import msgpack
+
+from .messages import (PROTOCOL_VERSION, Announce, Award, Batch, Begin, Bid, Done, Report, Turn)
+
+CODES = {Award: 1, Begin: 2, Turn: 3, Announce: 4, Bid: 5, Batch: 6, Done: 7, Report: 8}
+TYPES = {v: k for k, v in CODES.items()}
+
+MAX_MESSAGE = 1 << 18   # bytes: a turn carries at most one batch of awards
+MAX_REPORT = 1 << 24    # a report carries a whole path
+
+
+class DecodeError(ValueError):
+    """A message that is not ours: malformed, wrong version, too big, out of range."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    robots: int
+    vertices: int
+
+
+def encode(msg: object, sender: int, epoch: int = 0) -> bytes:
+    return msgpack.packb((PROTOCOL_VERSION, CODES[type(msg)], sender, epoch, msg))
+
+
+def decode(raw: bytes, limits: Limits) -> tuple[int, int, object]:
+    """-> (sender, epoch, message)."""
+    if len(raw) > MAX_REPORT:
+        raise DecodeError(f"oversize message ({len(raw)} bytes)")
+    try:
+        obj = msgpack.unpackb(raw, use_list=True, raw=False, strict_map_key=True)
+    except Exception as e:  # msgpack raises several types; all mean garbage
+        raise DecodeError(f"malformed msgpack: {type(e).__name__}") from None
+    if not isinstance(obj, list) or len(obj) != 5:
+        raise DecodeError("not a message envelope")
+    version, code, sender, epoch, body = obj
+    if version != PROTOCOL_VERSION:
+        raise DecodeError(f"unknown protocol version {version!r}")
+    typ = TYPES.get(code) if type(code) is int else None
+    if typ is None:
+        raise DecodeError(f"unknown message type {code!r}")
+    if typ is not Report and len(raw) > MAX_MESSAGE:
+        raise DecodeError(f"oversize {typ.__name__} ({len(raw)} bytes)")
+    if type(sender) is not int or not -1 <= sender < limits.robots:
+        raise DecodeError(f"bad sender {sender!r}")
+    if type(epoch) is not int or epoch < 0:
+        raise DecodeError(f"bad epoch {epoch!r}")
+    if not isinstance(body, list):
+        raise DecodeError("message body is not an array")
+    return sender, epoch, _BUILD[typ](body, limits)
+
+
+def _int(x, lo: int, hi: int, what: str) -> int:
+    if type(x) is not int or not lo <= x < hi:
+        raise DecodeError(f"bad {what} {x!r}")
+    return x
+
+
+BIG = 1 << 62
+
+
+def _award(x, L: Limits) -> Award:
+    if not isinstance(x, list) or len(x) != 6:
+        raise DecodeError("bad award")
+    k, v, w, wc, lo, lc = x
+    return Award(_int(k, 1, BIG, "auction number"), _int(v, 0, L.vertices, "vertex"),
+                 _int(w, 0, L.robots, "winner"), _int(wc, 0, BIG, "cost"),
+                 _int(lo, -1, L.robots, "loser"), _int(lc, 0, BIG, "cost"))
+
+
+def _awards(x, L: Limits) -> tuple[Award, ...]:
+    if not isinstance(x, list):
+        raise DecodeError("bad award list")
+    return tuple(_award(a, L) for a in x)
+
+
+def _shape(body: list, n: int, name: str) -> list:
+    if len(body) != n:
+        raise DecodeError(f"bad {name}: {len(body)} fields, expected {n}")
+    return body
+
+
+def _begin(b, L):
+    (robots,) = _shape(b, 1, "begin")
+    if not isinstance(robots, list):
+        raise DecodeError("bad member list")
+    return Begin(tuple(_int(r, 0, L.robots, "robot") for r in robots))
+
+
+def _turn(b, L):
+    k, passes, tail = _shape(b, 3, "turn")
+    return Turn(_int(k, 0, BIG, "auction number"), _int(passes, 0, L.robots + 1, "passes"),
+                _awards(tail, L))
+
+
+def _announce(b, L):
+    k, auctioneer, vertex, tail = _shape(b, 4, "announce")
+    return Announce(_int(k, 0, BIG, "auction number"), _int(auctioneer, 0, L.robots, "robot"),
+                    _int(vertex, 0, L.vertices, "vertex"), _awards(tail, L))
+
+
+def _bid(b, L):
+    k, bidder, vertex, inf, cost, if_lose = _shape(b, 6, "bid")
+    if type(inf) is not bool:
+        raise DecodeError("bad infinite flag")
+    return Bid(_int(k, 0, BIG, "auction number"), _int(bidder, 0, L.robots, "robot"),
+               _int(vertex, 0, L.vertices, "vertex"), inf, _int(cost, 0, BIG, "cost"),
+               _int(if_lose, -1, BIG, "cost"))
+
+
+def _batch(b, L):
+    (awards,) = _shape(b, 1, "batch")
+    return Batch(_awards(awards, L))
+
+
+def _done(b, L):
+    k, tail = _shape(b, 2, "done")
+    return Done(_int(k, 0, BIG, "auction number"), _awards(tail, L))
+
+
+def _pairs(x, hi: int, what: str) -> tuple[tuple[int, int], ...]:
+    if not isinstance(x, list):
+        raise DecodeError(f"bad {what} list")
+    out = []
+    for p in x:
+        if not isinstance(p, list) or len(p) != 2:
+            raise DecodeError(f"bad {what}")
+        out.append((_int(p[0], 0, hi, what), _int(p[1], 0, hi, what)))
+    return tuple(out)
+
+
+def _report(b, L):
+    robot, cost, edges, vertices, path = _shape(b, 5, "report")
+    if not isinstance(vertices, list):
+        raise DecodeError("bad vertex list")
+    return Report(_int(robot, 0, L.robots, "robot"), _int(cost, 0, BIG, "cost"),
+                  _pairs(edges, L.vertices, "edge"),
+                  tuple(_int(v, 0, L.vertices, "vertex") for v in vertices),
+                  _pairs(path, BIG, "cell"))
+
+
+_BUILD = {Award: _award, Begin: _begin, Turn: _turn, Announce: _announce, Bid: _bid,
+          Batch: _batch, Done: _done, Report: _report}

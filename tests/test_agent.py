@@ -1,0 +1,89 @@
+"""The agents as a system: determinism, message order, wire format, policies."""
+import random
+
+import numpy as np
+import pytest
+
+from coordinator.inprocess import InMemoryNetwork, make_agents
+from protocol.codec import Limits
+from stc.graph import build_graph
+from stc.maps import load_map, random_starts
+from stc.roots import assign_roots
+
+
+def run(gm, starts, policy="round-robin", shuffle=None, wire=False, shared=True, max_iter=None):
+    g = build_graph(gm.free)
+    roots = assign_roots(g, starts)
+    mi = max_iter if max_iter is not None else int(0.375 * gm.free.sum())
+    agents = make_agents(g, roots, auctioneer=policy, max_iter=mi, shared_view=shared)
+    net = InMemoryNetwork(agents, shuffle=shuffle,
+                          wire=Limits(len(starts), g.size) if wire else None)
+    reps = net.run(max_deliveries=10_000_000)
+    return {r: (rep.edges, rep.path, rep.cost) for r, rep in sorted(reps.items())}, agents
+
+
+@pytest.fixture(scope="module")
+def office():
+    gm = load_map("office")
+    return gm, list(gm.default_starts)
+
+
+@pytest.mark.parametrize("policy", ["round-robin", "min-cost"])
+def test_same_inputs_same_plan(office, policy):
+    gm, starts = office
+    a, _ = run(gm, starts, policy)
+    b, _ = run(gm, starts, policy)
+    assert a == b
+
+
+@pytest.mark.parametrize("policy", ["round-robin", "min-cost"])
+def test_private_views_give_the_same_plan_as_a_shared_view(policy):
+    gm = load_map("random:30x30:0.15:unit:4")
+    starts = random_starts(gm, 7, 3)
+    assert run(gm, starts, policy, shared=True)[0] == run(gm, starts, policy, shared=False)[0]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_any_delivery_order_and_the_wire_give_the_same_plan(seed):
+    # Private views (as over Zenoh), messages delivered in a random order and
+    # through the msgpack codec: agents hold what arrives early.
+    gm = load_map("random:24x24:0.2:unit:%d" % seed)
+    starts = random_starts(gm, 5, seed)
+    policy = ["round-robin", "min-cost"][seed % 2]
+    ref, _ = run(gm, starts, policy, shared=False)
+    got, agents = run(gm, starts, policy, shuffle=random.Random(seed), wire=True, shared=False)
+    assert got == ref
+    assert all(not a.held and not a.early for a in agents)
+
+
+@pytest.mark.parametrize("policy", ["round-robin", "min-cost"])
+def test_the_run_ends_with_every_robot_asleep(office, policy):
+    gm, starts = office
+    _, agents = run(gm, starts, policy, max_iter=10**9)
+    k = agents[0].view.seq
+    assert all(a.applied == k for a in agents)
+    # Algorithm 2 run once more for every robot finds nothing to auction
+    assert [a._choose(k) for a in agents] == [None] * len(agents)
+    assert agents[0].view.unassigned == 0
+
+
+def test_max_iter_bounds_rule2_auctions_but_not_completeness(office):
+    gm, starts = office
+    plan, agents = run(gm, starts, max_iter=0)
+    auctions = sum(a.stats["auctions"] for a in agents)
+    g = agents[0].g
+    # only Rule 1 auctions: one per vertex that was not a start
+    assert auctions == g.size - len(starts)
+    owned = set().union(*[set(a.tree.mask) for a in agents])
+    assert len(owned) == g.size
+
+
+def test_only_robots_that_can_bid_are_asked():
+    # Announcements go to the owner of v_a and its neighbours' owners only.
+    gm = load_map("random:40x40:0.1:mega:2")
+    starts = random_starts(gm, 10, 1)
+    _, agents = run(gm, starts)
+    announced = sum(a.stats["announces"] for a in agents)
+    auctions = sum(a.stats["auctions"] for a in agents)
+    assert announced <= 4 * auctions  # at most owner + 4 neighbours, minus the auctioneer
+    assert sum(a.stats["bids"] for a in agents) == announced
