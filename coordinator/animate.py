@@ -47,7 +47,7 @@ def frame_times(makespan: int, max_frames: int) -> list[int]:
     if makespan <= 0:
         return [0]
     step = math.ceil(makespan / max(1, max_frames))
-    return [min((k + 1) * step, makespan) for k in range(makespan // step)]
+    return [min((k + 1) * step, makespan) for k in range(math.ceil(makespan / step))]
 
 
 class _Blit(Artist):

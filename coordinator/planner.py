@@ -8,7 +8,9 @@ from stc.grid import GridMap
 from stc.metrics import reachable_cells
 from stc.roots import assign_roots
 
-from .inprocess import InMemoryNetwork, make_agents
+from protocol.bus import InMemoryBus
+
+from .inprocess import make_agents, run_in_memory
 from .plan import PlanResult, RunConfig, build_plan, default_max_iter
 
 
@@ -19,12 +21,12 @@ def plan_in_process(gm: GridMap, starts: list[tuple[int, int]], cfg: RunConfig) 
     max_iter = cfg.max_iter if cfg.max_iter is not None else default_max_iter(
         int(reachable_cells(gm.free, starts).sum()))
     agents = make_agents(g, roots, auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch)
-    net = InMemoryNetwork(agents)
-    reports = net.run()
+    bus = InMemoryBus()
+    reports = run_in_memory(agents, bus)
     runtime = time.perf_counter() - t0
     auctions = sum(a.stats["auctions"] for a in agents)
     res = build_plan(gm, g, starts, reports, [True] * len(starts), cfg, max_iter,
                      auctions=auctions, messages=0, runtime_s=runtime)
-    res.stats = {"deliveries": net.delivered,
+    res.stats = {"deliveries": bus.delivered, "sent": bus.sent,
                  "passes": sum(a.stats["passes"] for a in agents)}
     return res

@@ -141,6 +141,9 @@ def render_plan(plan: dict, out_png: str | Path, *, title: str | None = None) ->
     cell_pt = pw / cols * 72 / DPI  # one cell in points: sizes follow the map scale
     lw = float(np.clip(0.3 * cell_pt, 0.3, 2.5))
     marker = float(np.clip(0.9 * cell_pt, 3.0, 9.0))
+    # On big maps lines are ~1 px: antialiasing them mostly bloats the PNG
+    # (thousands of blended colours), so it is switched off there.
+    smooth = pw / cols >= 6
 
     y0 = MARGIN / H
     axes = [fig.add_axes((x / W, y0, pw / W, ph / H))
@@ -167,7 +170,7 @@ def render_plan(plan: dict, out_png: str | Path, *, title: str | None = None) ->
                 tree_cols.append(colour)
     if tree_segs:
         axes[0].add_collection(LineCollection(tree_segs, colors=tree_cols, linewidths=lw,
-                                              capstyle="round"))
+                                              capstyle="round", antialiaseds=smooth))
 
     # Right: one polyline per robot (one collection: fast for ~50k cells).
     axes[1].imshow(base, origin="upper", extent=extent, interpolation="nearest")
@@ -179,12 +182,12 @@ def render_plan(plan: dict, out_png: str | Path, *, title: str | None = None) ->
             path_cols.append(colour)
     if paths:
         axes[1].add_collection(LineCollection(paths, colors=path_cols, linewidths=lw,
-                                              joinstyle="round", capstyle="round"))
+                                              joinstyle="round", capstyle="round",
+                                              antialiaseds=smooth))
 
     # Starts on both panels; dead robots as grey crosses.
-    alive = [r.get("alive", True) for r in robots]
     starts = np.asarray([r["start"] for r in robots], dtype=float).reshape(-1, 2)
-    live = np.array(alive, dtype=bool)
+    live = np.array([r.get("alive", True) for r in robots], dtype=bool)
     for ax in axes:
         if live.any():
             ax.scatter(starts[live, 1], starts[live, 0], s=marker ** 2, c=colours[live],

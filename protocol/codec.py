@@ -15,9 +15,11 @@ from dataclasses import dataclass
 
 import msgpack
 
-from .messages import (PROTOCOL_VERSION, Announce, Award, Batch, Begin, Bid, Done, Report, Turn)
+from .messages import (COORD, PROTOCOL_VERSION, Announce, Award, Batch, Begin, Bid, Done, Exit, Hello,
+                       Report, Turn)
 
-CODES = {Award: 1, Begin: 2, Turn: 3, Announce: 4, Bid: 5, Batch: 6, Done: 7, Report: 8}
+CODES = {Award: 1, Begin: 2, Turn: 3, Announce: 4, Bid: 5, Batch: 6, Done: 7, Report: 8,
+         Hello: 9, Exit: 10}
 TYPES = {v: k for k, v in CODES.items()}
 
 MAX_MESSAGE = 1 << 18   # bytes: a turn carries at most one batch of awards
@@ -56,7 +58,7 @@ def decode(raw: bytes, limits: Limits) -> tuple[int, int, object]:
         raise DecodeError(f"unknown message type {code!r}")
     if typ is not Report and len(raw) > MAX_MESSAGE:
         raise DecodeError(f"oversize {typ.__name__} ({len(raw)} bytes)")
-    if type(sender) is not int or not -1 <= sender < limits.robots:
+    if type(sender) is not int or not COORD <= sender < limits.robots:
         raise DecodeError(f"bad sender {sender!r}")
     if type(epoch) is not int or epoch < 0:
         raise DecodeError(f"bad epoch {epoch!r}")
@@ -145,14 +147,27 @@ def _pairs(x, hi: int, what: str) -> tuple[tuple[int, int], ...]:
 
 
 def _report(b, L):
-    robot, cost, edges, vertices, path = _shape(b, 5, "report")
+    robot, cost, edges, vertices, path, sent, rejected = _shape(b, 7, "report")
     if not isinstance(vertices, list):
         raise DecodeError("bad vertex list")
     return Report(_int(robot, 0, L.robots, "robot"), _int(cost, 0, BIG, "cost"),
                   _pairs(edges, L.vertices, "edge"),
                   tuple(_int(v, 0, L.vertices, "vertex") for v in vertices),
-                  _pairs(path, BIG, "cell"))
+                  _pairs(path, BIG, "cell"), _int(sent, 0, BIG, "count"),
+                  _int(rejected, 0, BIG, "count"))
 
 
-_BUILD = {Award: _award, Begin: _begin, Turn: _turn, Announce: _announce, Bid: _bid,
+def _hello(b, L):
+    robot, pid = _shape(b, 2, "hello")
+    return Hello(_int(robot, 0, L.robots, "robot"), _int(pid, 0, BIG, "pid"))
+
+
+def _exit(b, L):
+    (reason,) = _shape(b, 1, "exit")
+    if not isinstance(reason, str) or len(reason) > 200:
+        raise DecodeError("bad exit reason")
+    return Exit(reason)
+
+
+_BUILD = {Hello: _hello, Exit: _exit, Award: _award, Begin: _begin, Turn: _turn, Announce: _announce, Bid: _bid,
           Batch: _batch, Done: _done, Report: _report}

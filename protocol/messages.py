@@ -81,12 +81,26 @@ class Done(NamedTuple):
 
 
 class Report(NamedTuple):
-    """Agent -> coordinator: its final tree, cost and path."""
+    """Agent -> coordinator: its final tree, cost and path, and what its
+    transport counted (messages it published, messages it rejected)."""
     robot: int
     cost: int
     edges: tuple[tuple[int, int], ...]
     vertices: tuple[int, ...]
     path: tuple[tuple[int, int], ...]
+    sent: int = 0
+    rejected: int = 0
 
 
-MESSAGE_TYPES = (Award, Begin, Turn, Announce, Bid, Batch, Done, Report)
+class Hello(NamedTuple):
+    """Agent -> coordinator: subscribed, configured and ready."""
+    robot: int
+    pid: int
+
+
+class Exit(NamedTuple):
+    """Coordinator -> all: the plan is collected; leave."""
+    reason: str
+
+
+MESSAGE_TYPES = (Award, Begin, Turn, Announce, Bid, Batch, Done, Report, Hello, Exit)

@@ -4,7 +4,8 @@ import random
 import numpy as np
 import pytest
 
-from coordinator.inprocess import InMemoryNetwork, make_agents
+from coordinator.inprocess import make_agents, run_in_memory
+from protocol.bus import InMemoryBus
 from protocol.codec import Limits
 from stc.graph import build_graph
 from stc.maps import load_map, random_starts
@@ -16,9 +17,8 @@ def run(gm, starts, policy="round-robin", shuffle=None, wire=False, shared=True,
     roots = assign_roots(g, starts)
     mi = max_iter if max_iter is not None else int(0.375 * gm.free.sum())
     agents = make_agents(g, roots, auctioneer=policy, max_iter=mi, shared_view=shared)
-    net = InMemoryNetwork(agents, shuffle=shuffle,
-                          wire=Limits(len(starts), g.size) if wire else None)
-    reps = net.run(max_deliveries=10_000_000)
+    bus = InMemoryBus(shuffle=shuffle, wire=Limits(len(starts), g.size) if wire else None)
+    reps = run_in_memory(agents, bus, max_deliveries=10_000_000)
     return {r: (rep.edges, rep.path, rep.cost) for r, rep in sorted(reps.items())}, agents
 
 
