@@ -69,7 +69,7 @@ class Agent:
         self.root_vertices = [r.vertex for r in cfg.roots]
         self.tree = SpanningTree(tables, self.root_vertices[self.me])
         self.view = view if view is not None else OwnershipView(
-            graph.size, self.root_vertices, [tables.cost[v][0] for v in self.root_vertices])
+            tables, self.root_vertices, [tables.cost[v][0] for v in self.root_vertices])
         self.psu = PsuCache(graph.pos, self.me)
         self.alive = [True] * n
         self.members = list(range(n))
@@ -80,7 +80,7 @@ class Agent:
         self.spec: tuple[int, int, Removal] | None = None  # loss prepared at bid time
         self.done = False
         self.report: Report | None = None
-        self.stats = {"auctions": 0, "passes": 0, "announces": 0, "bids": 0}
+        self.stats = {"auctions": 0, "passes": 0, "skipped": 0, "announces": 0, "bids": 0}
 
     # -- entry point --------------------------------------------------------
     def handle(self, msg: object) -> Out:
@@ -119,21 +119,32 @@ class Agent:
 
     # -- the award log ------------------------------------------------------
     def _learn(self, awards, out: Out) -> None:
-        progressed = False
+        applied = self.applied
+        early = self.early
         for a in awards:
-            if a.k > self.applied and a.k not in self.early:
-                self.early[a.k] = a
-        while self.applied + 1 in self.early:
-            self._apply(self.early.pop(self.applied + 1))
-            progressed = True
-        if progressed and self.held:
-            ready = [m for m in self.held if m.k <= self.applied]
-            self.held = [m for m in self.held if m.k > self.applied]
+            if a.k > applied:
+                early.setdefault(a.k, a)
+        if applied + 1 not in early:
+            return
+        me = self.me
+        view = self.view
+        while applied + 1 in early:
+            a = early.pop(applied + 1)
+            if a.winner == me or a.loser == me:
+                self._apply(a)
+            else:
+                view.apply(a)  # not about my tree: only the view changes
+                self.applied = a.k
+            applied = a.k
+        if self.held:
+            ready = [m for m in self.held if m.k <= applied]
+            self.held = [m for m in self.held if m.k > applied]
             for m in ready:
-                if m.k == self.applied:
+                if m.k == applied:
                     self._act(m, out)
 
     def _apply(self, a: Award) -> None:
+        """An award that concerns my own tree (I won or lost the vertex)."""
         self.view.apply(a)
         me = self.me
         tree = self.tree
@@ -146,8 +157,8 @@ class Agent:
             tree.apply_removal(rem or tree.plan_removal(a.vertex))
         self.spec = None
         self.applied = a.k
-        said = a.winner_cost if a.winner == me else a.loser_cost if a.loser == me else None
-        if said is not None and tree.cost != said:
+        said = a.winner_cost if a.winner == me else a.loser_cost
+        if tree.cost != said:
             raise AssertionError(f"robot {me}: cost {tree.cost} but award {a.k} says {said}")
 
     def _tail(self) -> tuple[Award, ...]:
@@ -155,20 +166,30 @@ class Agent:
         return tuple(self.view.log[(self.applied // b) * b:self.applied])
 
     # -- the turn (Algorithm 1) --------------------------------------------
-    def _holder_after(self, current: int | None, passes: int) -> int | None:
-        """Who holds the turn next, after ``passes`` consecutive passes;
-        None when all have passed (every robot asleep)."""
+    def _next_holder(self, k: int, passes: int) -> tuple[int | None, int]:
+        """Who holds the turn next, after ``passes`` consecutive passes, and
+        the pass count it gets; None when every robot has passed (all asleep).
+
+        Robots the view shows to be surely asleep pass right here, without a
+        message: they would pass anyway, so the plan is the same.
+        """
         members = self.members
-        if passes >= len(members):
-            return None
-        if self.cfg.auctioneer == ROUND_ROBIN:
-            if current is None:
-                return members[0]
-            later = [r for r in members if r > current]
-            return later[0] if later else members[0]
-        cost = self.view.cost
-        order = sorted(members, key=lambda r: (cost[r], r))
-        return order[passes]
+        n = len(members)
+        view = self.view
+        current = self.me
+        while passes < n:
+            if self.cfg.auctioneer == ROUND_ROBIN:
+                later = [r for r in members if r > current]
+                cand = later[0] if later else members[0]
+            else:
+                cost = view.cost
+                cand = sorted(members, key=lambda r: (cost[r], r))[passes]
+            if cand == self.me or not view.surely_asleep(cand, k, self.cfg.max_iter, self.alive):
+                return cand, passes
+            self.stats["skipped"] += 1
+            passes += 1
+            current = cand
+        return None, passes
 
     def _first_holder(self) -> int:
         """The first auctioneer, from the initial state (not the view, which
@@ -197,33 +218,46 @@ class Agent:
             v = self._choose(k)
             if v is None:
                 self.stats["passes"] += 1
-                passes += 1
-                nxt = self._holder_after(self.me, passes)
+                nxt, passes = self._next_holder(k, passes + 1)
+                if nxt == self.me:
+                    continue  # everyone else passed: my turn again
                 if nxt is None:
                     self._end(k, out)
                 else:
                     out.append((nxt, Turn(k, passes, self._tail())))
                 return
-            owner = self.view.owner
-            bidders = {owner[u] for u in self.t.nbr[v] if u >= 0 and owner[u] >= 0}
-            if owner[v] >= 0:
-                bidders.add(owner[v])
-            bidders.discard(self.me)
-            bidders = {b for b in bidders if self.alive[b]}
-            auction = _Auction(k, v, set(bidders))
-            auction.bids[self.me] = self._bid(k, v)
-            self.auction = auction
-            if bidders:
-                tail = self._tail()
-                for b in sorted(bidders):
-                    out.append((b, Announce(k, self.me, v, tail)))
-                self.stats["announces"] += len(bidders)
-                return
+            if self._start_auction(k, v, out):
+                return  # waiting for bids
             k = self._award(out)
-            if self._holder_after(self.me, 0) != self.me:
-                out.append((self._holder_after(self.me, 0), Turn(k, 0, self._tail())))
+            nxt, passes = self._next_holder(k, 0)
+            if nxt != self.me:
+                self._hand_on(k, nxt, passes, out)
                 return
-            passes = 0
+
+    def _hand_on(self, k: int, nxt: int | None, passes: int, out: Out) -> None:
+        if nxt is None:
+            self._end(k, out)
+        else:
+            out.append((nxt, Turn(k, passes, self._tail())))
+
+    def _start_auction(self, k: int, v: int, out: Out) -> bool:
+        """Announce v_a to those who can bid non-zero; False if nobody can."""
+        owner = self.view.owner
+        bidders = {owner[u] for u in self.t.nbr[v] if u >= 0 and owner[u] >= 0}
+        if owner[v] >= 0:
+            bidders.add(owner[v])
+        bidders.discard(self.me)
+        bidders = {b for b in bidders if self.alive[b]}
+        auction = _Auction(k, v, set(bidders))
+        auction.bids[self.me] = self._bid(k, v)
+        self.auction = auction
+        if not bidders:
+            return False
+        tail = self._tail()
+        for b in sorted(bidders):
+            out.append((b, Announce(k, self.me, v, tail)))
+        self.stats["announces"] += len(bidders)
+        return True
 
     def _on_bid(self, bid: Bid, out: Out) -> None:
         a = self.auction
@@ -234,11 +268,11 @@ class Agent:
         if a.waiting:
             return
         k = self._award(out)
-        nxt = self._holder_after(self.me, 0)
+        nxt, passes = self._next_holder(k, 0)
         if nxt == self.me:
-            self._take_turn(k, 0, out)
+            self._take_turn(k, passes, out)
         else:
-            out.append((nxt, Turn(k, 0, self._tail())))
+            self._hand_on(k, nxt, passes, out)
 
     def _award(self, out: Out) -> int:
         """Line 14 of Algorithm 1: the highest bid wins; apply and log it."""

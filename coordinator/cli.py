@@ -62,6 +62,17 @@ def _add_map_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
 
 
+def _add_zenoh_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--connect", action="append", metavar="ENDPOINT",
+                   help="use an external Zenoh router at ENDPOINT (e.g. tcp/10.0.0.5:7447)")
+    p.add_argument("--listen", action="append", metavar="ENDPOINT",
+                   help="where the embedded hub listens (default tcp/127.0.0.1:<free port>)")
+    p.add_argument("--zenoh-config", type=Path, metavar="FILE",
+                   help="a Zenoh JSON5 config file (TLS, user/password, ...)")
+    p.add_argument("--lease-ms", type=_nonneg_int, metavar="MS",
+                   help="Zenoh lease of the agents' sessions")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="astc-swarm", description="Multi-robot coverage planning with A-STC.")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -75,6 +86,18 @@ def build_parser() -> argparse.ArgumentParser:
                      help="auction budget (default 0.375 x reachable free cells)")
     run.add_argument("--out", type=Path, metavar="DIR", help="write plan.json and plan.png here")
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    _add_zenoh_args(run)
+    run.add_argument("--no-spawn", action="store_true",
+                     help="do not start agents here: wait for `astc-swarm agent` processes")
+    run.add_argument("--run-id", help="run id (default: made up); agents need it to join")
+
+    ag = sub.add_parser("agent", help="run one robot's agent process (joins a coordinator's run)")
+    ag.add_argument("--connect", action="append", required=True, metavar="ENDPOINT",
+                    help="Zenoh endpoint of the hub, e.g. tcp/10.0.0.5:7447")
+    ag.add_argument("--run", required=True, help="the run id")
+    ag.add_argument("--robot", type=_nonneg_int, required=True, help="this robot's id")
+    ag.add_argument("--zenoh-config", type=Path, metavar="FILE")
+    ag.add_argument("--lease-ms", type=_nonneg_int, metavar="MS")
 
     sub.add_parser("maps", help="list the built-in maps")
 
@@ -109,11 +132,32 @@ def cmd_run(args) -> int:
 
     gm, starts = _resolve(args)
     seed = args.seed if args.robots is not None else None
+    transport = "in-process" if args.in_process else "zenoh"
     cfg = RunConfig(auctioneer=args.auctioneer, max_iter=args.max_iter, seed=seed,
-                    transport="in-process")
-    from .planner import plan_in_process
+                    transport=transport)
+    if args.zenoh_config is not None and not args.zenoh_config.is_file():
+        raise InputError(f"{args.zenoh_config}: no such file")
+    if args.in_process:
+        from .planner import plan_in_process
 
-    res = plan_in_process(gm, starts, cfg)
+        res = plan_in_process(gm, starts, cfg)
+    else:
+        import asyncio
+
+        from .swarm import SwarmError, SwarmOptions, plan_over_zenoh
+
+        opts = SwarmOptions(connect=args.connect, listen=args.listen,
+                            zenoh_config=args.zenoh_config, spawn=not args.no_spawn,
+                            run_id=args.run_id, lease_ms=args.lease_ms,
+                            progress=not args.quiet)
+        if args.no_spawn and not args.quiet:
+            print(f"waiting for {len(starts)} agents: astc-swarm agent --connect ENDPOINT "
+                  f"--run {opts.run_id or '<run id>'} --robot I", file=sys.stderr)
+        try:
+            res = asyncio.run(plan_over_zenoh(gm, starts, cfg, opts))
+        except SwarmError as e:
+            print(f"astc-swarm: swarm failed: {e}", file=sys.stderr)
+            return 1
     plan = res.plan
     from stc.checker import check_plan
 
@@ -177,7 +221,22 @@ def cmd_check(args) -> int:
     return 0 if res.ok else 1
 
 
-COMMANDS = {"run": cmd_run, "maps": cmd_maps, "check": cmd_check}
+def cmd_agent(args) -> int:
+    from agents.process import agent_main
+
+    if args.zenoh_config is not None and not args.zenoh_config.is_file():
+        raise InputError(f"{args.zenoh_config}: no such file")
+    try:
+        from protocol.keys import check_run_id
+
+        check_run_id(args.run)
+    except ValueError as e:
+        raise InputError(str(e))
+    return agent_main(args.connect, args.run, args.robot,
+                      str(args.zenoh_config) if args.zenoh_config else None, args.lease_ms)
+
+
+COMMANDS = {"run": cmd_run, "maps": cmd_maps, "check": cmd_check, "agent": cmd_agent}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -20,7 +20,7 @@ def make_agents(g: StcGraph, roots: list[Root], *, auctioneer: str, max_iter: in
                 batch: int = 64, shared_view: bool = True) -> list[Agent]:
     t = GraphTables(g)
     rv = [r.vertex for r in roots]
-    view = OwnershipView(g.size, rv, [t.cost[v][0] for v in rv]) if shared_view else None
+    view = OwnershipView(t, rv, [t.cost[v][0] for v in rv]) if shared_view else None
     out = []
     for i in range(len(roots)):
         cfg = AgentConfig(robot=i, roots=tuple(roots), auctioneer=auctioneer,

@@ -86,9 +86,22 @@ def _award(x, L: Limits) -> Award:
 
 
 def _awards(x, L: Limits) -> tuple[Award, ...]:
+    # The hot path of decoding (a turn carries up to one batch of awards):
+    # checks inlined, one tuple built per award.
     if not isinstance(x, list):
         raise DecodeError("bad award list")
-    return tuple(_award(a, L) for a in x)
+    V, R = L.vertices, L.robots
+    out = []
+    for a in x:
+        if type(a) is not list or len(a) != 6:
+            raise DecodeError("bad award")
+        k, v, w, wc, lo, lc = a
+        if not (type(k) is int and type(v) is int and type(w) is int and type(wc) is int
+                and type(lo) is int and type(lc) is int and k >= 1 and 0 <= v < V
+                and 0 <= w < R and -1 <= lo < R and 0 <= wc < BIG and 0 <= lc < BIG):
+            raise DecodeError(f"bad award {a!r}"[:80])
+        out.append(Award(k, v, w, wc, lo, lc))
+    return tuple(out)
 
 
 def _shape(body: list, n: int, name: str) -> list:

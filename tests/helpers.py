@@ -64,7 +64,7 @@ def build_state(text: str, trees: dict[int, list[tuple[int, int]]]):
     t = GraphTables(g)
     vid = {tuple(g.mega[v]): v for v in range(g.size) if g.half[v] < 0}
     roots = [vid[trees[r][0]] for r in sorted(trees)]
-    view = OwnershipView(g.size, roots, [t.cost[v][0] for v in roots])
+    view = OwnershipView(t, roots, [t.cost[v][0] for v in roots])
     out = {}
     for r in sorted(trees):
         tr = SpanningTree(t, vid[trees[r][0]])
@@ -72,8 +72,7 @@ def build_state(text: str, trees: dict[int, list[tuple[int, int]]]):
             v = vid[m]
             _, d = tr.attach_option(v)
             tr.add(v, d)
-            view.owner[v] = r
-            view.owner_np[v] = r
+            view._move(v, -1, r)
         view.cost[r] = tr.cost
         out[r] = tr
     return g, t, out, view, vid

@@ -87,3 +87,53 @@ def test_only_robots_that_can_bid_are_asked():
     auctions = sum(a.stats["auctions"] for a in agents)
     assert announced <= 4 * auctions  # at most owner + 4 neighbours, minus the auctioneer
     assert sum(a.stats["bids"] for a in agents) == announced
+
+
+def test_view_bookkeeping_and_sleep_oracle_are_exact():
+    """The view's incremental pair counts equal a recount, and "surely asleep"
+    is never said of a robot that would hold an auction (checked at every
+    turn of a run)."""
+    from agents import agent as agent_mod
+    from agents.auctioneer import choose_rule2, rule1_candidates
+
+    gm = load_map("random:30x30:0.2:unit:9")
+    starts = random_starts(gm, 8, 2)
+    g = build_graph(gm.free)
+    roots = assign_roots(g, starts)
+    agents = make_agents(g, roots, auctioneer="min-cost", max_iter=10**6)
+    view = agents[0].view
+    checked = {"said": 0, "turns": 0}
+    orig = agent_mod.Agent._take_turn
+
+    def spy(self, k, passes, out):
+        checked["turns"] += 1
+        for a in agents:
+            view._asleep[a.me] = None
+            if view.surely_asleep(a.me, k, a.cfg.max_iter, a.alive):
+                checked["said"] += 1
+                assert not rule1_candidates(a.tree, view, a.t)
+                assert choose_rule2(a.me, a.tree, view, a.t, a.root_vertices, g.pos, a.alive) is None
+        # recount the bookkeeping
+        n = len(agents)
+        members = [set() for _ in range(n)]
+        for v, o in enumerate(view.owner):
+            if o >= 0:
+                members[o].add(v)
+        assert members == view.members
+        for j in range(n):
+            ua = sum(1 for x in members[j] for u in a.t.nbr[x] if u >= 0 and view.owner[u] < 0)
+            assert ua == view.unassigned_pairs[j]
+            borders = {}
+            for x in members[j]:
+                for u in a.t.nbr[x]:
+                    if u >= 0 and view.owner[u] >= 0 and view.owner[u] != j:
+                        borders[view.owner[u]] = borders.get(view.owner[u], 0) + 1
+            assert borders == view.borders[j]
+        return orig(self, k, passes, out)
+
+    agent_mod.Agent._take_turn = spy
+    try:
+        run_in_memory(agents)
+    finally:
+        agent_mod.Agent._take_turn = orig
+    assert checked["turns"] > 100 and checked["said"] > 0

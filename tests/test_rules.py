@@ -13,11 +13,11 @@ FREE6 = " ".join(["........"] * 6)  # 3 x 4 mega cells, all free
 def test_rule1_prefers_unassigned_unchanged_cost_vertices():
     # (0,1) is free; (1,0) has a blocked cell pair (double obstacle): changed cost.
     text = "........ ........ ........ ##...... ........ ........"
-    g, t, trees, view, vid = build_state(text, {0: [(0, 0)]})
+    g, t, trees, view, vid = build_state(text, {0: [(0, 0)], 1: [(2, 3)]})
     cands = rule1_candidates(trees[0], view, t)
     assert cands == [vid[(0, 1)]]
     # once (0,1) is taken by someone else, the changed-cost vertex is next
-    view.owner[vid[(0, 1)]] = 1
+    view._move(vid[(0, 1)], -1, 1)
     assert rule1_candidates(trees[0], view, t) == [vid[(1, 0)]]
 
 
@@ -51,7 +51,7 @@ def test_rule2_takes_a_removable_vertex_of_the_costliest_neighbour():
     text = " ".join(["........"] * 4)
     g, t, trees, view, vid = build_state(text, {0: [(1, 0)], 1: [(0, 0), (0, 1), (0, 2), (0, 3)]})
     trees[0].add(vid[(1, 1)], 3)
-    view.owner[vid[(1, 1)]] = 0
+    view._move(vid[(1, 1)], -1, 0)
     view.cost[0] = trees[0].cost  # 8 against 16
     roots = [vid[(1, 0)], vid[(0, 0)]]
     alive = [True, True]

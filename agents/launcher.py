@@ -1,0 +1,147 @@
+"""A local agent host: imports the agent code once, then forks one process
+per robot on request (``python -m agents.launcher``).
+
+A new Python process spends ~0.15 s of CPU importing numpy, zenoh and the
+planner; forking from a process that already has them costs milliseconds, so
+60 robots start in well under a second on two cores.  The launcher opens no
+Zenoh session and runs no thread, so forking it is safe; each child opens its
+own session after the fork.
+
+Protocol on stdin/stdout, one JSON object per line:
+  in:  {"op": "spawn", "robot": 3, "connect": [...], "run": "...", "config": null, "lease_ms": null}
+       {"op": "signal", "robot": 3, "signal": 9}
+       {"op": "stop", "grace": 5.0}
+  out: {"robot": 3, "pid": 1234}    {"robot": 3, "exit": 0}
+When stdin closes (the coordinator is gone) it stops its agents the same way.
+"""
+from __future__ import annotations
+
+import json
+import os
+import select
+import signal
+import sys
+import time
+
+
+def _say(obj: dict) -> None:
+    sys.stdout.write(json.dumps(obj) + "\n")
+    sys.stdout.flush()
+
+
+def _spawn(cmd: dict) -> int:
+    pid = os.fork()
+    if pid:
+        return pid
+    # the child: one robot
+    code = 1
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        devnull = os.open(os.devnull, os.O_RDWR)
+        os.dup2(devnull, 0)
+        os.dup2(2, 1)  # the launcher's stdout is its channel to the coordinator
+        from agents.process import agent_main
+
+        code = agent_main(cmd["connect"], cmd["run"], int(cmd["robot"]), cmd.get("config"),
+                          cmd.get("lease_ms"))
+    except BaseException as e:  # noqa: BLE001 - a child must never return into the launcher
+        try:
+            print(f"astc-swarm agent {cmd.get('robot')}: {type(e).__name__}: {e}", file=sys.stderr)
+        except Exception:
+            pass
+    finally:
+        try:
+            sys.stderr.flush()
+        except Exception:
+            pass
+        os._exit(code if isinstance(code, int) else 1)
+
+
+def _reap(children: dict[int, int]) -> None:
+    while children:
+        try:
+            pid, status = os.waitpid(-1, os.WNOHANG)
+        except ChildProcessError:
+            return
+        if pid == 0:
+            return
+        robot = children.pop(pid, None)
+        if robot is not None:
+            _say({"robot": robot, "exit": os.waitstatus_to_exitcode(status)})
+
+
+def _stop(children: dict[int, int], grace: float) -> None:
+    deadline = time.monotonic() + grace
+    while children and time.monotonic() < deadline:
+        _reap(children)
+        time.sleep(0.02)
+    for pid in list(children):
+        try:
+            os.kill(pid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+    deadline = time.monotonic() + 1.0
+    while children and time.monotonic() < deadline:
+        _reap(children)
+        time.sleep(0.02)
+    for pid in list(children):
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    while children:
+        try:
+            pid, status = os.waitpid(-1, 0)
+        except ChildProcessError:
+            break
+        robot = children.pop(pid, None)
+        if robot is not None:
+            _say({"robot": robot, "exit": os.waitstatus_to_exitcode(status)})
+
+
+def main() -> int:
+    # Ctrl-C reaches the whole process group; the coordinator decides when we stop.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import agents.process  # noqa: F401  (the preload: numpy, zenoh, the planner)
+
+    children: dict[int, int] = {}
+    robots: dict[int, int] = {}
+    buf = b""
+    fd = sys.stdin.fileno()
+    while True:
+        ready, _, _ = select.select([fd], [], [], 0.05)
+        _reap(children)
+        if not ready:
+            continue
+        chunk = os.read(fd, 65536)
+        if not chunk:
+            _stop(children, 2.0)
+            return 0
+        buf += chunk
+        while b"\n" in buf:
+            line, buf = buf.split(b"\n", 1)
+            if not line.strip():
+                continue
+            cmd = json.loads(line)
+            op = cmd.get("op")
+            if op == "spawn":
+                pid = _spawn(cmd)
+                children[pid] = int(cmd["robot"])
+                robots[int(cmd["robot"])] = pid
+                _say({"robot": int(cmd["robot"]), "pid": pid})
+            elif op == "signal":
+                pid = robots.get(int(cmd["robot"]))
+                if pid in children:
+                    try:
+                        os.kill(pid, int(cmd["signal"]))
+                    except ProcessLookupError:
+                        pass
+            elif op == "stop":
+                _stop(children, float(cmd.get("grace", 5.0)))
+                _say({"stopped": True})
+                return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,163 @@
+"""One robot as its own asyncio process on Zenoh (``astc-swarm agent``).
+
+The process connects to an endpoint, holds a liveliness token, fetches the
+map and config from the coordinator, builds its sans-I/O ``Agent`` and then
+only shuttles messages between the bus and the agent.  It leaves when the
+coordinator says so, when the coordinator's token disappears (it was killed),
+on SIGINT/SIGTERM, or after ``idle_timeout`` seconds without a message.
+"""
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import zenoh
+
+from protocol.codec import Limits
+from protocol.keys import Keys
+from protocol.messages import COORD, Begin, Exit, Hello, Report
+from protocol.runspec import RunSpec, decode_spec
+from protocol.zenoh_bus import ZenohBus, zenoh_config
+from stc.graph import build_graph
+from stc.roots import assign_roots
+from stc.tree import GraphTables
+
+from .agent import Agent, AgentConfig
+
+HELLO_EVERY_S = 0.5
+
+
+class AgentExit(Exception):
+    """The agent cannot start (no coordinator, bad config); the message says why."""
+
+
+def _fetch_spec(session: zenoh.Session, keys: Keys, deadline: float) -> RunSpec:
+    last = "no answer"
+    while time.monotonic() < deadline:
+        for reply in session.get(keys.config, timeout=2.0):
+            if reply.ok is not None:
+                return decode_spec(reply.ok.payload.to_bytes())
+            last = f"error reply: {reply.err.payload.to_bytes()[:100]!r}"
+        time.sleep(0.1)
+    raise AgentExit(f"no run config at {keys.config} ({last})")
+
+
+def build_agent(spec: RunSpec, robot: int) -> tuple[Agent, Limits]:
+    free = np.array([[ch == "." for ch in row] for row in spec.grid], dtype=bool)
+    g = build_graph(free)
+    roots = assign_roots(g, list(spec.starts))
+    cfg = AgentConfig(robot=robot, roots=tuple(roots), auctioneer=spec.auctioneer,
+                      max_iter=spec.max_iter, batch=spec.batch)
+    return Agent(g, GraphTables(g), cfg), Limits(spec.robots, g.size)
+
+
+async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Path | None = None,
+                    lease_ms: int | None = None, start_timeout: float = 60.0,
+                    idle_timeout: float = 600.0) -> int:
+    loop = asyncio.get_running_loop()
+    keys = Keys(run)
+    stop = asyncio.Event()
+    why = {"reason": ""}
+
+    def quit_(reason: str) -> None:
+        if not stop.is_set():
+            why["reason"] = reason
+            stop.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, quit_, f"signal {sig.name}")
+    conf = zenoh_config(mode="client", connect=connect, config_file=config_file,
+                        lease_ms=lease_ms, connect_timeout_ms=int(start_timeout * 1000))
+    session = await asyncio.to_thread(zenoh.open, conf)
+    bus = None
+    try:
+        token = session.liveliness().declare_token(keys.alive(robot))
+
+        def on_coord(sample: zenoh.Sample) -> None:
+            if sample.kind == zenoh.SampleKind.DELETE:
+                try:
+                    loop.call_soon_threadsafe(quit_, "the coordinator is gone")
+                except RuntimeError:
+                    pass
+
+        live = session.liveliness().declare_subscriber(keys.coord_alive, on_coord)
+        spec = await asyncio.to_thread(_fetch_spec, session, keys,
+                                       time.monotonic() + start_timeout)
+        if not 0 <= robot < spec.robots:
+            raise AgentExit(f"robot {robot} is not in this run ({spec.robots} robots)")
+        agent, limits = build_agent(spec, robot)
+        bus = ZenohBus(session, keys, limits, loop)
+        started = asyncio.Event()
+        last_msg = [time.monotonic()]
+
+        def deliver(sender: int, msg: object) -> None:
+            last_msg[0] = time.monotonic()
+            if isinstance(msg, Exit):
+                quit_(msg.reason)
+                return
+            if isinstance(msg, Begin):
+                started.set()
+            for dest, out in agent.handle(msg):
+                if isinstance(out, Report):
+                    out = out._replace(sent=bus.sent + 1, rejected=bus.rejected)
+                bus.send(robot, dest, out)
+
+        bus.attach(robot, deliver)
+        # Say hello until the auction begins: a hello sent before the
+        # coordinator's route to us settled would be lost silently.
+        while not started.is_set() and not stop.is_set():
+            bus.send(robot, COORD, Hello(robot, os.getpid()))
+            try:
+                await asyncio.wait_for(started.wait(), HELLO_EVERY_S)
+            except asyncio.TimeoutError:
+                if time.monotonic() - last_msg[0] > start_timeout:
+                    quit_("no begin from the coordinator")
+        while not stop.is_set():
+            try:
+                await asyncio.wait_for(stop.wait(), 1.0)
+            except asyncio.TimeoutError:
+                if time.monotonic() - last_msg[0] > idle_timeout:
+                    quit_(f"no message for {idle_timeout:.0f} s")
+        live.undeclare()
+        token.undeclare()
+        from protocol import zenoh_bus
+
+        if zenoh_bus.TRACE is not None:  # a developer's switch, see zenoh_bus
+            import json as _json
+            with open(f"{os.environ['ASTC_TRACE']}.{robot}", "w") as f:
+                _json.dump(zenoh_bus.TRACE, f)
+        return 0
+    finally:
+        if bus is not None:
+            bus.close()
+        session.close()
+
+
+def agent_main(connect: list[str], run: str, robot: int, config_file: str | None = None,
+               lease_ms: int | None = None) -> int:
+    """Process entry point (also the target of spawned agent processes)."""
+    try:
+        coro = run_agent(connect=connect, run=run, robot=robot,
+                         config_file=Path(config_file) if config_file else None,
+                         lease_ms=lease_ms)
+        prof = os.environ.get("ASTC_CPROFILE")
+        if prof:  # a developer's switch: profile this agent process
+            import cProfile
+
+            pr = cProfile.Profile()
+            try:
+                return pr.runcall(asyncio.run, coro)
+            finally:
+                pr.dump_stats(f"{prof}.{robot}")
+        return asyncio.run(coro)
+    except AgentExit as e:
+        print(f"astc-swarm agent {robot}: {e}", file=sys.stderr)
+        return 2
+    except zenoh.ZError as e:
+        print(f"astc-swarm agent {robot}: zenoh: {e}", file=sys.stderr)
+        return 2

@@ -1,0 +1,336 @@
+"""The Zenoh coordinator: one process per robot, auctioning over Zenoh.
+
+It opens the hub (by default a Python Zenoh router on a free loopback port,
+no multicast), serves the run's map and config, spawns the agent processes,
+watches their liveliness tokens, shows progress, collects every robot's tree
+and path and tells the agents to leave.  Whatever happens, it returns within
+bounded time and leaves no agent process behind.
+"""
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import secrets
+import signal
+import socket
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import zenoh
+
+from protocol.codec import Limits
+from protocol.keys import Keys
+from protocol.messages import ALL, COORD, Batch, Begin, Done, Exit, Hello, Report
+from protocol.runspec import RunSpec, encode_spec
+from protocol.zenoh_bus import ZenohBus, zenoh_config
+from stc.graph import build_graph
+from stc.grid import GridMap
+from stc.metrics import reachable_cells
+from stc.roots import assign_roots
+
+from .plan import PlanResult, RunConfig, build_plan, default_max_iter
+
+
+class SwarmError(RuntimeError):
+    """The swarm could not finish; the message names the robot(s) at fault."""
+
+
+@dataclass
+class SwarmOptions:
+    connect: list[str] | None = None    # an external Zenoh router
+    listen: list[str] | None = None     # where our own hub listens
+    zenoh_config: Path | None = None
+    spawn: bool = True                  # start the agents here (else they come by hand)
+    run_id: str | None = None
+    lease_ms: int | None = None
+    ready_timeout: float | None = None  # default: 20 s + 0.25 s per robot
+    stall_timeout: float = 60.0         # no progress at all for this long: give up
+    report_timeout: float = 30.0
+    progress: bool = False
+
+
+@dataclass
+class _State:
+    n: int
+    hello: dict[int, int] = field(default_factory=dict)   # robot -> pid
+    alive: set[int] = field(default_factory=set)
+    reports: dict[int, Report] = field(default_factory=dict)
+    auctions: int = 0
+    assigned: int = 0
+    done: bool = False
+    t_done: float | None = None
+    last_progress: float = field(default_factory=time.monotonic)
+    event: asyncio.Event = field(default_factory=asyncio.Event)
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class AgentProcesses:
+    """Local agent processes, forked by ``agents.launcher`` (which has the
+    agent code imported once, so a robot starts in milliseconds)."""
+
+    def __init__(self):
+        self.proc: asyncio.subprocess.Process | None = None
+        self.pids: dict[int, int] = {}
+        self.exits: dict[int, int] = {}
+        self._reader: asyncio.Task | None = None
+        self._stopped = asyncio.Event()
+
+    async def start(self, robots, connect, run, config_file, lease_ms) -> None:
+        self.proc = await asyncio.create_subprocess_exec(
+            sys.executable, "-m", "agents.launcher", stdin=asyncio.subprocess.PIPE,
+            stdout=asyncio.subprocess.PIPE, cwd=_ROOT)
+        self._reader = asyncio.create_task(self._read())
+        lines = [json.dumps({"op": "spawn", "robot": r, "connect": list(connect), "run": run,
+                             "config": str(config_file) if config_file else None,
+                             "lease_ms": lease_ms}) for r in robots]
+        self.proc.stdin.write(("\n".join(lines) + "\n").encode())
+        await self.proc.stdin.drain()
+
+    async def _read(self) -> None:
+        assert self.proc is not None
+        while True:
+            line = await self.proc.stdout.readline()
+            if not line:
+                break
+            msg = json.loads(line)
+            if "pid" in msg:
+                self.pids[msg["robot"]] = msg["pid"]
+            elif "exit" in msg:
+                self.exits[msg["robot"]] = msg["exit"]
+            elif msg.get("stopped"):
+                self._stopped.set()
+        self._stopped.set()
+
+    def dead(self) -> list[int]:
+        return [r for r, code in self.exits.items() if code != 0]
+
+    def kill(self, robot: int, sig: int = signal.SIGKILL) -> None:
+        """Fault injection: signal one robot's process."""
+        os.kill(self.pids[robot], sig)
+
+    async def stop(self, grace: float = 5.0) -> list[int]:
+        """Let the agents leave, then terminate and kill what is left.
+        Returns the robots whose process had to be stopped."""
+        if self.proc is None:
+            return []
+        forced = []
+        try:
+            if self.proc.returncode is None:
+                self.proc.stdin.write((json.dumps({"op": "stop", "grace": grace}) + "\n").encode())
+                await self.proc.stdin.drain()
+                await asyncio.wait_for(self._stopped.wait(), grace + 5.0)
+        except (asyncio.TimeoutError, ConnectionError, BrokenPipeError):
+            pass
+        finally:
+            for r, pid in self.pids.items():
+                if r in self.exits:
+                    continue
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                    forced.append(r)
+                except ProcessLookupError:
+                    pass
+            if self.proc.returncode is None:
+                try:
+                    self.proc.kill()
+                except ProcessLookupError:
+                    pass
+            await self.proc.wait()
+            if self._reader is not None:
+                self._reader.cancel()
+        return forced
+
+
+_ROOT = str(Path(__file__).resolve().parent.parent)
+
+
+async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunConfig,
+                          opts: SwarmOptions) -> PlanResult:
+    t0 = time.perf_counter()
+    g = build_graph(gm.free)
+    roots = assign_roots(g, starts)  # validates the starts before anything is spawned
+    n = len(starts)
+    max_iter = cfg.max_iter if cfg.max_iter is not None else default_max_iter(
+        int(reachable_cells(gm.free, starts).sum()))
+    run = opts.run_id or f"{os.getpid()}-{secrets.token_hex(3)}"
+    keys = Keys(run)
+    spec = RunSpec(run=run, map_name=gm.name, grid=tuple(gm.grid_strings()), starts=tuple(starts),
+                   auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch,
+                   resolution_m=gm.resolution_m, origin_m=gm.origin_m)
+    spec_bytes = encode_spec(spec)
+
+    if opts.connect:
+        conf = zenoh_config(mode="client", connect=opts.connect, config_file=opts.zenoh_config,
+                            lease_ms=opts.lease_ms)
+        agent_endpoints = list(opts.connect)
+    else:
+        listen = opts.listen or [f"tcp/127.0.0.1:{free_port()}"]
+        conf = zenoh_config(mode="router", listen=listen, config_file=opts.zenoh_config)
+        agent_endpoints = [ep.replace("0.0.0.0", "127.0.0.1").replace("[::]", "127.0.0.1")
+                           for ep in listen]
+    loop = asyncio.get_running_loop()
+    st = _State(n)
+    procs = AgentProcesses() if opts.spawn else None
+    session = await asyncio.to_thread(zenoh.open, conf)
+    bus = None
+    try:
+        def on_query(query: zenoh.Query) -> None:
+            query.reply(keys.config, spec_bytes)  # immutable bytes: safe off the loop
+
+        queryable = session.declare_queryable(keys.config, on_query)
+        token = session.liveliness().declare_token(keys.coord_alive)
+
+        def on_alive(sample: zenoh.Sample) -> None:
+            r = keys.robot_of_alive(str(sample.key_expr))
+            if r is None:
+                return
+            put = sample.kind == zenoh.SampleKind.PUT
+            try:
+                loop.call_soon_threadsafe(_alive_changed, st, r, put)
+            except RuntimeError:
+                pass  # loop closed: shutting down
+
+        live = session.liveliness().declare_subscriber(keys.alive_any, on_alive, history=True)
+        bus = ZenohBus(session, keys, Limits(n, g.size), loop)
+        bus.attach(COORD, lambda sender, msg: _on_message(st, sender, msg))
+
+        if procs is not None:
+            await procs.start(range(n), agent_endpoints, run, opts.zenoh_config, opts.lease_ms)
+        progress = _Progress(opts.progress, n, g.size - n, max_iter)
+        try:
+            ready_timeout = opts.ready_timeout or 20.0 + 0.25 * n
+            await _wait(st, lambda: len(st.hello) == n, ready_timeout, procs,
+                        lambda: _missing("never said hello", set(range(n)) - set(st.hello)),
+                        progress)
+            t_ready = time.perf_counter()
+            bus.send(COORD, ALL, Begin(tuple(range(n))))
+            st.last_progress = time.monotonic()
+            await _wait(st, lambda: len(st.reports) == n, None, procs,
+                        lambda: _stalled(st), progress, stall=opts.stall_timeout,
+                        report_timeout=opts.report_timeout)
+        finally:
+            progress.close()
+            bus.send(COORD, ALL, Exit("plan collected"))
+        runtime = time.perf_counter() - t0
+        phases = {"ready_s": round(t_ready - t0, 3), "auction_s": round(st.t_done - t_ready, 3)
+                  if st.t_done else None, "total_s": round(runtime, 3)}
+        messages = bus.sent + sum(r.sent for r in st.reports.values())
+        res = build_plan(gm, g, starts, st.reports, [True] * n,
+                         RunConfig(cfg.auctioneer, cfg.max_iter, cfg.seed, "zenoh", cfg.batch),
+                         max_iter, auctions=st.auctions, messages=messages, runtime_s=runtime)
+        res.stats = {"run": run, "rejected": bus.rejected + sum(r.rejected for r in st.reports.values()),
+                     "pids": dict(st.hello), "phases": phases}
+        return res
+    finally:
+        if procs is not None:
+            await procs.stop()
+        if bus is not None:
+            bus.close()
+        session.close()
+
+
+def _alive_changed(st: _State, robot: int, up: bool) -> None:
+    (st.alive.add if up else st.alive.discard)(robot)
+    st.event.set()
+
+
+def _on_message(st: _State, sender: int, msg: object) -> None:
+    if isinstance(msg, Hello):
+        st.hello.setdefault(msg.robot, msg.pid)
+    elif isinstance(msg, Report):
+        st.reports.setdefault(msg.robot, msg)
+        st.last_progress = time.monotonic()
+    elif isinstance(msg, Batch):
+        if msg.awards and msg.awards[-1].k > st.auctions:
+            st.assigned += sum(1 for a in msg.awards if a.k > st.auctions and a.loser < 0)
+            st.auctions = msg.awards[-1].k
+            st.last_progress = time.monotonic()
+    elif isinstance(msg, Done):
+        fresh = [a for a in msg.tail if a.k > st.auctions]
+        st.assigned += sum(1 for a in fresh if a.loser < 0)
+        st.auctions = max(st.auctions, msg.k)
+        st.done = True
+        st.t_done = time.perf_counter()
+        st.last_progress = time.monotonic()
+    st.event.set()
+
+
+def _missing(what: str, robots: set[int]) -> str:
+    ids = sorted(robots)
+    shown = ", ".join(map(str, ids[:10])) + (" ..." if len(ids) > 10 else "")
+    return f"robot{'s' if len(ids) > 1 else ''} {shown} {what}"
+
+
+def _stalled(st: _State) -> str:
+    if st.done:
+        return _missing("never reported", set(range(st.n)) - set(st.reports))
+    lost = set(st.hello) - st.alive
+    if lost:
+        return _missing("lost (liveliness token gone)", lost)
+    return f"no progress after auction {st.auctions} (a robot stopped answering)"
+
+
+async def _wait(st: _State, cond, timeout, procs, explain, progress, *, stall=None,
+                report_timeout=None) -> None:
+    start = time.monotonic()
+    done_at = None
+    while not cond():
+        st.event.clear()
+        progress.update(st)
+        try:
+            await asyncio.wait_for(st.event.wait(), 0.25)
+        except asyncio.TimeoutError:
+            pass
+        now = time.monotonic()
+        if procs is not None:
+            dead = [r for r in procs.dead() if r not in st.reports]
+            if dead:
+                raise SwarmError(_missing("exited early", set(dead)))
+        if timeout is not None and now - start > timeout:
+            raise SwarmError(explain())
+        if stall is not None and now - st.last_progress > stall:
+            raise SwarmError(explain())
+        if st.done and report_timeout is not None:
+            done_at = done_at or now
+            if now - done_at > report_timeout:
+                raise SwarmError(explain())
+    progress.update(st)
+
+
+class _Progress:
+    """A rich progress display: auctions, vertices assigned, agents."""
+
+    def __init__(self, enabled: bool, n: int, to_assign: int, max_iter: int):
+        self.p = None
+        if not enabled:
+            return
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.p = Progress(TextColumn("{task.description:<22}"), BarColumn(),
+                          TextColumn("{task.completed:>6.0f}/{task.total:<6.0f}"),
+                          TimeElapsedColumn(), transient=True)
+        self.ready = self.p.add_task("agents ready", total=n)
+        self.assign = self.p.add_task("vertices assigned", total=max(1, to_assign))
+        self.auct = self.p.add_task("auctions (of maxIter)", total=max(1, max_iter))
+        self.rep = self.p.add_task("agents asleep+reported", total=n)
+        self.p.start()
+
+    def update(self, st: _State) -> None:
+        if self.p is None:
+            return
+        self.p.update(self.ready, completed=len(st.hello))
+        self.p.update(self.assign, completed=st.assigned)
+        self.p.update(self.auct, completed=min(st.auctions, self.p.tasks[self.auct].total))
+        self.p.update(self.rep, completed=len(st.reports))
+
+    def close(self) -> None:
+        if self.p is not None:
+            self.p.stop()

@@ -1,0 +1,57 @@
+"""What the coordinator serves each agent: the map and the run's config.
+
+Agents fetch it from the ``config`` queryable, so an agent started by hand on
+another machine needs only the endpoint, the run id and its robot id.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import msgpack
+
+from .codec import DecodeError
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    run: str
+    map_name: str
+    grid: tuple[str, ...]                 # '.' free, '#' blocked
+    starts: tuple[tuple[int, int], ...]
+    auctioneer: str
+    max_iter: int
+    batch: int
+    resolution_m: float | None = None
+    origin_m: tuple[float, float] | None = None
+
+    @property
+    def robots(self) -> int:
+        return len(self.starts)
+
+
+def encode_spec(s: RunSpec) -> bytes:
+    return msgpack.packb({
+        "run": s.run, "map_name": s.map_name, "grid": list(s.grid),
+        "starts": [list(x) for x in s.starts], "auctioneer": s.auctioneer,
+        "max_iter": s.max_iter, "batch": s.batch, "resolution_m": s.resolution_m,
+        "origin_m": list(s.origin_m) if s.origin_m is not None else None,
+    })
+
+
+def decode_spec(raw: bytes) -> RunSpec:
+    try:
+        d = msgpack.unpackb(raw, raw=False)
+        grid = tuple(str(r) for r in d["grid"])
+        if not grid or any(len(r) != len(grid[0]) or set(r) - {".", "#"} for r in grid):
+            raise ValueError("bad grid")
+        starts = tuple((int(a), int(b)) for a, b in d["starts"])
+        spec = RunSpec(run=str(d["run"]), map_name=str(d["map_name"]), grid=grid, starts=starts,
+                       auctioneer=str(d["auctioneer"]), max_iter=int(d["max_iter"]),
+                       batch=int(d["batch"]),
+                       resolution_m=None if d["resolution_m"] is None else float(d["resolution_m"]),
+                       origin_m=None if d["origin_m"] is None else tuple(float(v) for v in d["origin_m"]))
+    except Exception as e:
+        raise DecodeError(f"bad run spec: {e}") from None
+    if spec.batch < 1 or spec.max_iter < 0:
+        raise DecodeError("bad run spec: batch or max_iter out of range")
+    return spec

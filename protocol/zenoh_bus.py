@@ -1,0 +1,139 @@
+"""The Zenoh transport: the same two methods as the in-memory bus.
+
+Zenoh calls its subscriber callbacks on its own threads.  A callback only
+copies the payload and hands it to the asyncio loop
+(``loop.call_soon_threadsafe``); decoding, the agent and every Zenoh call
+happen on the loop.  Each robot has an inbox key, so a message wakes only the
+process it is for; ``ALL`` is one key that every process hears.
+"""
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import os
+import time
+from pathlib import Path
+
+import zenoh
+
+from .codec import DecodeError, Limits, decode, encode
+from .keys import Keys
+from .messages import ALL, COORD
+
+log = logging.getLogger(__name__)
+
+# A developer's switch (ASTC_TRACE=PREFIX): log every send and receive with a
+# system-wide monotonic time, one file per process, to study hop latencies.
+TRACE: list | None = [] if os.environ.get("ASTC_TRACE") else None
+
+
+def zenoh_config(*, mode: str, connect: list[str] | None = None, listen: list[str] | None = None,
+                 config_file: Path | None = None, lease_ms: int | None = None,
+                 connect_timeout_ms: int | None = None) -> zenoh.Config:
+    """A Zenoh config with explicit endpoints and no multicast scouting.
+
+    A config file is the base; mode and endpoints given here override it.
+    """
+    c = zenoh.Config.from_file(str(config_file)) if config_file else zenoh.Config()
+    c.insert_json5("mode", json.dumps(mode))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    # A router otherwise waits 0.5 s for scouting answers before opening.
+    c.insert_json5("scouting/delay", "0")
+    if connect:
+        c.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    if listen is not None:
+        c.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    if lease_ms is not None:
+        c.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
+    if connect_timeout_ms is not None:
+        c.insert_json5("connect/timeout_ms", str(int(connect_timeout_ms)))
+    return c
+
+
+class ZenohBus:
+    """One process's attachment to the bus (a robot or the coordinator)."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys, limits: Limits,
+                 loop: asyncio.AbstractEventLoop):
+        self.session = session
+        self.keys = keys
+        self.limits = limits
+        self.loop = loop
+        self.sent = 0
+        self.rejected = 0
+        self.reasons: dict[str, int] = {}
+        self._pubs: dict[int, zenoh.Publisher] = {}
+        self._subs: list = []
+        self._endpoint: int | None = None
+        self._deliver = None
+
+    # -- receiving ----------------------------------------------------------
+    def attach(self, endpoint: int, deliver) -> None:
+        self._endpoint = endpoint
+        self._deliver = deliver
+        own = self.keys.coord if endpoint == COORD else self.keys.inbox(endpoint)
+        for key in (own, self.keys.all):
+            self._subs.append(self.session.declare_subscriber(key, self._callback))
+
+    def _callback(self, sample: zenoh.Sample) -> None:
+        # Zenoh's thread: copy and hand over, nothing else.
+        raw = sample.payload.to_bytes()
+        if TRACE is not None:
+            TRACE.append((time.monotonic(), "cb", len(raw)))
+        try:
+            self.loop.call_soon_threadsafe(self._on_raw, raw)
+        except RuntimeError:
+            pass  # the loop is closed: we are shutting down
+
+    def _on_raw(self, raw: bytes) -> None:
+        try:
+            sender, _epoch, msg = decode(raw, self.limits)
+            if TRACE is not None:
+                TRACE.append((time.monotonic(), "recv", type(msg).__name__, getattr(msg, "k", -1), sender))
+        except DecodeError as e:
+            self.reject(str(e))
+            return
+        if sender == self._endpoint:
+            return  # our own broadcast
+        try:
+            self._deliver(sender, msg)
+        except Exception:  # an agent bug must not kill the process silently
+            log.exception("error handling %s from %s", type(msg).__name__, sender)
+            self.reject("handler error")
+
+    def reject(self, reason: str) -> None:
+        self.rejected += 1
+        key = reason if reason in self.reasons or len(self.reasons) < 16 else "other"
+        self.reasons[key] = self.reasons.get(key, 0) + 1
+
+    # -- sending ------------------------------------------------------------
+    def _publisher(self, dest: int) -> zenoh.Publisher:
+        pub = self._pubs.get(dest)
+        if pub is None:
+            key = (self.keys.all if dest == ALL else self.keys.coord if dest == COORD
+                   else self.keys.inbox(dest))
+            pub = self.session.declare_publisher(
+                key, congestion_control=zenoh.CongestionControl.BLOCK, express=True)
+            self._pubs[dest] = pub
+        return pub
+
+    def send(self, src: int, dest: int, msg: object) -> None:
+        if TRACE is not None:
+            TRACE.append((time.monotonic(), "send", type(msg).__name__, getattr(msg, "k", -1), dest))
+        self._publisher(dest).put(encode(msg, src))
+        self.sent += 1
+
+    def close(self) -> None:
+        for s in self._subs:
+            try:
+                s.undeclare()
+            except Exception:
+                pass
+        self._subs.clear()
+        for p in self._pubs.values():
+            try:
+                p.undeclare()
+            except Exception:
+                pass
+        self._pubs.clear()
