@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 from protocol.messages import (ALL, COORD, Announce, Award, Batch, Begin, Bid, Done, Report,
                                Turn)
 from stc.graph import StcGraph
-from stc.roots import Root, lead_in_walk
-from stc.trajectory import coverage_path, meets, reversed_tour
+from stc.roots import Root
+from stc.trajectory import coverage_path
 from stc.tree import GraphTables, Removal, SpanningTree
 
 from .auctioneer import PsuCache, choose_rule1, choose_rule2, rule1_candidates
@@ -321,16 +321,9 @@ class Agent:
 
     def _finish(self, out: Out) -> None:
         root = self.cfg.roots[self.me]
+        # A lead-in that would meet another robot is re-timed by the
+        # coordinator, which sees every path (stc.roots.retime_lead_ins).
         path = coverage_path(self.g, self.tree.mask, root.vertex, root.entry, list(root.lead_in))
-        # A robot walking in from a shared start mega cell crosses other
-        # robots' cells for a few steps; walk the closed tour the other way
-        # round when that keeps clear of it.
-        walks = [lead_in_walk(r) for j, r in enumerate(self.cfg.roots)
-                 if j != self.me and r.lead_in]
-        if any(meets(path, w, len(w) - 1) for w in walks):
-            other = reversed_tour(path, len(root.lead_in))
-            if not any(meets(other, w, len(w) - 1) for w in walks):
-                path = other
         self.report = Report(self.me, self.tree.cost, tuple(self.tree.edges()),
                              tuple(sorted(self.tree.mask)), tuple(path))
         self.done = True

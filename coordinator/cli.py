@@ -14,7 +14,9 @@ class _Parser(argparse.ArgumentParser):
     """argparse, but a usage error is one line and exit code 2."""
 
     def error(self, message: str):  # type: ignore[override]
-        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        sub = self.prog.split(" ", 1)[1] if " " in self.prog else ""
+        where = f" ({sub})" if sub else ""
+        print(f"astc-swarm: error: {message}{where}", file=sys.stderr)
         raise SystemExit(EXIT_BAD_INPUT)
 
 

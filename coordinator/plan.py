@@ -10,6 +10,7 @@ from protocol.messages import Report
 from stc.graph import StcGraph
 from stc.grid import GridMap
 from stc.metrics import compute_metrics, free_pockets, reachable_cells
+from stc.roots import assign_roots, retime_lead_ins
 
 FORMAT = "astc-plan/1"
 
@@ -38,13 +39,17 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
                alive: list[bool], cfg: RunConfig, max_iter: int, *, auctions: int, messages: int,
                runtime_s: float) -> PlanResult:
     reach = reachable_cells(gm.free, [s for s, a in zip(starts, alive) if a])
+    live = [alive[i] and reports.get(i) is not None for i in range(len(starts))]
+    walked = retime_lead_ins(gm.free, assign_roots(g, starts),
+                             [[tuple(x) for x in reports[i].path] if live[i] else []
+                              for i in range(len(starts))])
     robots = []
     paths, est = [], []
     for i, s in enumerate(starts):
         rep = reports.get(i)
-        if alive[i] and rep is not None:
+        if live[i]:
             tree = [[g.name(a), g.name(b)] for a, b in rep.edges]
-            path = [[int(r), int(c)] for r, c in rep.path]
+            path = [[int(r), int(c)] for r, c in walked[i]]
             paths.append([tuple(x) for x in path])
             est.append(float(rep.cost))
             robots.append({"id": i, "start": [int(s[0]), int(s[1])], "alive": True, "tree": tree,

@@ -39,6 +39,17 @@ def _grid(plan: dict) -> np.ndarray:
 
 
 def check_plan(plan: dict, max_problems: int = 20) -> CheckResult:
+    """Check a plan; a malformed plan is a failed check, never an exception."""
+    try:
+        return _check(plan, max_problems)
+    except (KeyError, IndexError, TypeError, ValueError, AttributeError) as e:
+        res = CheckResult()
+        what = f"missing field {e}" if isinstance(e, KeyError) else str(e)
+        res.problems.append(f"malformed plan: {type(e).__name__}: {what}"[:200])
+        return res
+
+
+def _check(plan: dict, max_problems: int) -> CheckResult:
     res = CheckResult()
     bad = res.problems
 

@@ -9,9 +9,8 @@ first: its path begins with that short lead-in through the other robot's
 cells, never through another robot's start cell where the map allows.  Usually
 the lead-in is a single step across the mega cell's border, which cannot
 collide: the other robot never steps into the newcomer's vertex and the
-newcomer leaves its start cell at once.  For longer lead-ins the robots whose
-cells it crosses pick the direction of their closed tour that keeps clear of
-it (``stc.trajectory.meets``).
+newcomer leaves its start cell at once.  Once every path is known, a lead-in
+that would meet another robot is re-timed (``retime_lead_ins``).
 """
 from __future__ import annotations
 
@@ -29,11 +28,6 @@ class Root:
     vertex: int                 # the tree's root vertex
     entry: Cell                 # the first cell of the tour (in ``vertex``)
     lead_in: tuple[Cell, ...]   # cells walked before ``entry``, from the start cell
-
-
-def lead_in_walk(root: Root) -> list[Cell]:
-    """The cells a relocated robot occupies before its tour: lead-in, then entry."""
-    return list(root.lead_in) + [root.entry]
 
 
 def assign_roots(g: StcGraph, starts: list[Cell]) -> list[Root]:
@@ -79,26 +73,30 @@ def _share(g: StcGraph, ids: list[int], starts: list[Cell], taken: dict[int, int
     """Who keeps a shared start vertex, and where the others go.
 
     Best: an owner that lets every other robot step straight out of the mega
-    cell.  Next: one that lets them walk out without crossing a start cell.
-    Else the lowest id keeps it and the others walk out as the map allows.
+    cell.  Next: one that lets them walk out without crossing a start cell,
+    then without crossing the owner's (which it leaves at step 1, possibly
+    towards them).  Else the lowest id keeps it and the others walk out as the
+    map allows.
     """
     for owner in ids:
         exits = _one_step_exits(g, [i for i in ids if i != owner], starts, taken, start_cells)
         if exits is not None:
             return owner, exits
-    for owner in ids:
-        got: dict[int, Root] = {}
-        used = dict(taken)
-        for i in ids:
-            if i == owner:
-                continue
-            root = _relocate(g, starts[i], used, start_cells - {starts[i]})
-            if root is None:
-                break
-            got[i] = root
-            used[root.vertex] = i
-        else:
-            return owner, got
+    for avoid_all in (True, False):
+        for owner in ids:
+            got: dict[int, Root] = {}
+            used = dict(taken)
+            for i in ids:
+                if i == owner:
+                    continue
+                avoid = start_cells - {starts[i]} if avoid_all else {starts[owner]}
+                root = _relocate(g, starts[i], used, avoid)
+                if root is None:
+                    break
+                got[i] = root
+                used[root.vertex] = i
+            else:
+                return owner, got
     return ids[0], {}
 
 
@@ -143,4 +141,115 @@ def _relocate(g: StcGraph, s: Cell, taken: dict[int, int], avoid: set[Cell]) -> 
                     and y not in parent and y not in avoid):
                 parent[y] = x
                 q.append(y)
+    return None
+
+
+# -- after planning: lead-ins that keep clear of the other robots -------------
+
+def retime_lead_ins(free, roots: list[Root], paths: list[list[Cell]],
+                    max_states: int = 200_000) -> list[list[Cell]]:
+    """Paths in which no robot that walks in from another robot's mega cell
+    meets anyone on the way.
+
+    Each robot's tour stays in its own vertices, so only lead-ins can meet
+    other robots.  A lead-in that does is searched again in space and time
+    (breadth-first over (cell, step), stepping back and forth where it must
+    let another robot pass), to the first cell of the robot's own area from
+    which its closed tour can start.  Raises InputError when no such way
+    exists (e.g. two robots whose only way out is the same cell at step 1).
+    """
+    out = [list(p) for p in paths]
+    moved = [i for i, r in enumerate(roots) if r.lead_in and out[i]]
+    settled = [i for i in range(len(roots)) if i not in moved and out[i]]
+    for i in moved:
+        occ = _Occupancy([out[j] for j in settled], settled)
+        if occ.meets(out[i]) is None:
+            settled.append(i)
+            continue
+        new = _search(free, out[i], len(roots[i].lead_in), occ, max_states)
+        if new is None:
+            t, x, j = occ.meets(out[i])
+            raise InputError(
+                f"robots {i} and {j} start in one mega cell and robot {i} cannot walk out "
+                f"without meeting robot {j} (step {t} at [{x[0]}, {x[1]}]); move one start")
+        out[i] = new
+        settled.append(i)
+    return out
+
+
+class _Occupancy:
+    def __init__(self, paths: list[list[Cell]], ids: list[int]):
+        self.paths = dict(zip(ids, paths))
+        self.at: list[dict[Cell, int]] = []
+        self.parked: dict[Cell, tuple[int, int]] = {}
+        for j, p in self.paths.items():
+            for t, x in enumerate(p):
+                while len(self.at) <= t:
+                    self.at.append({})
+                self.at[t][x] = j
+            self.parked[p[-1]] = (len(p) - 1, j)
+
+    def who(self, t: int, x: Cell) -> int | None:
+        if t < len(self.at):
+            j = self.at[t].get(x)
+            if j is not None:
+                return j
+        park = self.parked.get(x)
+        if park is not None and t > park[0]:
+            return park[1]
+        return None
+
+    def swaps(self, t: int, a: Cell, b: Cell) -> int | None:
+        """Someone moving b -> a while we move a -> b at step t."""
+        if t - 1 < len(self.at):
+            j = self.at[t - 1].get(b)
+            if j is not None:
+                p = self.paths[j]
+                if t < len(p) and p[t] == a:
+                    return j
+        return None
+
+    def meets(self, path: list[Cell]) -> tuple[int, Cell, int] | None:
+        for t, x in enumerate(path):
+            j = self.who(t, x)
+            if j is None and t:
+                j = self.swaps(t, path[t - 1], x)
+            if j is not None:
+                return t, x, j
+        return None
+
+
+def _search(free, path: list[Cell], lead: int, occ: _Occupancy, max_states: int):
+    tour = path[lead:]
+    first = {}
+    for k, x in enumerate(tour):
+        first.setdefault(x, k)
+    rows, cols = free.shape
+    start = path[0]
+    parent: dict[tuple[Cell, int], tuple[Cell, int] | None] = {(start, 0): None}
+    frontier = [(start, 0)]
+    while frontier and len(parent) < max_states:
+        nxt = []
+        for x, t in frontier:
+            if x in first and t > 0:
+                walk = []
+                s = (x, t)
+                while s is not None:
+                    walk.append(s[0])
+                    s = parent[s]
+                walk.reverse()
+                k = first[x]
+                cand = walk + (tour[k + 1:] + tour[:k] if len(tour) > 1 else [])
+                if occ.meets(cand) is None:
+                    return cand
+            r, c = x
+            for y in ((r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1)):
+                if not (0 <= y[0] < rows and 0 <= y[1] < cols and free[y]):
+                    continue
+                s = (y, t + 1)
+                if s in parent or occ.who(t + 1, y) is not None or occ.swaps(t + 1, x, y) is not None:
+                    continue
+                parent[s] = (x, t)
+                nxt.append(s)
+        frontier = nxt
     return None

@@ -132,21 +132,4 @@ def coverage_path(g: StcGraph, mask: dict[int, int], start_vertex: int, start_ce
     return path
 
 
-def reversed_tour(path: list[Cell], lead: int = 0) -> list[Cell]:
-    """The same closed tour walked the other way round (after ``lead`` lead-in cells)."""
-    head, tour = path[:lead], path[lead:]
-    return head + tour[:1] + tour[:0:-1]
-
-
-def meets(path: list[Cell], other: list[Cell], until: int) -> bool:
-    """Do two robots on these paths share a cell, or swap cells, at a step <= until?"""
-    n = min(len(path), len(other), until + 1)
-    for t in range(n):
-        if path[t] == other[t]:
-            return True
-        if t and path[t] == other[t - 1] and path[t - 1] == other[t]:
-            return True
-    return False
-
-
-__all__ = ["coverage_path", "tour_cycle", "reversed_tour", "meets"]
+__all__ = ["coverage_path", "tour_cycle"]

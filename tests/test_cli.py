@@ -293,10 +293,7 @@ def test_bad_option_value(capsys, argv, needles):
     assert_bad_input(rc, out, err, *needles, prefix="astc-swarm")
 
 
-# ... but with the subcommand's prog in front, not the common "astc-swarm: error:" prefix
-@pytest.mark.xfail(strict=True, reason="BUG coordinator/cli.py: option errors of a subcommand "
-                   "print 'astc-swarm run: error: ...' (the subparser's prog), not the "
-                   "'astc-swarm: error:' prefix of every other bad input")
+# ... with the common "astc-swarm: error:" prefix, naming the subcommand after
 @pytest.mark.parametrize("argv,needles", ARGPARSE_BAD[:1] + ARGPARSE_BAD[2:3])
 def test_bad_option_value_has_common_prefix(capsys, argv, needles):
     rc, out, err = cli(argv, capsys)
@@ -352,9 +349,6 @@ def _text_metric(plan):
     plan["metrics"]["makespan"] = "two"
 
 
-@pytest.mark.xfail(strict=True, reason="BUG stc/checker.py check_plan: a plan.json that is valid "
-                   "JSON but malformed (robot without 'start', a non-integer cell, a non-numeric "
-                   "metric) raises KeyError/ValueError, so `astc-swarm check` dies with a traceback")
 @pytest.mark.parametrize("spoil", [_no_start, _text_cell, _text_metric])
 def test_check_malformed_plan_reports_not_crashes(tmp_path, capsys, spoil):
     plan = _tiny_plan()

@@ -91,7 +91,9 @@ def plan_or_skip(free: np.ndarray, starts: list[Cell], policy: str):
     try:
         return plan_in_process(GridMap(name="hyp", free=free), starts, RunConfig(auctioneer=policy))
     except InputError as e:
-        if any(s in str(e) for s in TOO_MANY):
+        # too many robots, or robots sharing a mega cell with no way out that
+        # keeps clear of each other (see the tests of refusals below)
+        if any(s in str(e) for s in TOO_MANY) or "cannot walk out" in str(e):
             assume(False)
         raise
 
@@ -147,16 +149,8 @@ def tree_of(g, rob: dict) -> tuple[set[int], list[tuple[int, int]]]:
     return verts, edges
 
 
-COLLISION_WORDS = (" are both in ", " swap ", " is parked since ")
-
-
-def assert_plan_properties(free: np.ndarray, starts: list[Cell], res,
-                           allow_collisions: bool = False) -> dict:
-    """Everything that must hold of any plan; returns facts for further checks.
-
-    ``allow_collisions``: robot-robot conflicts reported by the checker are
-    tolerated (and nothing else is); used only where two robots start in one
-    mega cell, whose known conflicts are pinned by the xfail tests below."""
+def assert_plan_properties(free: np.ndarray, starts: list[Cell], res) -> dict:
+    """Everything that must hold of any plan; returns facts for further checks."""
     plan = res.plan
     rows, cols = free.shape
     robots = plan["robots"]
@@ -165,10 +159,7 @@ def assert_plan_properties(free: np.ndarray, starts: list[Cell], res,
 
     # the checker passes, and its metrics agree with the planner's
     chk = check_plan(plan)
-    problems = chk.problems
-    if allow_collisions:
-        problems = [p for p in problems if not any(w in p for w in COLLISION_WORDS)]
-    assert not problems, chk.problems
+    assert chk.ok, chk.problems
     for key in METRIC_KEYS:
         assert abs(chk.metrics[key] - plan["metrics"][key]) <= 1e-6, key
 
@@ -234,10 +225,14 @@ def assert_plan_properties(free: np.ndarray, starts: list[Cell], res,
             assert start_vertices[holder] == sv, \
                 f"robot {i}'s start vertex belongs to robot {holder}, who did not start there"
             assert lead > 0
-        # the planner's root agrees: the lead-in is its walk, the tour starts at its entry
+        # the planner's root agrees: its lead-in is the walk, its tour starts at the
+        # entry; unless that walk would meet another robot, when it is re-timed
+        # (then it still starts at the start and ends next to the robot's own cells)
         assert roots[i].vertex in mine
-        assert path[:lead] == list(roots[i].lead_in)
-        assert path[lead] == roots[i].entry
+        if path[:lead] != list(roots[i].lead_in):
+            assert roots[i].lead_in and path[0] == starts[i]
+        else:
+            assert path[lead] == roots[i].entry
         # after the lead-in the robot covers exactly the cells of its own vertices
         own = {x for v in mine for x in g.unit_cells(v)}
         assert set(path[lead:]) == own
@@ -309,7 +304,7 @@ def test_two_robots_in_one_mega_cell(data, policy):
     rest = data.draw(st.lists(st.sampled_from(cells), max_size=4, unique=True))
     starts = data.draw(st.permutations(pair + [x for x in rest if x not in pair]))
     res = plan_or_skip(free, starts, policy)
-    facts = assert_plan_properties(free, starts, res, allow_collisions=True)
+    facts = assert_plan_properties(free, starts, res)
     # of the robots starting in one vertex exactly one keeps it and starts its tour at once
     g = facts["g"]
     groups: dict[int, list[int]] = {}
@@ -319,18 +314,14 @@ def test_two_robots_in_one_mega_cell(data, policy):
         assert sum(1 for i in ids if facts["leads"][i] == 0) == 1, (g.name(v), ids)
 
 
-# Two robots in one mega cell: the lead-in of the robot that moves out collides
-# with the robot that keeps the vertex (or walks into a robot already parked).
+# Two robots in one mega cell, where the lead-in of the robot that moves out
+# would meet the robot that keeps the vertex (or walk into a parked robot): the
+# lead-in is re-timed (stc.roots.retime_lead_ins) and the plan is clean.
 SHARED_CONFLICTS = [
-    pytest.param(["#.#", "..."], [(0, 1), (1, 0)], id="2x3-two-robots"),
     pytest.param(["..", "..", "..", "..", ".."], [(0, 0), (1, 0), (0, 1)], id="5x2-free-three-robots"),
-    pytest.param([".#.", ".#.", "..."], [(1, 0), (0, 0), (2, 0)], id="3x3-parked"),
 ]
 
 
-@pytest.mark.xfail(strict=True, reason="BUG (stc/roots.py lead-ins, agents/agent.py tour direction): "
-                   "robots starting in one mega cell get colliding paths; check_plan reports "
-                   "two robots in one cell at one step / a swap / entering a parked robot")
 @pytest.mark.parametrize("policy", POLICIES)
 @pytest.mark.parametrize("rows,starts", SHARED_CONFLICTS)
 def test_shared_mega_cell_starts_do_not_collide(rows, starts, policy):
@@ -338,17 +329,27 @@ def test_shared_mega_cell_starts_do_not_collide(rows, starts, policy):
     res = plan_in_process(GridMap(name="shared", free=free), starts, RunConfig(auctioneer=policy))
     chk = check_plan(res.plan)
     assert chk.ok, chk.problems
+    assert_plan_properties(free, starts, res)
 
 
-def test_shared_mega_cell_conflicts_are_only_collisions():
-    # The xfail above fails for the right reason: everything else about these plans holds.
-    for p in SHARED_CONFLICTS:
-        rows, starts = p.values
-        free = np.array([[ch == "." for ch in r] for r in rows], dtype=bool)
-        for policy in POLICIES:
-            res = plan_in_process(GridMap(name="shared", free=free), starts,
-                                  RunConfig(auctioneer=policy))
-            assert_plan_properties(free, starts, res, allow_collisions=True)
+@pytest.mark.parametrize("policy", POLICIES)
+def test_shared_mega_cell_with_no_way_out_is_refused(policy):
+    # A corridor of 7 cells with three robots at one end: robot 1 must walk out
+    # through robots 0 and 2, whose tours park them in its way.
+    free = np.array([[ch == "." for ch in r] for r in [".#.", ".#.", "..."]], dtype=bool)
+    with pytest.raises(InputError, match="cannot walk out"):
+        plan_in_process(GridMap(name="corridor", free=free), [(1, 0), (0, 0), (2, 0)],
+                        RunConfig(auctioneer=policy))
+    # Both robots' only free neighbour is [1, 1], and a robot must move every
+    # step: at step 1 they would meet there, whatever the plan.
+    rows, starts = ["#.#", "..."], [(0, 1), (1, 0)]
+    free = np.array([[ch == "." for ch in r] for r in rows], dtype=bool)
+    for r, c in starts:
+        nbrs = [(r + dr, c + dc) for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))
+                if 0 <= r + dr < 2 and 0 <= c + dc < 3 and free[r + dr, c + dc]]
+        assert nbrs == [(1, 1)]
+    with pytest.raises(InputError, match="cannot walk out"):
+        plan_in_process(GridMap(name="shared", free=free), starts, RunConfig(auctioneer=policy))
 
 
 @settings(max_examples=40, **SETTINGS)
