@@ -121,19 +121,32 @@ class Agent:
     def _learn(self, awards, out: Out) -> None:
         applied = self.applied
         early = self.early
-        for a in awards:
-            if a.k > applied:
-                early.setdefault(a.k, a)
-        if applied + 1 not in early:
-            return
         me = self.me
         view = self.view
+        log = view.log
+        # The common case: awards in order, right after what I have.
+        for i, a in enumerate(awards):
+            k = a.k
+            if k <= applied:
+                continue
+            if k != applied + 1:
+                for b in awards[i:]:
+                    if b.k > applied:
+                        early.setdefault(b.k, b)
+                break
+            if a.winner == me or a.loser == me:
+                self._apply(a)
+            else:
+                if k > len(log):
+                    view.apply(a)  # not about my tree: only the view changes
+                self.applied = k
+            applied = k
         while applied + 1 in early:
             a = early.pop(applied + 1)
             if a.winner == me or a.loser == me:
                 self._apply(a)
             else:
-                view.apply(a)  # not about my tree: only the view changes
+                view.apply(a)
                 self.applied = a.k
             applied = a.k
         if self.held:
@@ -205,9 +218,9 @@ class Agent:
         Past maxIter only Rule 1 auctions are held, so the plan still covers
         every reachable vertex (the paper sets maxIter large enough for that).
         """
-        cands = rule1_candidates(self.tree, self.view, self.t)
+        cands, keep = rule1_candidates(self.tree, self.view, self.t)
         if cands:
-            return choose_rule1(cands, self.psu, self.view)
+            return choose_rule1(cands, self.psu, self.view, list(self.tree.mask), keep)
         if k >= self.cfg.max_iter:
             return None
         return choose_rule2(self.me, self.tree, self.view, self.t, self.root_vertices,

@@ -15,20 +15,24 @@ class PsuCache:
     """Eq. 10's P_su for the auctioneer's unassigned neighbour vertices.
 
     P_su(i, v) sums the distances from v to every vertex owned by another
-    robot.  Sums are computed once when v becomes a candidate and then moved
-    along with the award log at the agent's own turns, so a turn costs
-    O(candidates x new awards) instead of O(candidates x |G_s|).  They only
-    change at the agent's own turns, from the log, so the values depend on
-    the auction's history alone, never on message timing.
+    robot.  A sum is computed when v becomes a candidate (all assigned
+    vertices, minus the auctioneer's own) and then moved along with the award
+    log at the agent's own turns, so a turn costs O(candidates x new awards).
+    Sums change only at the agent's own turns, from the log, so the values
+    depend on the auction's history alone, never on message timing.
     """
 
     def __init__(self, pos: np.ndarray, me: int):
         self.pos = pos
+        self.zpos = pos[:, 0] + 1j * pos[:, 1]
         self.me = me
         self.seq = 0
         self.vals: dict[int, float] = {}
 
-    def values(self, cands: list[int], view: OwnershipView) -> list[float]:
+    def values(self, cands: list[int], view: OwnershipView, own: list[int],
+               keep=()) -> list[float]:
+        """P_su of ``cands``; sums of ``keep`` (other candidates that may come
+        back) stay cached."""
         me = self.me
         log = view.log
         if self.vals and self.seq < len(log):
@@ -41,66 +45,126 @@ class PsuCache:
                     signs.append(1.0 if after else -1.0)
             if moved:
                 keys = list(self.vals)
-                Y = self.pos[keys]
-                U = self.pos[moved]
-                d = np.sqrt(((Y[:, None, :] - U[None, :, :]) ** 2).sum(axis=2))
+                d = np.abs(self.zpos[keys][:, None] - self.zpos[moved][None, :])
                 delta = d @ np.asarray(signs)
                 for key, dv in zip(keys, delta.tolist()):
                     self.vals[key] += dv
         self.seq = len(log)
         want = set(cands)
+        want.update(keep)
         for key in [k for k in self.vals if k not in want]:
             del self.vals[key]
         new = [c for c in cands if c not in self.vals]
         if new:
-            own = view.owner_np
-            P = self.pos[(own >= 0) & (own != me)]
-            Y = self.pos[new]
-            sums = np.sqrt(((Y[:, None, :] - P[None, :, :]) ** 2).sum(axis=2)).sum(axis=1)
-            for key, s in zip(new, sums.tolist()):
-                self.vals[key] = s
+            # as complex numbers, |a - y| is one vectorised hypot
+            zpos = view.assigned_z[:view.n_assigned]
+            own_z = self.zpos[own]
+            for key in new:
+                y = self.zpos[key]
+                total = np.abs(zpos - y).sum()
+                mine = np.abs(own_z - y).sum()
+                self.vals[key] = float(total - mine)
         return [self.vals[c] for c in cands]
 
 
 def removable(owner: list[int], t: GraphTables, y: int, p: int) -> bool:
     """Rule 2's filter: does the graph on Tr_p minus y stay connected?
 
-    Only y's neighbours in Tr_p can be cut apart, so search from one of them
-    until the others are reached (usually a few steps away, round a corner).
+    Only y's neighbours in Tr_p can be cut apart.  Mostly they are joined
+    round y's eight surrounding vertices, which is checked first.  Otherwise
+    one search grows from each of them, in turns, until all have met (yes)
+    or one group runs out of vertices first (no): the work is bounded by the
+    smaller side of a cut, not by the size of the tree.
     """
     nbr = t.nbr
-    nb = [u for u in nbr[y] if u >= 0 and owner[u] == p]
+    ny = nbr[y]
+    nb = [u for u in ny if u >= 0 and owner[u] == p]
     if len(nb) <= 1:
         return True
-    targets = set(nb[1:])
-    seen = {y, nb[0]}
-    q = deque([nb[0]])
-    while q:
-        x = q.popleft()
-        for u in nbr[x]:
-            if u >= 0 and u not in seen and owner[u] == p:
-                if u in targets:
-                    targets.discard(u)
-                    if not targets:
-                        return True
-                seen.add(u)
-                q.append(u)
-    return False
+    if _joined_round(owner, nbr, ny, p):
+        return True
+    k = len(nb)
+    group = list(range(k))          # union-find over the searches
+
+    def find(i: int) -> int:
+        while group[i] != i:
+            group[i] = group[group[i]]
+            i = group[i]
+        return i
+
+    label = {y: -1}
+    queues = []
+    for i, u in enumerate(nb):
+        label[u] = i
+        queues.append(deque([u]))
+    groups = k
+    while True:
+        for i in range(k):
+            q = queues[i]
+            if not q:
+                g = find(i)
+                if all(not queues[j] for j in range(k) if find(j) == g):
+                    return False  # this side is exhausted and met nobody
+                continue
+            x = q.popleft()
+            for u in nbr[x]:
+                if u < 0 or owner[u] != p:
+                    continue
+                j = label.get(u)
+                if j is None:
+                    label[u] = i
+                    q.append(u)
+                elif j >= 0:
+                    a, b = find(i), find(j)
+                    if a != b:
+                        group[a] = b
+                        groups -= 1
+                        if groups == 1:
+                            return True
 
 
-def rule1_candidates(tree: SpanningTree, view: OwnershipView, t: GraphTables) -> list[int]:
-    """Rule 1: unassigned neighbours, those with unchanged costs (V*_us) first."""
+def _joined_round(owner, nbr, ny, p: int) -> bool:
+    """Are y's neighbours owned by p all on one arc of p's vertices in the ring
+    side, corner, side, ... around y?"""
+    ring = []
+    for d in range(4):
+        s = ny[d]
+        s2 = ny[(d + 1) % 4]
+        c = nbr[s][(d + 1) % 4] if s >= 0 else -1
+        ring.append(s)
+        ring.append(c if c >= 0 and s2 >= 0 and nbr[c][(d + 2) % 4] == s2 else -1)
+    owned = [r >= 0 and owner[r] == p for r in ring]
+    if all(owned):
+        return True
+    start = owned.index(False)
+    arc, sides = 0, set()
+    for i in range(1, 9):
+        j = (start + i) % 8
+        if not owned[j]:
+            arc += 1
+        elif j % 2 == 0:
+            sides.add(arc)
+    return len(sides) <= 1
+
+
+def rule1_candidates(tree: SpanningTree, view: OwnershipView,
+                     t: GraphTables) -> tuple[list[int], list[int]]:
+    """Rule 1: unassigned neighbours, those with unchanged costs (V*_us)
+    first.  Returns the candidates and the other unassigned neighbours."""
     owner = view.owner
     us, uc = [], []
     for y in tree.frontier:
         if owner[y] < 0:
             (uc if t.changed[y] else us).append(y)
-    return sorted(us or uc)
+    if us:
+        return sorted(us), uc
+    return sorted(uc), []
 
 
-def choose_rule1(cands: list[int], psu: PsuCache, view: OwnershipView) -> int:
+def choose_rule1(cands: list[int], psu: PsuCache, view: OwnershipView, own: list[int],
+                 keep=()) -> int:
     """The candidate with maximum P_su (Eq. 10); ties go to the lowest vertex."""
-    vals = psu.values(cands, view)
+    vals = psu.values(cands, view, own, keep)
     best = max(range(len(cands)), key=lambda i: (vals[i], -cands[i]))
     return cands[best]
 
@@ -140,7 +204,7 @@ def choose_rule2(me: int, tree: SpanningTree, view: OwnershipView, t: GraphTable
             order = sorted(range(len(group)), key=lambda i: (dist[i], group[i]))
             group = [group[i] for i in order]
         for y in group:
-            if removable(owner, t, y, owner[y]):
+            if view.removable(y):
                 return y
     return None
 

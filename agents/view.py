@@ -32,8 +32,14 @@ class OwnershipView:
         self.borders: list[dict[int, int]] = [dict() for _ in range(n)]  # robot -> edge count
         self.cost: list[int] = list(root_costs)
         self.log: list[Award] = []
+        # positions (x + iy) of the assigned vertices, in the order assigned
+        # (for Eq. 10's sums: see agents.auctioneer.PsuCache)
+        self.assigned_z = np.empty(n_vertices, dtype=complex)
+        self.n_assigned = 0
         self.unassigned = n_vertices
         self._asleep: list[bool | None] = [None] * n
+        self.version = [0] * n        # bumped whenever a robot's vertex set changes
+        self._cuts: dict[int, tuple[int, set[int]]] = {}
         for robot, v in enumerate(roots):
             self._move(v, -1, robot)
 
@@ -82,10 +88,15 @@ class OwnershipView:
                 _bump(borders, new, o, 1)
         if old >= 0:
             self.members[old].discard(v)
+            self.version[old] += 1
             touched.add(old)
         else:
             self.unassigned -= 1
+            x, y = self.t.g.pos[v]
+            self.assigned_z[self.n_assigned] = complex(x, y)
+            self.n_assigned += 1
         self.members[new].add(v)
+        self.version[new] += 1
         owner[v] = new
         self.owner_np[v] = new
         # Whose sleep could this change?  The two owners, the owners of v's
@@ -95,6 +106,19 @@ class OwnershipView:
             asleep[r] = None
             for b in borders[r]:
                 asleep[b] = None
+
+    def removable(self, y: int) -> bool:
+        """Rule 2's filter: y is not a cut vertex of its owner's vertex set.
+
+        The cut vertices of a robot's set are found once per change of that
+        set (Tarjan's depth-first search), then every query is a lookup.
+        """
+        p = self.owner[y]
+        hit = self._cuts.get(p)
+        if hit is None or hit[0] != self.version[p]:
+            hit = (self.version[p], cut_vertices(self.members[p], self.t.nbr, self.owner, p))
+            self._cuts[p] = hit
+        return y not in hit[1]
 
     # -- sleep without asking ----------------------------------------------
     def forget_sleep(self) -> None:
@@ -118,8 +142,6 @@ class OwnershipView:
         return val
 
     def _surely_asleep(self, j: int, k: int, max_iter: int, alive: list[bool]) -> bool:
-        from .auctioneer import removable
-
         if self.unassigned_pairs[j] > 0:
             return False
         if k >= max_iter:
@@ -139,7 +161,7 @@ class OwnershipView:
                     continue
                 cy = t.cost[y]
                 lb = min(cy[1 << d] for d, u in enumerate(t.nbr[y]) if u >= 0 and owner[u] == j)
-                if cost[p] > mine + lb and removable(owner, t, y, p):
+                if cost[p] > mine + lb and self.removable(y):
                     return False
         return True
 
@@ -151,3 +173,42 @@ def _bump(borders: list[dict[int, int]], a: int, b: int, by: int) -> None:
             borders[x][y] = c
         else:
             del borders[x][y]
+
+
+def cut_vertices(members: set[int], nbr, owner: list[int], p: int) -> set[int]:
+    """Articulation points of the graph G_s induces on ``members`` (all owned
+    by p and connected), by an iterative depth-first search."""
+    if len(members) < 3:
+        return set()
+    root = min(members)
+    disc = {root: 0}
+    low = {root: 0}
+    cuts: set[int] = set()
+    clock = 1
+    root_children = 0
+    stack = [(root, -1, iter(nbr[root]))]
+    while stack:
+        v, parent, it = stack[-1]
+        for u in it:
+            if u < 0 or owner[u] != p:
+                continue
+            if u not in disc:
+                disc[u] = low[u] = clock
+                clock += 1
+                if v == root:
+                    root_children += 1
+                stack.append((u, v, iter(nbr[u])))
+                break
+            if u != parent and disc[u] < low[v]:
+                low[v] = disc[u]
+        else:
+            stack.pop()
+            if stack:
+                w = stack[-1][0]
+                if low[v] < low[w]:
+                    low[w] = low[v]
+                if w != root and low[v] >= disc[w]:
+                    cuts.add(w)
+    if root_children > 1:
+        cuts.add(root)
+    return cuts

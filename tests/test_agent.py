@@ -111,7 +111,7 @@ def test_view_bookkeeping_and_sleep_oracle_are_exact():
             view._asleep[a.me] = None
             if view.surely_asleep(a.me, k, a.cfg.max_iter, a.alive):
                 checked["said"] += 1
-                assert not rule1_candidates(a.tree, view, a.t)
+                assert not rule1_candidates(a.tree, view, a.t)[0]
                 assert choose_rule2(a.me, a.tree, view, a.t, a.root_vertices, g.pos, a.alive) is None
         # recount the bookkeeping
         n = len(agents)

@@ -238,8 +238,10 @@ def assert_plan_properties(free: np.ndarray, starts: list[Cell], res) -> dict:
         assert set(path[lead:]) == own
         leads.append(lead)
 
-    # Lemma 2, with y = boundary cells of the free area (Gabriely and Rimon, 2003)
-    total = sum(len(r["path"]) for r in robots)
+    # Lemma 2, with y = boundary cells of the free area (Gabriely and Rimon, 2003),
+    # over the STC tours: the walk of a robot out of a start mega cell it shares
+    # with another robot is not a tour
+    total = sum(len(r["path"]) - lead for r, lead in zip(robots, leads))
     assert total <= len(reach) + free_boundary_cells(free, reach), total
     return {"g": g, "trees": trees, "leads": leads, "reach": reach, "total": total}
 

@@ -14,21 +14,21 @@ def test_rule1_prefers_unassigned_unchanged_cost_vertices():
     # (0,1) is free; (1,0) has a blocked cell pair (double obstacle): changed cost.
     text = "........ ........ ........ ##...... ........ ........"
     g, t, trees, view, vid = build_state(text, {0: [(0, 0)], 1: [(2, 3)]})
-    cands = rule1_candidates(trees[0], view, t)
+    cands, _ = rule1_candidates(trees[0], view, t)
     assert cands == [vid[(0, 1)]]
     # once (0,1) is taken by someone else, the changed-cost vertex is next
     view._move(vid[(0, 1)], -1, 1)
-    assert rule1_candidates(trees[0], view, t) == [vid[(1, 0)]]
+    assert rule1_candidates(trees[0], view, t)[0] == [vid[(1, 0)]]
 
 
 def test_rule1_picks_the_vertex_farthest_from_the_other_trees():  # Eq. 10
     g, t, trees, view, vid = build_state(FREE6, {0: [(1, 1)], 1: [(1, 3)]})
-    cands = rule1_candidates(trees[0], view, t)
+    cands, _ = rule1_candidates(trees[0], view, t)
     assert set(cands) == {vid[(0, 1)], vid[(1, 0)], vid[(1, 2)], vid[(2, 1)]}
     psu = PsuCache(g.pos, 0)
     # (1,0) is the neighbour farthest from robot 1's tree at (1,3)
-    assert choose_rule1(cands, psu, view) == vid[(1, 0)]
-    vals = dict(zip(cands, psu.values(cands, view)))
+    assert choose_rule1(cands, psu, view, list(trees[0].mask)) == vid[(1, 0)]
+    vals = dict(zip(cands, psu.values(cands, view, list(trees[0].mask))))
     d = lambda a, b: float(np.hypot(*(g.pos[vid[a]] - g.pos[vid[b]])))
     assert abs(vals[vid[(1, 2)]] - d((1, 2), (1, 3))) < 1e-9
 
@@ -37,12 +37,13 @@ def test_psu_cache_follows_the_award_log():
     from protocol.messages import Award
     g, t, trees, view, vid = build_state(FREE6, {0: [(1, 1)], 1: [(1, 3)]})
     psu = PsuCache(g.pos, 0)
-    cands = rule1_candidates(trees[0], view, t)
-    psu.values(cands, view)
+    cands, _ = rule1_candidates(trees[0], view, t)
+    own = list(trees[0].mask)
+    psu.values(cands, view, own)
     # robot 1 wins (0,3); the cached sums must equal fresh ones
     view.apply(Award(1, vid[(0, 3)], 1, 8, -1, 0))
-    got = psu.values(cands, view)
-    fresh = PsuCache(g.pos, 0).values(cands, view)
+    got = psu.values(cands, view, own)
+    fresh = PsuCache(g.pos, 0).values(cands, view, own)
     assert np.allclose(got, fresh, rtol=0, atol=1e-9)
 
 
@@ -126,3 +127,62 @@ def test_bids_follow_algorithm_3():
     # (0,1) links the start to (1,1) but (1,0) is not in the tree, so losing
     # it would strand (1,1): the owner cannot give it up
     assert cut.infinite
+
+
+def test_removable_agrees_with_a_full_connectivity_search():
+    """The quick ring test may only ever answer what a full search would."""
+    from agents.auctioneer import _joined_round
+    from helpers import components
+    from stc.graph import build_graph
+    from stc.tree import GraphTables
+
+    rng = np.random.default_rng(5)
+    quick = 0
+    for trial in range(60):
+        free = rng.random((14, 14)) > 0.15
+        g = build_graph(free)
+        t = GraphTables(g)
+        owner = [int(x) for x in rng.integers(0, 2, size=g.size)]
+        for y in range(g.size):
+            p = owner[y]
+            nb = [u for u in t.nbr[y] if u >= 0 and owner[u] == p]
+            # the truth: p's vertices adjacent to y stay joined without y
+            rest = {v for v in range(g.size) if owner[v] == p and v != y}
+            seen, stack = {nb[0]} if nb else set(), list(nb[:1])
+            while stack:
+                x = stack.pop()
+                for u in t.nbr[x]:
+                    if u >= 0 and u in rest and u not in seen:
+                        seen.add(u)
+                        stack.append(u)
+            truth = all(u in seen for u in nb)
+            assert removable(owner, t, y, p) == truth
+            if len(nb) > 1 and _joined_round(owner, t.nbr, t.nbr[y], p):
+                quick += 1
+                assert truth
+    assert quick > 100
+
+
+def test_cut_vertices_are_exactly_the_non_removable_vertices():
+    from agents.view import cut_vertices
+    from stc.graph import build_graph
+    from stc.tree import GraphTables
+
+    rng = np.random.default_rng(11)
+    for trial in range(40):
+        free = rng.random((12, 12)) > 0.2
+        g = build_graph(free)
+        t = GraphTables(g)
+        owner = [0] * g.size
+        # p's set: one connected component of the graph
+        comp, stack = {0}, [0]
+        while stack:
+            x = stack.pop()
+            for u in t.nbr[x]:
+                if u >= 0 and u not in comp:
+                    comp.add(u)
+                    stack.append(u)
+        owner = [0 if v in comp else -1 for v in range(g.size)]
+        cuts = cut_vertices(comp, t.nbr, owner, 0)
+        for y in comp:
+            assert (y not in cuts) == removable(owner, t, y, 0)

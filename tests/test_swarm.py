@@ -1,0 +1,642 @@
+"""The swarm over Zenoh, with real processes on loopback (no mocks).
+
+Every test here starts real agent processes (forked by ``agents.launcher`` or
+started by hand with ``astc-swarm agent``) around a real Zenoh hub on
+127.0.0.1, and compares what comes back with the in-process planner.
+"""
+from __future__ import annotations
+
+import asyncio
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import msgpack
+import pytest
+import zenoh
+
+from coordinator.plan import RunConfig
+from coordinator.planner import plan_in_process
+from coordinator.swarm import SwarmError, SwarmOptions, free_port, plan_over_zenoh
+from protocol.codec import MAX_MESSAGE, encode
+from protocol.keys import Keys
+from protocol.messages import COORD, PROTOCOL_VERSION, Begin, Done, Exit, Hello
+from protocol.zenoh_bus import zenoh_config
+from stc.checker import check_plan
+from stc.maps import load_map, random_starts
+
+ROOT = Path(__file__).resolve().parent.parent
+PY = sys.executable
+RUN_TIMEOUT = 90.0   # no single run here should come near this: it guards against hangs
+
+
+# --------------------------------------------------------------------------- helpers
+
+def setup(spec: str, n: int | None = None, seed: int = 0):
+    gm = load_map(spec)
+    starts = list(gm.default_starts) if n is None else random_starts(gm, n, seed)
+    return gm, starts
+
+
+async def zrun(gm, starts, cfg: RunConfig | None = None, opts: SwarmOptions | None = None):
+    return await asyncio.wait_for(
+        plan_over_zenoh(gm, starts, cfg or RunConfig(), opts or SwarmOptions()), RUN_TIMEOUT)
+
+
+def assert_same_plan(zplan: dict, iplan: dict) -> None:
+    """The Zenoh plan equals the in-process one: trees, paths, costs, metrics
+    (but for the message count and the run time) and config (but the transport)."""
+    assert zplan["map"] == iplan["map"]
+    zr, ir = zplan["robots"], iplan["robots"]
+    assert len(zr) == len(ir)
+    for a, b in zip(zr, ir):  # robot by robot first, for a readable failure
+        assert a["id"] == b["id"]
+        assert a["start"] == b["start"], a["id"]
+        assert a["alive"] == b["alive"], a["id"]
+        assert a["estimated_cost"] == b["estimated_cost"], a["id"]
+        assert a["tree"] == b["tree"], f"robot {a['id']}: trees differ"
+        assert a["path"] == b["path"], f"robot {a['id']}: paths differ"
+    assert zr == ir
+    skip = {"messages", "runtime_s"}
+    assert {k: v for k, v in zplan["metrics"].items() if k not in skip} == \
+        {k: v for k, v in iplan["metrics"].items() if k not in skip}
+    assert {k: v for k, v in zplan["config"].items() if k != "transport"} == \
+        {k: v for k, v in iplan["config"].items() if k != "transport"}
+    assert zplan["config"]["transport"] == "zenoh"
+
+
+def pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def wait_pids_gone(pids, timeout: float) -> list[int]:
+    deadline = time.monotonic() + timeout
+    left = [p for p in pids if pid_alive(p)]
+    while left and time.monotonic() < deadline:
+        time.sleep(0.05)
+        left = [p for p in left if pid_alive(p)]
+    return left
+
+
+def group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def wait_group_gone(pgid: int, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while group_alive(pgid):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.05)
+    return True
+
+
+def proc_table() -> list[dict]:
+    """Every process: pid, ppid, pgrp, session, state, cmdline (from /proc)."""
+    out = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as f:
+                stat = f.read()
+            with open(f"/proc/{d}/cmdline", "rb") as f:
+                cmd = f.read().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        rest = stat[stat.rindex(")") + 2:].split()
+        out.append({"pid": int(d), "state": rest[0], "ppid": int(rest[1]), "pgrp": int(rest[2]),
+                    "session": int(rest[3]), "cmd": cmd})
+    return out
+
+
+def describe_group(pgid: int) -> str:
+    return "; ".join(f"{p['pid']} {p['state']} {p['cmd'][:60]}" for p in proc_table()
+                     if p["pgrp"] == pgid) or "(none)"
+
+
+def fork_order(pids: list[int]) -> list[int]:
+    """Pids of processes forked one after the other, in fork order (pids are
+    handed out cyclically: undo a wrap of pid_max in the middle)."""
+    pid_max = int(Path("/proc/sys/kernel/pid_max").read_text())
+    s = sorted(pids)
+    if s and s[-1] - s[0] > pid_max // 2:
+        s = sorted(pids, key=lambda p: p + pid_max if p < pid_max // 2 else p)
+    return s
+
+
+def launcher_agents(sid: int) -> tuple[int | None, list[int]]:
+    """The launcher of a CLI session, and its live children (the agents)."""
+    table = proc_table()
+    launchers = [p for p in table if p["session"] == sid and "agents.launcher" in p["cmd"]
+                 and p["state"] != "Z"]
+    # the launcher's children are forks: same cmdline, parent = the launcher
+    top = [p for p in launchers if not any(q["pid"] == p["ppid"] for q in launchers)]
+    if not top:
+        return None, []
+    lp = top[0]["pid"]
+    kids = [p["pid"] for p in table if p["ppid"] == lp and p["state"] != "Z"]
+    return lp, fork_order(kids)
+
+
+def start_cli(args: list[str], err_path: Path) -> subprocess.Popen:
+    err = open(err_path, "wb")
+    try:
+        return subprocess.Popen([PY, "-m", "coordinator.cli", *args], cwd=ROOT,
+                                stdout=subprocess.DEVNULL, stderr=err, stdin=subprocess.DEVNULL,
+                                start_new_session=True)
+    finally:
+        err.close()
+
+
+def wait_agents(proc: subprocess.Popen, n: int, timeout: float = 30.0) -> tuple[int, list[int]]:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, f"the CLI exited early ({proc.returncode})"
+        lp, kids = launcher_agents(proc.pid)
+        if lp is not None and len(kids) >= n:
+            return lp, kids
+        time.sleep(0.02)
+    pytest.fail(f"{n} agent processes did not appear within {timeout} s")
+
+
+def kill_group(pgid: int) -> None:
+    try:
+        os.killpg(pgid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+
+
+async def start_hand_agent(endpoint: str, run: str, robot: int, err_path: Path):
+    err = open(err_path, "wb")
+    try:
+        return await asyncio.create_subprocess_exec(
+            PY, "-m", "coordinator.cli", "agent", "--connect", endpoint, "--run", run,
+            "--robot", str(robot), cwd=ROOT, stdin=asyncio.subprocess.DEVNULL,
+            stdout=asyncio.subprocess.DEVNULL, stderr=err)
+    finally:
+        err.close()
+
+
+async def reap(procs, timeout: float) -> dict[int, int | None]:
+    """Wait for the subprocesses; kill what is left after ``timeout``.
+    -> {index: return code, or None when it had to be killed}."""
+    codes: dict[int, int | None] = {}
+    deadline = time.monotonic() + timeout
+    for i, p in enumerate(procs):
+        try:
+            codes[i] = await asyncio.wait_for(p.wait(), max(0.01, deadline - time.monotonic()))
+        except asyncio.TimeoutError:
+            codes[i] = None
+    for p in procs:
+        if p.returncode is None:
+            try:
+                p.kill()
+            except ProcessLookupError:
+                pass
+            await p.wait()
+    return codes
+
+
+def open_client(endpoint: str, timeout: float = 10.0) -> zenoh.Session:
+    """A client session to a hub that may not be listening yet."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return zenoh.open(zenoh_config(mode="client", connect=[endpoint]))
+        except zenoh.ZError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.02)
+
+
+# ------------------------------------------------- 1. 2, 8 and 20 agents, several maps
+
+RUNS = [
+    ("living-room", None, 0),                 # its 2 default robots
+    ("office", 8, 3),
+    ("random:40x40:0.1:mega:1", 20, 0),
+    ("random:30x30:0.12:unit:4", 6, 1),       # obstacles of single unit cells
+]
+
+
+@pytest.mark.parametrize("spec,n,seed", RUNS, ids=[f"{s}-{n or 'default'}" for s, n, _ in RUNS])
+async def test_swarm_runs_and_plan_is_valid(spec, n, seed):
+    gm, starts = setup(spec, n, seed)
+    res = await zrun(gm, starts)
+    plan = res.plan
+    chk = check_plan(plan)
+    assert chk.ok, chk.problems
+    assert plan["metrics"]["coverage_rate"] == 1
+    assert plan["config"]["transport"] == "zenoh"
+    assert plan["metrics"]["messages"] > 0
+    assert plan["metrics"]["auctions"] > 0
+    assert len(plan["robots"]) == len(starts) and all(r["alive"] for r in plan["robots"])
+    # real processes: one per robot, none of them this one
+    pids = res.stats["pids"]
+    assert sorted(pids) == list(range(len(starts)))
+    assert len(set(pids.values())) == len(starts) and os.getpid() not in pids.values()
+    assert res.stats["rejected"] == 0
+
+
+# ------------------------------------------------------------ 2. equal to in-process
+
+EQ_MAPS = [
+    ("living-room", None, 0),
+    ("office", None, 0),
+    ("circular-maze", 5, 2),
+    ("random:40x40:0.2:mega:3", 10, 4),
+    ("random:24x24:0.15:unit:2", 4, 7),
+]
+
+
+@pytest.mark.parametrize("auctioneer", ["round-robin", "min-cost"])
+@pytest.mark.parametrize("spec,n,seed", EQ_MAPS, ids=[f"{s}-{n or 'default'}" for s, n, _ in EQ_MAPS])
+async def test_zenoh_plan_equals_in_process(spec, n, seed, auctioneer):
+    gm, starts = setup(spec, n, seed)
+    cfg = RunConfig(auctioneer=auctioneer, seed=seed)
+    ref = plan_in_process(gm, starts, cfg).plan
+    res = await zrun(gm, starts, cfg)
+    assert res.plan["config"]["auctioneer"] == auctioneer
+    assert_same_plan(res.plan, ref)
+
+
+async def test_zenoh_equals_in_process_with_small_max_iter():
+    """A run cut short by maxIter ends the same way on both transports."""
+    gm, starts = setup("office", 6, 5)
+    cfg = RunConfig(max_iter=40)
+    ref = plan_in_process(gm, starts, cfg).plan
+    res = await zrun(gm, starts, cfg)
+    assert res.plan["config"]["max_iter"] == 40
+    assert_same_plan(res.plan, ref)
+
+
+# ----------------------------------------------------- 3. two concurrent runs, one host
+
+async def test_two_concurrent_runs_with_their_own_hubs():
+    a = setup("living-room")
+    b = setup("random:40x40:0.2:mega:5", 8, 1)
+    cfg_a, cfg_b = RunConfig(), RunConfig(auctioneer="min-cost")
+    res = await asyncio.wait_for(asyncio.gather(
+        plan_over_zenoh(*a, cfg_a, SwarmOptions()), plan_over_zenoh(*b, cfg_b, SwarmOptions()),
+        return_exceptions=True), RUN_TIMEOUT)
+    for r in res:
+        if isinstance(r, BaseException):
+            raise r
+    ra, rb = res
+    assert ra.stats["run"] != rb.stats["run"]
+    assert_same_plan(ra.plan, plan_in_process(*a, cfg_a).plan)
+    assert_same_plan(rb.plan, plan_in_process(*b, cfg_b).plan)
+    assert ra.stats["rejected"] == 0 and rb.stats["rejected"] == 0
+
+
+async def test_two_concurrent_runs_share_one_external_router():
+    # The same map and the same number of robots in both runs, so a message of
+    # one run that leaked into the other would decode and corrupt it.
+    gm = load_map("office")
+    sa, sb = random_starts(gm, 6, 11), random_starts(gm, 6, 12)
+    assert sa != sb
+    cfg_a, cfg_b = RunConfig(), RunConfig(auctioneer="min-cost")
+    ref_a = plan_in_process(gm, sa, cfg_a).plan
+    ref_b = plan_in_process(gm, sb, cfg_b).plan
+    assert ref_a["robots"] != ref_b["robots"]
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    router = await asyncio.to_thread(
+        zenoh.open, zenoh_config(mode="router", listen=[endpoint]))
+    try:
+        oa = SwarmOptions(connect=[endpoint], run_id="shared-router-a")
+        ob = SwarmOptions(connect=[endpoint], run_id="shared-router-b")
+        res = await asyncio.wait_for(asyncio.gather(
+            plan_over_zenoh(gm, sa, cfg_a, oa), plan_over_zenoh(gm, sb, cfg_b, ob),
+            return_exceptions=True), RUN_TIMEOUT)
+    finally:
+        await asyncio.to_thread(router.close)
+    for r in res:
+        if isinstance(r, BaseException):
+            raise r
+    ra, rb = res
+    assert (ra.stats["run"], rb.stats["run"]) == ("shared-router-a", "shared-router-b")
+    assert_same_plan(ra.plan, ref_a)
+    assert_same_plan(rb.plan, ref_b)
+    assert ra.stats["rejected"] == 0 and rb.stats["rejected"] == 0
+
+
+# ------------------------------------------------------------ 4. a garbage publisher
+
+def junk_payloads(n_robots: int) -> tuple[list[bytes], list[bytes]]:
+    """-> (small junk, oversize junk).  Nothing here is a valid message."""
+    V = PROTOCOL_VERSION
+    pk = msgpack.packb
+    small = [
+        b"", b"\x00", os.urandom(7), os.urandom(64), os.urandom(500),
+        b"\xdd\xff\xff\xff\xff",                       # array32 header, no elements
+        pk([V, 6, 0, 0, [[]]])[:-1],                   # truncated
+        # valid msgpack, wrong shape
+        pk(None), pk(42), pk("hello"), pk({"v": V, "type": 6}), pk([1, 2, 3]),
+        pk([V, 6, 0, 0]), pk([V, 6, 0, 0, [[]], 0]), pk([V, 6, 0, 0, "body"]),
+        pk([V, 6, 0, 0, [[[1, 2, 3]]]]),               # an award of 3 fields
+        pk([V, 9, 0, 0, [0]]),                         # a hello without its pid
+        pk([V, 5, 0, 0, [1, 0, 0, "yes", 1, -1]]),     # a bid with a string flag
+        pk([V, 6, n_robots + 5, 0, [[]]]),             # a sender that is not in the run
+        pk([V, 6, 0, -1, [[]]]),                       # a negative epoch
+        pk([V, 6, 0, 0, [[[10 ** 6, 10 ** 9, 0, 1, -1, 0]]]]),  # a vertex out of range
+        pk([V, 7, 0, 0, [1, [[1, 0, n_robots + 3, 1, -1, 0]]]]),  # a winner out of range
+        pk([V, 9, 0, 0, [n_robots + 1, 1234]]),        # a hello of a robot not in the run
+        pk(msgpack.ExtType(5, b"xyz")),
+        # wrong protocol versions
+        pk([V + 1, 6, 0, 0, [[]]]), pk([0, 10, COORD, 0, ["bye"]]), pk([str(V), 6, 0, 0, [[]]]),
+        pk([V + 1, 10, COORD, 0, ["go away"]]),
+        # well-formed looking, unknown type codes
+        pk([V, 99, 0, 0, []]), pk([V, 0, 0, 0, []]), pk([V, 10 ** 6, COORD, 0, ["x"]]),
+        pk([V, "6", 0, 0, [[]]]), pk([V, 6.0, 0, 0, [[]]]), pk([V, True, 0, 0, [1, 0, 0, 1, -1, 0]]),
+    ]
+    # > 1 MiB: a batch of well-formed awards, far too big for a batch; random bytes
+    big_batch = pk([V, 6, 0, 0, [[[10 ** 9 + k, 0, 0, 1, -1, 0] for k in range(110_000)]]])
+    assert len(big_batch) > (1 << 20) and len(big_batch) > MAX_MESSAGE
+    big_exit = pk([V, 10, COORD, 0, ["x" * ((1 << 20) + 100)]])
+    oversize = [big_batch, big_exit, os.urandom((1 << 20) + 4096)]
+    return small, oversize
+
+
+class JunkPublisher:
+    """Publishes junk on some keys from its own client session until stopped."""
+
+    def __init__(self, endpoint: str, keys: list[str], small: list[bytes], oversize: list[bytes]):
+        self.endpoint, self.keys, self.small, self.oversize = endpoint, keys, small, oversize
+        self.rounds = 0
+        self.puts = 0
+        self.big_puts = 0
+
+    def _round(self, session: zenoh.Session) -> None:
+        for key in self.keys:
+            for p in self.small:
+                session.put(key, p)
+                self.puts += 1
+            if self.rounds % 8 == 0:
+                for p in self.oversize:
+                    session.put(key, p)
+                    self.puts += 1
+                    self.big_puts += 1
+        self.rounds += 1
+
+    async def run(self, until: asyncio.Future) -> None:
+        session = await asyncio.to_thread(open_client, self.endpoint)
+        try:
+            while not until.done():
+                await asyncio.to_thread(self._round, session)
+                await asyncio.sleep(0.02)
+        finally:
+            await asyncio.to_thread(session.close)
+
+
+async def run_with_publisher(gm, starts, cfg, run_id: str, target_run: str,
+                             extra: list[bytes] = ()) -> tuple:
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    n = len(starts)
+    tk = Keys(target_run)
+    keys = [tk.all, tk.coord] + [tk.inbox(i) for i in range(n)]
+    small, oversize = junk_payloads(n)
+    pub = JunkPublisher(endpoint, keys, small + list(extra), oversize)
+    task = asyncio.ensure_future(zrun(gm, starts, cfg, SwarmOptions(listen=[endpoint], run_id=run_id)))
+    try:
+        await asyncio.wait_for(pub.run(task), RUN_TIMEOUT)
+        res = await task
+    finally:
+        if not task.done():
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
+    return res, pub
+
+
+async def test_garbage_on_the_runs_keys_changes_nothing():
+    gm, starts = setup("office", 8, 2)
+    cfg = RunConfig()
+    ref = plan_in_process(gm, starts, cfg).plan
+    res, pub = await run_with_publisher(gm, starts, cfg, "garbage-run", "garbage-run")
+    # the publisher really was at work while the swarm ran
+    assert pub.rounds >= 3 and pub.big_puts > 0, (pub.rounds, pub.puts)
+    chk = check_plan(res.plan)
+    assert chk.ok, chk.problems
+    assert_same_plan(res.plan, ref)
+    assert res.stats["rejected"] > 0
+
+
+async def test_messages_on_another_runs_keys_do_not_reach_this_run():
+    # Junk and *valid* messages (an exit, a begin, a done, a hello) on the keys
+    # of another run: if any of it leaked in, the run would end early, differ,
+    # or count rejections.
+    gm, starts = setup("office", 8, 2)
+    n = len(starts)
+    cfg = RunConfig()
+    ref = plan_in_process(gm, starts, cfg).plan
+    valid = [encode(Exit("an intruder says leave"), COORD), encode(Begin(tuple(range(n))), COORD),
+             encode(Done(1, ()), 0), encode(Hello(0, 1), 0)]
+    res, pub = await run_with_publisher(gm, starts, cfg, "quiet-run", "quiet-run-other",
+                                        extra=valid)
+    assert pub.rounds >= 3, pub.rounds
+    assert_same_plan(res.plan, ref)
+    assert res.stats["rejected"] == 0
+
+
+# ------------------------------------------------------------ 5. no process left behind
+
+async def test_no_agent_process_left_after_success():
+    gm, starts = setup("office", 6, 4)
+    res = await zrun(gm, starts)
+    assert check_plan(res.plan).ok
+    pids = list(res.stats["pids"].values())
+    assert len(pids) == len(starts)
+    left = await asyncio.to_thread(wait_pids_gone, pids, 2.0)
+    assert left == [], f"agent processes still alive after the run: {left}"
+    # and no launcher of ours either
+    mine = [p for p in proc_table() if p["ppid"] == os.getpid() and "agents.launcher" in p["cmd"]]
+    assert mine == [], mine
+
+
+KILL_ROBOT = 7
+
+
+def test_killed_agent_fails_the_run_and_leaves_nothing(tmp_path):
+    err = tmp_path / "stderr"
+    proc = start_cli(["run", "--map", "random:60x60:0.1:mega:2", "--robots", "20", "--quiet"], err)
+    pgid = proc.pid
+    try:
+        _, agents = wait_agents(proc, 20)
+        time.sleep(0.6)  # let the auction get going
+        assert proc.poll() is None, "the run ended before an agent could be killed"
+        victim = agents[KILL_ROBOT]
+        os.kill(victim, signal.SIGKILL)
+        t_kill = time.monotonic()
+        try:
+            rc = proc.wait(timeout=90)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"the coordinator did not exit within 90 s of an agent's death; "
+                        f"stderr: {err.read_text()[-2000:]}")
+        elapsed = time.monotonic() - t_kill
+        text = err.read_text()
+        assert rc != 0, f"a run with a killed agent exited 0: {text}"
+        lines = [ln for ln in text.splitlines() if ln.strip()]
+        assert len(lines) == 1, f"expected one line on stderr, got:\n{text}"
+        assert "Traceback" not in text
+        assert re.search(rf"\brobot {KILL_ROBOT}\b", lines[0]), lines[0]
+        print(f"coordinator exited {rc} {elapsed:.2f} s after the kill: {lines[0]}")
+        assert elapsed < 90
+        assert wait_group_gone(pgid, 10.0), f"left behind: {describe_group(pgid)}"
+        assert not pid_alive(victim)
+    finally:
+        kill_group(pgid)
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def test_sigint_stops_everything(tmp_path):
+    err = tmp_path / "stderr"
+    proc = start_cli(["run", "--map", "random:60x60:0.1:mega:2", "--robots", "20", "--quiet"], err)
+    pgid = proc.pid
+    try:
+        _, agents = wait_agents(proc, 20)
+        time.sleep(0.6)
+        assert proc.poll() is None, "the run ended before it could be interrupted"
+        os.killpg(pgid, signal.SIGINT)  # what Ctrl-C in a terminal does
+        t_int = time.monotonic()
+        try:
+            rc = proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"the CLI did not exit within 15 s of SIGINT; "
+                        f"stderr: {err.read_text()[-2000:]}; group: {describe_group(pgid)}")
+        elapsed = time.monotonic() - t_int
+        text = err.read_text()
+        assert rc == 130, f"exit code {rc} after SIGINT; stderr:\n{text}"
+        assert "Traceback" not in text, text
+        assert "interrupted" in text, text
+        assert elapsed < 15
+        assert wait_group_gone(pgid, 10.0), f"left behind: {describe_group(pgid)}"
+        assert wait_pids_gone(agents, 1.0) == []
+    finally:
+        kill_group(pgid)
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+# ------------------------------------------------------------ 6. agents started by hand
+
+async def test_agents_started_by_hand(tmp_path):
+    gm, starts = setup("office")  # its 4 default robots
+    n = len(starts)
+    cfg = RunConfig()
+    ref = plan_in_process(gm, starts, cfg).plan
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    run = "by-hand"
+    task = asyncio.ensure_future(zrun(gm, starts, cfg, SwarmOptions(
+        spawn=False, run_id=run, listen=[endpoint])))
+    procs = []
+    try:
+        for i in range(n):
+            procs.append(await start_hand_agent(endpoint, run, i, tmp_path / f"agent{i}.err"))
+        res = await task
+        codes = await reap(procs, 15.0)
+    finally:
+        if not task.done():
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
+        await reap(procs, 0.0)
+    errs = {i: (tmp_path / f"agent{i}.err").read_text() for i in range(n)}
+    assert codes == {i: 0 for i in range(n)}, (codes, errs)
+    assert_same_plan(res.plan, ref)
+    assert res.stats["pids"] == {i: p.pid for i, p in enumerate(procs)}
+
+
+# --------------------------------------------- 7. an agent that never answers, bounded
+
+async def test_missing_agent_is_named_within_bounded_time(tmp_path):
+    gm, starts = setup("office", 3, 6)
+    n = len(starts)
+    missing = n - 1
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    run = "one-missing"
+    procs = []
+    t0 = time.monotonic()
+    task = asyncio.ensure_future(plan_over_zenoh(gm, starts, RunConfig(), SwarmOptions(
+        spawn=False, run_id=run, listen=[endpoint], ready_timeout=5)))
+    try:
+        for i in range(n - 1):
+            procs.append(await start_hand_agent(endpoint, run, i, tmp_path / f"agent{i}.err"))
+        with pytest.raises(SwarmError) as exc:
+            await asyncio.wait_for(task, 30)
+        elapsed = time.monotonic() - t0
+        t1 = time.monotonic()
+        codes = await reap(procs, 10.0)
+        leave = time.monotonic() - t1
+    finally:
+        if not task.done():
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
+        await reap(procs, 0.0)
+    msg = str(exc.value)
+    assert re.search(rf"\brobot {missing}\b", msg), msg
+    named = {int(x) for x in re.findall(r"\d+", msg)}
+    assert named == {missing}, msg
+    assert elapsed < 20, f"plan_over_zenoh took {elapsed:.1f} s with ready_timeout=5"
+    errs = {i: (tmp_path / f"agent{i}.err").read_text() for i in range(n - 1)}
+    assert None not in codes.values(), f"hand-started agents still running 10 s later: {codes}"
+    assert codes == {i: 0 for i in range(n - 1)}, (codes, errs)
+    assert leave < 10
+
+
+async def test_hand_agents_leave_when_the_coordinator_is_killed(tmp_path):
+    """No exit message at all: the agents only see the coordinator's liveliness
+    token vanish (the hub is an external router that stays up)."""
+    gm = load_map("office")
+    n = len(gm.default_starts)
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    run = "coord-killed"
+    router = await asyncio.to_thread(zenoh.open, zenoh_config(mode="router", listen=[endpoint]))
+    procs = []
+    coord = None
+    try:
+        coord = start_cli(["run", "--map", "office", "--no-spawn", "--run-id", run,
+                           "--connect", endpoint, "--quiet"], tmp_path / "coord.err")
+        # all but one robot: the coordinator keeps waiting for the last hello
+        for i in range(n - 1):
+            procs.append(await start_hand_agent(endpoint, run, i, tmp_path / f"agent{i}.err"))
+        await asyncio.sleep(2.5)  # they start, fetch the config, say hello
+        assert coord.poll() is None, (tmp_path / "coord.err").read_text()
+        assert all(p.returncode is None for p in procs), "an agent left before the coordinator died"
+        os.kill(coord.pid, signal.SIGKILL)
+        await asyncio.to_thread(coord.wait)
+        t_kill = time.monotonic()
+        codes = await reap(procs, 10.0)
+        leave = time.monotonic() - t_kill
+    finally:
+        if coord is not None:
+            kill_group(coord.pid)
+            if coord.poll() is None:
+                coord.kill()
+                coord.wait()
+        await reap(procs, 0.0)
+        await asyncio.to_thread(router.close)
+    errs = {i: (tmp_path / f"agent{i}.err").read_text() for i in range(n - 1)}
+    assert None not in codes.values(), f"agents still running 10 s after the coordinator died: {errs}"
+    assert codes == {i: 0 for i in range(n - 1)}, (codes, errs)
+    assert leave < 10
