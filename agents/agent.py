@@ -21,14 +21,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from protocol.messages import (ALL, COORD, Announce, Award, Batch, Begin, Bid, Done, Report,
-                               Turn)
+from protocol.messages import (ALL, COORD, Announce, Award, Batch, Begin, Bid, Done, Improve,
+                               Quote, QuoteReply, Report, Turn)
 from stc.graph import StcGraph
 from stc.roots import Root
 from stc.trajectory import coverage_path
 from stc.tree import GraphTables, Removal, SpanningTree
 
 from .auctioneer import PsuCache, choose_rule1, choose_rule2, rule1_candidates
+from .improver import Transfer, find_chains, roles
 from .view import OwnershipView
 
 ROUND_ROBIN = "round-robin"
@@ -43,6 +44,8 @@ class AgentConfig:
     auctioneer: str = ROUND_ROBIN
     max_iter: int = 0
     batch: int = 64
+    improve: bool = False        # chains of transfers once the auction sleeps
+    max_transfers: int = 1 << 30  # a safety net; the phase ends on its own
 
 
 @dataclass
@@ -51,6 +54,17 @@ class _Auction:
     vertex: int
     waiting: set[int]
     bids: dict[int, Bid] = field(default_factory=dict)
+
+
+@dataclass
+class _Improvement:
+    k: int
+    chains: list[list[Transfer]]
+    next: int = 0
+    attempt: int = 0
+    chain: list[Transfer] | None = None
+    waiting: set[int] = field(default_factory=set)
+    quotes: dict[int, QuoteReply] = field(default_factory=dict)
 
 
 Out = list[tuple[int, object]]
@@ -77,10 +91,13 @@ class Agent:
         self.early: dict[int, Award] = {}  # awards received past a gap
         self.held: list[object] = []       # messages waiting for earlier awards
         self.auction: _Auction | None = None
+        self.improving: _Improvement | None = None
+        self.attempts = 0
         self.spec: tuple[int, int, Removal] | None = None  # loss prepared at bid time
         self.done = False
         self.report: Report | None = None
-        self.stats = {"auctions": 0, "passes": 0, "skipped": 0, "announces": 0, "bids": 0}
+        self.stats = {"auctions": 0, "passes": 0, "skipped": 0, "announces": 0, "bids": 0,
+                      "transfers": 0, "chains_tried": 0}
 
     # -- entry point --------------------------------------------------------
     def handle(self, msg: object) -> Out:
@@ -93,9 +110,11 @@ class Agent:
             return
         if isinstance(msg, Bid):
             self._on_bid(msg, out)
+        elif isinstance(msg, QuoteReply):
+            self._on_quote_reply(msg, out)
         elif isinstance(msg, Batch):
             self._learn(msg.awards, out)
-        elif isinstance(msg, (Turn, Announce, Done)):
+        elif isinstance(msg, (Turn, Announce, Done, Improve, Quote)):
             self._learn(msg.tail, out)
             if msg.k > self.applied:
                 self.held.append(msg)
@@ -116,6 +135,11 @@ class Agent:
             self.stats["bids"] += 1
         elif isinstance(msg, Done):
             self._finish(out)
+        elif isinstance(msg, Improve):
+            self._improve_turn(msg.k, out)
+        elif isinstance(msg, Quote):
+            ok, gain, final = self._quote(msg.gains, msg.gives)
+            out.append((msg.initiator, QuoteReply(msg.k, self.me, msg.attempt, ok, gain, final)))
 
     # -- the award log ------------------------------------------------------
     def _learn(self, awards, out: Out) -> None:
@@ -327,8 +351,107 @@ class Agent:
             return Bid(k, self.me, v, False, cost, -1)
         return Bid(k, self.me, v, False, 0, -1)
 
+    # -- the improvement phase (agents.improver) ----------------------------
+    def _most_loaded(self) -> int:
+        cost = self.view.cost
+        return max(self.members, key=lambda r: (cost[r], -r))
+
+    def _hand_improve(self, k: int, out: Out) -> None:
+        r0 = self._most_loaded()
+        if r0 == self.me:
+            self._improve_turn(k, out)
+        else:
+            out.append((r0, Improve(k, self._tail())))
+
+    def _improve_turn(self, k: int, out: Out) -> None:
+        if self.stats["transfers"] >= self.cfg.max_transfers:
+            self._done(k, out)
+            return
+        self.improving = _Improvement(k, find_chains(self.view, self.me, self.alive))
+        self._try_next_chain(out)
+
+    def _try_next_chain(self, out: Out) -> None:
+        imp = self.improving
+        while imp.next < len(imp.chains):
+            chain = imp.chains[imp.next]
+            imp.next += 1
+            self.attempts += 1
+            imp.attempt = self.attempts
+            self.stats["chains_tried"] += 1
+            rl = roles(chain)
+            mine = self._quote(*rl[self.me])
+            if not mine[0]:
+                continue
+            imp.chain = chain
+            imp.quotes = {self.me: QuoteReply(imp.k, self.me, imp.attempt, *mine)}
+            imp.waiting = {r for r in rl if r != self.me}
+            tail = self._tail()
+            for r in sorted(imp.waiting):
+                gains, gives = rl[r]
+                out.append((r, Quote(imp.k, self.me, imp.attempt, gains, gives, tail)))
+            return
+        self.improving = None
+        self._done(imp.k, out)
+
+    def _quote(self, gains: int, gives: int) -> tuple[bool, int, int]:
+        """My exact cost after gaining ``gains`` then giving ``gives`` (-1: none),
+        computed the way the awards will be applied."""
+        tree = self.tree
+        if gains >= 0:
+            opt = tree.attach_option(gains) if gains not in tree else None
+            if opt is None:
+                return False, -1, -1
+            tree = tree.copy()
+            tree.add(gains, opt[1])
+        cost_gain = tree.cost
+        if gives < 0:
+            return True, cost_gain, cost_gain
+        rem = tree.plan_removal(gives)
+        if rem is None:
+            return False, -1, -1
+        return True, cost_gain, rem.cost
+
+    def _on_quote_reply(self, q: QuoteReply, out: Out) -> None:
+        imp = self.improving
+        if imp is None or q.k != imp.k or q.attempt != imp.attempt or q.robot not in imp.waiting:
+            return
+        imp.waiting.discard(q.robot)
+        imp.quotes[q.robot] = q
+        if imp.waiting:
+            return
+        # Accept when I get below the top cost and nobody else ends above it,
+        # nor climbs to it: (max cost, robots at the max) strictly drops.
+        cost = self.view.cost
+        top = cost[self.me]
+        if not all(r.ok and (r.cost_final < top or (r.robot != self.me
+                                                    and r.cost_final <= cost[r.robot]))
+                   for r in imp.quotes.values()):
+            self._try_next_chain(out)  # not an improvement: the next candidate
+            return
+        awards = []
+        k = imp.k
+        for v, giver, taker in imp.chain:
+            k += 1
+            awards.append(Award(k, v, taker, imp.quotes[taker].cost_gain, giver,
+                                imp.quotes[giver].cost_final))
+        self.improving = None
+        self._learn(tuple(awards), out)
+        self.stats["transfers"] += len(awards)
+        b = self.cfg.batch
+        for a in awards:
+            if a.k % b == 0:
+                out.append((ALL, Batch(tuple(self.view.log[a.k - b:a.k]))))
+        self._hand_improve(k, out)
+
     # -- termination --------------------------------------------------------
     def _end(self, k: int, out: Out) -> None:
+        """Every robot is asleep: the paper's auction is over."""
+        if self.cfg.improve:
+            self._hand_improve(k, out)
+        else:
+            self._done(k, out)
+
+    def _done(self, k: int, out: Out) -> None:
         out.append((ALL, Done(k, self._tail())))
         self._finish(out)
 

@@ -40,6 +40,7 @@ class OwnershipView:
         self._asleep: list[bool | None] = [None] * n
         self.version = [0] * n        # bumped whenever a robot's vertex set changes
         self._cuts: dict[int, tuple[int, set[int]]] = {}
+        self._boundary: dict[int, tuple[int, dict[int, list[int]]]] = {}
         for robot, v in enumerate(roots):
             self._move(v, -1, robot)
 
@@ -103,6 +104,7 @@ class OwnershipView:
         # neighbours, and every robot bordering the two owners (their costs
         # and tree shapes changed).
         for r in list(touched):
+            self._boundary.pop(r, None)  # which of its vertices touch whom changed
             asleep[r] = None
             for b in borders[r]:
                 asleep[b] = None

@@ -22,6 +22,7 @@ class RunConfig:
     seed: int | None = None       # the seed of random starts, if any
     transport: str = "in-process"
     batch: int = 64
+    improve: bool = False         # run the improvement phase after the paper's auction
 
 
 def default_max_iter(reachable_free_cells: int) -> int:
@@ -77,7 +78,8 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
         "robots": robots,
         "metrics": metrics,
         "config": {"auctioneer": cfg.auctioneer, "max_iter": int(max_iter), "seed": cfg.seed,
-                   "transport": cfg.transport},
+                   "transport": cfg.transport,
+                   "algorithm": "a-stc+improve" if cfg.improve else "a-stc"},
     }
     return PlanResult(plan, free_pockets(gm.free, reach))
 

@@ -20,11 +20,12 @@ def plan_in_process(gm: GridMap, starts: list[tuple[int, int]], cfg: RunConfig) 
     roots = assign_roots(g, starts)
     max_iter = cfg.max_iter if cfg.max_iter is not None else default_max_iter(
         int(reachable_cells(gm.free, starts).sum()))
-    agents = make_agents(g, roots, auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch)
+    agents = make_agents(g, roots, auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch,
+                         improve=cfg.improve)
     bus = InMemoryBus()
     reports = run_in_memory(agents, bus)
     runtime = time.perf_counter() - t0
-    auctions = sum(a.stats["auctions"] for a in agents)
+    auctions = max(a.applied for a in agents)  # awards: auctions and transfers
     res = build_plan(gm, g, starts, reports, [True] * len(starts), cfg, max_iter,
                      auctions=auctions, messages=0, runtime_s=runtime)
     res.stats = {"deliveries": bus.delivered, "sent": bus.sent,

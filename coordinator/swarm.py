@@ -9,6 +9,7 @@ bounded time and leaves no agent process behind.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import json
 import os
 import secrets
@@ -224,7 +225,7 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
                   if st.t_done else None, "total_s": round(runtime, 3)}
         messages = bus.sent + sum(r.sent for r in st.reports.values())
         res = build_plan(gm, g, starts, st.reports, [True] * n,
-                         RunConfig(cfg.auctioneer, cfg.max_iter, cfg.seed, "zenoh", cfg.batch),
+                         dataclasses.replace(cfg, transport="zenoh"),
                          max_iter, auctions=st.auctions, messages=messages, runtime_s=runtime)
         res.stats = {"run": run, "rejected": bus.rejected + sum(r.rejected for r in st.reports.values()),
                      "pids": dict(st.hello), "phases": phases}

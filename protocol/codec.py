@@ -16,10 +16,10 @@ from dataclasses import dataclass
 import msgpack
 
 from .messages import (COORD, PROTOCOL_VERSION, Announce, Award, Batch, Begin, Bid, Done, Exit, Hello,
-                       Report, Turn)
+                       Improve, Quote, QuoteReply, Report, Turn)
 
 CODES = {Award: 1, Begin: 2, Turn: 3, Announce: 4, Bid: 5, Batch: 6, Done: 7, Report: 8,
-         Hello: 9, Exit: 10}
+         Hello: 9, Exit: 10, Improve: 11, Quote: 12, QuoteReply: 13}
 TYPES = {v: k for k, v in CODES.items()}
 
 MAX_MESSAGE = 1 << 18   # bytes: a turn carries at most one batch of awards
@@ -182,5 +182,26 @@ def _exit(b, L):
     return Exit(reason)
 
 
-_BUILD = {Hello: _hello, Exit: _exit, Award: _award, Begin: _begin, Turn: _turn, Announce: _announce, Bid: _bid,
+def _improve(b, L):
+    k, tail = _shape(b, 2, "improve")
+    return Improve(_int(k, 0, BIG, "auction number"), _awards(tail, L))
+
+
+def _quote(b, L):
+    k, initiator, attempt, gains, gives, tail = _shape(b, 6, "quote")
+    return Quote(_int(k, 0, BIG, "auction number"), _int(initiator, 0, L.robots, "robot"),
+                 _int(attempt, 0, BIG, "attempt"), _int(gains, -1, L.vertices, "vertex"),
+                 _int(gives, -1, L.vertices, "vertex"), _awards(tail, L))
+
+
+def _quote_reply(b, L):
+    k, robot, attempt, ok, cost_gain, cost_final = _shape(b, 6, "quote reply")
+    if type(ok) is not bool:
+        raise DecodeError("bad ok flag")
+    return QuoteReply(_int(k, 0, BIG, "auction number"), _int(robot, 0, L.robots, "robot"),
+                      _int(attempt, 0, BIG, "attempt"), ok, _int(cost_gain, -1, BIG, "cost"),
+                      _int(cost_final, -1, BIG, "cost"))
+
+
+_BUILD = {Improve: _improve, Quote: _quote, QuoteReply: _quote_reply, Hello: _hello, Exit: _exit, Award: _award, Begin: _begin, Turn: _turn, Announce: _announce, Bid: _bid,
           Batch: _batch, Done: _done, Report: _report}

@@ -92,6 +92,34 @@ class Report(NamedTuple):
     rejected: int = 0
 
 
+class Improve(NamedTuple):
+    """The improvement phase's turn, to the most loaded robot, after ``k``
+    awards.  ``tail`` holds the awards since the last batch."""
+    k: int
+    tail: tuple[Award, ...]
+
+
+class Quote(NamedTuple):
+    """Initiator -> a robot on a chain: your exact cost if you gain ``gains``
+    (or -1) and then give away ``gives`` (or -1)?"""
+    k: int
+    initiator: int
+    attempt: int
+    gains: int
+    gives: int
+    tail: tuple[Award, ...]
+
+
+class QuoteReply(NamedTuple):
+    """Robot -> initiator: feasible?, the cost after gaining, the final cost."""
+    k: int
+    robot: int
+    attempt: int
+    ok: bool
+    cost_gain: int
+    cost_final: int
+
+
 class Hello(NamedTuple):
     """Agent -> coordinator: subscribed, configured and ready."""
     robot: int
@@ -103,4 +131,5 @@ class Exit(NamedTuple):
     reason: str
 
 
-MESSAGE_TYPES = (Award, Begin, Turn, Announce, Bid, Batch, Done, Report, Hello, Exit)
+MESSAGE_TYPES = (Award, Begin, Turn, Announce, Bid, Batch, Done, Report, Hello, Exit, Improve,
+                 Quote, QuoteReply)

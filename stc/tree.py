@@ -45,6 +45,15 @@ class SpanningTree:
             if u >= 0:
                 self.frontier[u] = 1
 
+    def copy(self) -> "SpanningTree":
+        other = SpanningTree.__new__(SpanningTree)
+        other.t = self.t
+        other.root = self.root
+        other.mask = dict(self.mask)
+        other.cost = self.cost
+        other.frontier = dict(self.frontier)
+        return other
+
     def __contains__(self, v: int) -> bool:
         return v in self.mask
 

@@ -153,6 +153,19 @@ def launcher_agents(sid: int) -> tuple[int | None, list[int]]:
     return lp, fork_order(kids)
 
 
+_SESSION_CLOSED_NOISE = re.compile(
+    r"^error handling \w+ from -?\d+\n(?:(?!error handling ).*\n)*?zenoh\.ZError: session closed\n",
+    re.M)
+
+
+def split_known_noise(text: str) -> tuple[list[str], int]:
+    """Removes the tracebacks of the known bug (an agent handling a message
+    after its session closed, see test_bus_drops_messages_queued_before_close)
+    -> (the other non-empty stderr lines, how many such tracebacks)."""
+    clean, n = _SESSION_CLOSED_NOISE.subn("", text if text.endswith("\n") else text + "\n")
+    return [ln for ln in clean.splitlines() if ln.strip()], n
+
+
 def start_cli(args: list[str], err_path: Path) -> subprocess.Popen:
     err = open(err_path, "wb")
     try:
@@ -491,9 +504,11 @@ def test_killed_agent_fails_the_run_and_leaves_nothing(tmp_path):
         elapsed = time.monotonic() - t_kill
         text = err.read_text()
         assert rc != 0, f"a run with a killed agent exited 0: {text}"
-        lines = [ln for ln in text.splitlines() if ln.strip()]
+        lines, noise = split_known_noise(text)
+        if noise:
+            print(f"known bug: {noise} 'session closed' traceback(s) on stderr")
         assert len(lines) == 1, f"expected one line on stderr, got:\n{text}"
-        assert "Traceback" not in text
+        assert "Traceback" not in "\n".join(lines)
         assert re.search(rf"\brobot {KILL_ROBOT}\b", lines[0]), lines[0]
         print(f"coordinator exited {rc} {elapsed:.2f} s after the kill: {lines[0]}")
         assert elapsed < 90
@@ -524,8 +539,10 @@ def test_sigint_stops_everything(tmp_path):
         elapsed = time.monotonic() - t_int
         text = err.read_text()
         assert rc == 130, f"exit code {rc} after SIGINT; stderr:\n{text}"
-        assert "Traceback" not in text, text
-        assert "interrupted" in text, text
+        lines, noise = split_known_noise(text)
+        if noise:
+            print(f"known bug: {noise} 'session closed' traceback(s) on stderr")
+        assert lines == ["astc-swarm: interrupted"], text
         assert elapsed < 15
         assert wait_group_gone(pgid, 10.0), f"left behind: {describe_group(pgid)}"
         assert wait_pids_gone(agents, 1.0) == []
@@ -534,6 +551,151 @@ def test_sigint_stops_everything(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_sigkilled_coordinator_leaves_no_process(tmp_path):
+    """kill -9 of the coordinator alone (it is also the embedded hub): its
+    launcher sees its stdin close and stops the agents."""
+    err = tmp_path / "stderr"
+    proc = start_cli(["run", "--map", "random:60x60:0.1:mega:2", "--robots", "20", "--quiet"], err)
+    pgid = proc.pid
+    try:
+        _, agents = wait_agents(proc, 20)
+        time.sleep(0.6)
+        assert proc.poll() is None, "the run ended before the coordinator could be killed"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        assert wait_group_gone(pgid, 10.0), f"left behind: {describe_group(pgid)}"
+        assert wait_pids_gone(agents, 0.5) == []
+    finally:
+        kill_group(pgid)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "BUG agents/launcher.py: after the coordinator dies, _say() raises BrokenPipeError on "
+    "the first child it reaps, so the launcher dies in the middle of _stop() without "
+    "signalling the other agents; with the embedded hub gone they never see the "
+    "coordinator's token vanish and stay until their 600 s idle timeout"))
+def test_sigkilled_coordinator_and_a_crashing_agent_leave_no_process(tmp_path):
+    err = tmp_path / "stderr"
+    proc = start_cli(["run", "--map", "random:60x60:0.1:mega:2", "--robots", "20", "--quiet"], err)
+    pgid = proc.pid
+    try:
+        _, agents = wait_agents(proc, 20)
+        time.sleep(0.6)
+        assert proc.poll() is None, "the run ended before the coordinator could be killed"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        time.sleep(0.2)
+        os.kill(agents[0], signal.SIGKILL)  # one agent crashes while the launcher cleans up
+        gone = wait_group_gone(pgid, 10.0)
+        left = describe_group(pgid)
+        text = err.read_text()
+        assert gone, f"left behind 10 s later: {left}\nstderr: {text[-600:]}"
+        assert "Traceback" not in text, text
+    finally:
+        kill_group(pgid)
+
+
+async def test_stopped_agent_is_named_within_bounded_time():
+    """An agent frozen mid-auction (SIGSTOP) with a short Zenoh lease: the run
+    fails naming it, within stall_timeout + the stop grace, and the frozen
+    process is killed."""
+    gm, starts = setup("random:60x60:0.1:mega:2", 20, 0)
+    victim_robot = 5
+    t0 = time.monotonic()
+    task = asyncio.ensure_future(plan_over_zenoh(gm, starts, RunConfig(), SwarmOptions(
+        lease_ms=1000, stall_timeout=4, ready_timeout=15)))
+    agents: list[int] = []
+    try:
+        deadline = time.monotonic() + 30
+        while len(agents) < len(starts):
+            assert time.monotonic() < deadline and not task.done(), "no agents appeared"
+            await asyncio.sleep(0.02)
+            table = proc_table()
+            launchers = [p["pid"] for p in table
+                         if p["ppid"] == os.getpid() and "agents.launcher" in p["cmd"]]
+            if launchers:
+                agents = fork_order([p["pid"] for p in table
+                                     if p["ppid"] == launchers[0] and p["state"] != "Z"])
+        await asyncio.sleep(1.0)
+        assert not task.done(), "the run ended before an agent could be stopped"
+        os.kill(agents[victim_robot], signal.SIGSTOP)
+        t_stop = time.monotonic()
+        with pytest.raises(SwarmError) as exc:
+            await asyncio.wait_for(task, 60)
+        elapsed = time.monotonic() - t_stop
+    finally:
+        if not task.done():
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
+        for pid in agents:
+            try:
+                os.kill(pid, signal.SIGCONT)
+            except ProcessLookupError:
+                pass
+    msg = str(exc.value)
+    print(f"SwarmError {elapsed:.1f} s after SIGSTOP ({time.monotonic() - t0:.1f} s in all): {msg}")
+    assert {int(x) for x in re.findall(r"\d+", msg)} == {victim_robot}, msg
+    assert elapsed < 20
+    left = await asyncio.to_thread(wait_pids_gone, agents, 2.0)
+    assert left == [], f"agent processes left behind: {left}"
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "BUG protocol/zenoh_bus.py: ZenohBus keeps delivering messages that a Zenoh callback "
+    "queued on the loop before close(); the agent's reply then fails with "
+    "'zenoh.ZError: session closed', logged with a traceback (seen on the CLI's stderr "
+    "after SIGINT, ~1 run in 8)"))
+async def test_bus_drops_messages_queued_before_close(caplog):
+    import threading
+
+    from protocol.codec import Limits
+    from protocol.zenoh_bus import ZenohBus
+
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    keys = Keys("closed-bus")
+    loop = asyncio.get_running_loop()
+    hub = await asyncio.to_thread(zenoh.open, zenoh_config(mode="router", listen=[endpoint]))
+    session = None
+    try:
+        session = await asyncio.to_thread(open_client, endpoint)
+        bus = ZenohBus(session, keys, Limits(2, 100), loop)
+        seen: list[object] = []
+
+        def deliver(sender, msg):  # like an agent: every message gets an answer
+            seen.append(msg)
+            bus.send(0, COORD, Hello(0, 1))
+
+        bus.attach(0, deliver)
+        arrived = threading.Event()
+        probe = session.declare_subscriber(keys.inbox(0), lambda s: arrived.set())
+        raw = encode(Begin((0, 1)), COORD)
+        deadline = time.monotonic() + 10
+        while not seen:  # the routes are up once a message got through
+            assert time.monotonic() < deadline, "no message ever reached the bus"
+            hub.put(keys.inbox(0), raw)
+            await asyncio.sleep(0.05)
+        assert bus.rejected == 0
+        # Now a message arrives while the loop is busy, and the process closes
+        # its bus and session before the loop gets to the queued message.
+        arrived.clear()
+        hub.put(keys.inbox(0), raw)
+        assert arrived.wait(5)
+        time.sleep(0.3)  # blocking on purpose: the bus's callback has queued its handle
+        probe.undeclare()
+        bus.close()
+        session.close()
+        caplog.clear()
+        await asyncio.sleep(0.1)  # the loop runs what was queued
+        errors = [r for r in caplog.records if r.levelname in ("ERROR", "CRITICAL")]
+        assert errors == [], [r.getMessage() for r in errors]
+        assert bus.rejected == 0, bus.reasons
+    finally:
+        if session is not None:
+            await asyncio.to_thread(session.close)
+        await asyncio.to_thread(hub.close)
 
 
 # ------------------------------------------------------------ 6. agents started by hand
