@@ -21,15 +21,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from protocol.messages import (ALL, COORD, Announce, Award, Batch, Begin, Bid, Done, Improve,
-                               Quote, QuoteReply, Report, Turn)
+from protocol.messages import (ALL, COORD, RESET, RESTORE, Announce, Award, Batch, Begin, Bid,
+                               Done, Grow, Improve, Quote, QuoteReply, Report, Turn)
 from stc.graph import StcGraph
 from stc.roots import Root
 from stc.trajectory import coverage_path
 from stc.tree import GraphTables, Removal, SpanningTree
 
 from .auctioneer import PsuCache, choose_rule1, choose_rule2, rule1_candidates
-from .improver import Transfer, find_chains, roles
+from .improver import Transfer, find_chains, find_moves, roles
 from .view import OwnershipView
 
 ROUND_ROBIN = "round-robin"
@@ -60,6 +60,7 @@ class _Auction:
 class _Improvement:
     k: int
     chains: list[list[Transfer]]
+    moves: bool = False        # trying pairwise moves (no chain helped)
     next: int = 0
     attempt: int = 0
     chain: list[Transfer] | None = None
@@ -93,6 +94,9 @@ class Agent:
         self.auction: _Auction | None = None
         self.improving: _Improvement | None = None
         self.attempts = 0
+        self.saved_tree: SpanningTree | None = None  # my tree before the regrowth
+        self.layer: dict[int, int] = {}              # regrowth: hops from my start
+        self.restored = False
         self.spec: tuple[int, int, Removal] | None = None  # loss prepared at bid time
         self.done = False
         self.report: Report | None = None
@@ -114,7 +118,7 @@ class Agent:
             self._on_quote_reply(msg, out)
         elif isinstance(msg, Batch):
             self._learn(msg.awards, out)
-        elif isinstance(msg, (Turn, Announce, Done, Improve, Quote)):
+        elif isinstance(msg, (Turn, Announce, Done, Improve, Quote, Grow)):
             self._learn(msg.tail, out)
             if msg.k > self.applied:
                 self.held.append(msg)
@@ -137,6 +141,8 @@ class Agent:
             self._finish(out)
         elif isinstance(msg, Improve):
             self._improve_turn(msg.k, out)
+        elif isinstance(msg, Grow):
+            self._grow_turn(msg.k, out)
         elif isinstance(msg, Quote):
             ok, gain, final = self._quote(msg.gains, msg.gives)
             out.append((msg.initiator, QuoteReply(msg.k, self.me, msg.attempt, ok, gain, final)))
@@ -158,7 +164,7 @@ class Agent:
                     if b.k > applied:
                         early.setdefault(b.k, b)
                 break
-            if a.winner == me or a.loser == me:
+            if a.winner == me or a.loser == me or a.winner < 0:
                 self._apply(a)
             else:
                 if k > len(log):
@@ -167,7 +173,7 @@ class Agent:
             applied = k
         while applied + 1 in early:
             a = early.pop(applied + 1)
-            if a.winner == me or a.loser == me:
+            if a.winner == me or a.loser == me or a.winner < 0:
                 self._apply(a)
             else:
                 view.apply(a)
@@ -184,14 +190,20 @@ class Agent:
         """An award that concerns my own tree (I won or lost the vertex)."""
         self.view.apply(a)
         me = self.me
+        if a.winner < 0:
+            self._phase(a)
+            return
         tree = self.tree
         if a.winner == me and a.vertex not in tree:
-            cost, d = tree.attach_option(a.vertex)
-            tree.add(a.vertex, d)
+            if a.more:
+                tree.add_many((a.vertex, *a.more))
+            else:
+                cost, d = tree.attach_option(a.vertex)
+                tree.add(a.vertex, d)
         elif a.loser == me and a.winner != me:
             spec = self.spec
             rem = spec[2] if spec and spec[0] == a.k and spec[1] == a.vertex else None
-            tree.apply_removal(rem or tree.plan_removal(a.vertex))
+            tree.apply_removal(rem or tree.plan_removal(a.vertex, a.more))
         self.spec = None
         self.applied = a.k
         said = a.winner_cost if a.winner == me else a.loser_cost
@@ -372,44 +384,72 @@ class Agent:
 
     def _try_next_chain(self, out: Out) -> None:
         imp = self.improving
-        while imp.next < len(imp.chains):
-            chain = imp.chains[imp.next]
-            imp.next += 1
-            self.attempts += 1
-            imp.attempt = self.attempts
-            self.stats["chains_tried"] += 1
-            rl = roles(chain)
-            mine = self._quote(*rl[self.me])
-            if not mine[0]:
-                continue
-            imp.chain = chain
-            imp.quotes = {self.me: QuoteReply(imp.k, self.me, imp.attempt, *mine)}
-            imp.waiting = {r for r in rl if r != self.me}
-            tail = self._tail()
-            for r in sorted(imp.waiting):
-                gains, gives = rl[r]
-                out.append((r, Quote(imp.k, self.me, imp.attempt, gains, gives, tail)))
-            return
+        while True:
+            while imp.next < len(imp.chains):
+                chain = imp.chains[imp.next]
+                imp.next += 1
+                self.attempts += 1
+                imp.attempt = self.attempts
+                self.stats["chains_tried"] += 1
+                rl = roles(chain)
+                imp.quotes = {}
+                if self.me in rl:
+                    mine = self._quote(*rl[self.me])
+                    if not mine[0]:
+                        continue
+                    imp.quotes[self.me] = QuoteReply(imp.k, self.me, imp.attempt, *mine)
+                imp.chain = chain
+                imp.waiting = {r for r in rl if r != self.me}
+                tail = self._tail()
+                for r in sorted(imp.waiting):
+                    gains, gives = rl[r]
+                    out.append((r, Quote(imp.k, self.me, imp.attempt, gains, gives, tail)))
+                return
+            if imp.moves:
+                break
+            # No chain helps me: let loads diffuse elsewhere instead.
+            imp.moves = True
+            imp.chains = find_moves(self.view, self.alive)
+            imp.next = 0
         self.improving = None
-        self._done(imp.k, out)
+        self._improvement_over(imp.k, out)
 
-    def _quote(self, gains: int, gives: int) -> tuple[bool, int, int]:
-        """My exact cost after gaining ``gains`` then giving ``gives`` (-1: none),
-        computed the way the awards will be applied."""
+    def _quote(self, gains: tuple[int, ...], gives: tuple[int, ...]) -> tuple[bool, int, int]:
+        """My exact cost after gaining the piece ``gains`` then giving the
+        piece ``gives``, computed the way the awards will be applied."""
         tree = self.tree
-        if gains >= 0:
-            opt = tree.attach_option(gains) if gains not in tree else None
-            if opt is None:
+        if gains:
+            if any(v in tree for v in gains) or gains[0] not in tree.frontier:
                 return False, -1, -1
             tree = tree.copy()
-            tree.add(gains, opt[1])
+            if not tree.add_many(gains):
+                return False, -1, -1
         cost_gain = tree.cost
-        if gives < 0:
+        if not gives:
             return True, cost_gain, cost_gain
-        rem = tree.plan_removal(gives)
+        rem = tree.plan_removal(gives[0], gives[1:])
         if rem is None:
             return False, -1, -1
         return True, cost_gain, rem.cost
+
+    def _improves(self, imp: _Improvement) -> bool:
+        """Does the quoted chain strictly lower (max cost, robots at the max,
+        sum of squared costs)?  A chain must take me below my (the top)
+        cost with nobody else ending above it or climbing to it; a pairwise
+        move must leave both robots below the giver's old cost and lower the
+        sum of squares."""
+        cost = self.view.cost
+        qs = imp.quotes
+        if not all(q.ok for q in qs.values()):
+            return False
+        if not imp.moves:
+            top = cost[self.me]
+            return all(q.cost_final < top or (q.robot != self.me and q.cost_final <= cost[q.robot])
+                       for q in qs.values())
+        (_, giver, taker), = imp.chain
+        old = cost[giver]
+        a, b = qs[giver].cost_final, qs[taker].cost_final
+        return a < old and b < old and a * a + b * b < old * old + cost[taker] ** 2
 
     def _on_quote_reply(self, q: QuoteReply, out: Out) -> None:
         imp = self.improving
@@ -421,19 +461,15 @@ class Agent:
             return
         # Accept when I get below the top cost and nobody else ends above it,
         # nor climbs to it: (max cost, robots at the max) strictly drops.
-        cost = self.view.cost
-        top = cost[self.me]
-        if not all(r.ok and (r.cost_final < top or (r.robot != self.me
-                                                    and r.cost_final <= cost[r.robot]))
-                   for r in imp.quotes.values()):
+        if not self._improves(imp):
             self._try_next_chain(out)  # not an improvement: the next candidate
             return
         awards = []
         k = imp.k
-        for v, giver, taker in imp.chain:
+        for piece, giver, taker in imp.chain:
             k += 1
-            awards.append(Award(k, v, taker, imp.quotes[taker].cost_gain, giver,
-                                imp.quotes[giver].cost_final))
+            awards.append(Award(k, piece[0], taker, imp.quotes[taker].cost_gain, giver,
+                                imp.quotes[giver].cost_final, piece[1:]))
         self.improving = None
         self._learn(tuple(awards), out)
         self.stats["transfers"] += len(awards)
@@ -443,13 +479,101 @@ class Agent:
                 out.append((ALL, Batch(tuple(self.view.log[a.k - b:a.k]))))
         self._hand_improve(k, out)
 
+    # -- regrowth (improvement phase, step 1) ---------------------------------
+    def _phase(self, a: Award) -> None:
+        """RESET: keep my tree, start again from my start vertex; RESTORE: back."""
+        if a.winner == RESET:
+            self.saved_tree = self.tree
+            self.tree = SpanningTree(self.t, self.root_vertices[self.me])
+            self.layer = {self.tree.root: 0}
+        else:
+            self.tree = self.saved_tree
+            self.restored = True
+        self.spec = None
+        self.applied = a.k
+
+    def _log_special(self, k: int, what: int, out: Out) -> int:
+        a = Award(k + 1, 0, what, 0, -1, 0)
+        self._learn((a,), out)
+        b = self.cfg.batch
+        if a.k % b == 0:
+            out.append((ALL, Batch(tuple(self.view.log[a.k - b:a.k]))))
+        return a.k
+
+    def _next_grower(self) -> int | None:
+        """The cheapest robot that still has an unassigned neighbour."""
+        view = self.view
+        growing = [r for r in self.members if view.unassigned_pairs[r] > 0]
+        if not growing:
+            return None
+        return min(growing, key=lambda r: (view.cost[r], r))
+
+    def _hand_grow(self, k: int, out: Out) -> None:
+        nxt = self._next_grower()
+        if nxt is None:
+            self._hand_improve(k, out)   # step 2: chains of transfers
+        elif nxt == self.me:
+            self._grow_turn(k, out)
+        else:
+            out.append((nxt, Grow(k, self._tail())))
+
+    def _grow_turn(self, k: int, out: Out) -> None:
+        """Take my best unassigned neighbour while I am the cheapest grower.
+
+        The regrowth is balanced (the cheapest robot grows) and compact: a
+        vertex fewest hops from my start first (a breadth-first ball, as in
+        the region growing of Voronoi-style partitions), unchanged-cost
+        vertices before changed-cost ones (Rule 1's preference), then nearest
+        my start, then the lowest vertex."""
+        t, view, tree = self.t, self.view, self.tree
+        owner, pos = view.owner, self.g.pos
+        root = pos[tree.root]
+        while True:
+            best = None
+            for y in tree.frontier:
+                if owner[y] >= 0:
+                    continue
+                hop = 1 + min(self.layer[u] for u in t.nbr[y] if u >= 0 and u in tree.mask)
+                d = pos[y] - root
+                key = (t.changed[y], hop, float(d[0] * d[0] + d[1] * d[1]), y)
+                if best is None or key < best:
+                    best = key
+            if best is None:
+                break
+            y = best[3]
+            cost, _ = tree.attach_option(y)
+            k += 1
+            self._learn((Award(k, y, self.me, cost, -1, 0),), out)
+            self.layer[y] = best[1]
+            self.stats["grown"] = self.stats.get("grown", 0) + 1
+            if k % self.cfg.batch == 0:
+                out.append((ALL, Batch(tuple(view.log[k - self.cfg.batch:k]))))
+            if self._next_grower() != self.me:
+                break
+        self._hand_grow(k, out)
+
     # -- termination --------------------------------------------------------
     def _end(self, k: int, out: Out) -> None:
         """Every robot is asleep: the paper's auction is over."""
         if self.cfg.improve:
-            self._hand_improve(k, out)
+            # Improvement, step 1: regrow compact, balanced areas from the
+            # starts (the paper's plan is kept to fall back on).
+            k = self._log_special(k, RESET, out)
+            self._hand_grow(k, out)
         else:
             self._done(k, out)
+
+    def _improvement_over(self, k: int, out: Out) -> None:
+        """No chain or move helps any more.  Keep the result if it beats the
+        paper's plan; otherwise go back to the paper's plan and improve that."""
+        view = self.view
+        if view.snapshot is not None and not self.restored:
+            before = max(view.snapshot[1][r] for r in self.members)
+            if max(view.cost[r] for r in self.members) >= before:
+                k = self._log_special(k, RESTORE, out)
+                self._hand_improve(k, out)
+                return
+        self._done(k, out)
 
     def _done(self, k: int, out: Out) -> None:
         out.append((ALL, Done(k, self._tail())))

@@ -41,8 +41,9 @@ class PsuCache:
                 before = a.loser >= 0 and a.loser != me
                 after = a.winner != me
                 if before != after:
-                    moved.append(a.vertex)
-                    signs.append(1.0 if after else -1.0)
+                    for u in (a.vertex, *a.more):
+                        moved.append(u)
+                        signs.append(1.0 if after else -1.0)
             if moved:
                 keys = list(self.vals)
                 d = np.abs(self.zpos[keys][:, None] - self.zpos[moved][None, :])

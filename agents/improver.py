@@ -2,11 +2,13 @@
 
 Once the paper's auction has gone to sleep, the most loaded robot r0 looks,
 in its view, for a chain of neighbouring robots r0 -> r1 -> ... -> rm where
-each hands one boundary vertex to the next and the last one is light enough
-to take one more.  Every robot in between gains one vertex and loses one, so
-only r0's load drops and rm's rises.  Each hand-over keeps both trees
-connected (the vertex given away is never a cut vertex of the giver's set,
-nor its start vertex) and every start stays in its own tree.
+each hands a piece of its area to the next and the last one is light enough
+to take it.  A piece is one boundary vertex, plus, when that vertex is a cut
+vertex of the giver's set, whatever hangs from it (away from the giver's
+start).  Robots in between gain a piece and give one, so mostly only r0's
+load drops and rm's rises.  Each hand-over keeps both areas connected (the
+giver keeps its start's side, the taker touches the piece) and every start
+stays in its own tree.
 
 This is load balancing by transfers along augmenting paths, as in diffusion
 and flow-based partition refinement (e.g. the "chains of moves" of
@@ -21,107 +23,174 @@ at the max), so the phase ends.
 """
 from __future__ import annotations
 
-from collections import deque
+import heapq
+
+from typing import NamedTuple
 
 from stc.tree import GraphTables
 
 from .view import OwnershipView
 
-Transfer = tuple[int, int, int]  # (vertex, giver, taker)
+Transfer = tuple[tuple[int, ...], int, int]  # (piece: vertex first, giver, taker)
 
 
-def _gain_bound(t: GraphTables, owner: list[int], v: int, s: int) -> int:
-    """A lower bound on what v adds to robot s's cost (its cheapest leaf cost)."""
+def _gain_bound(t: GraphTables, owner: list[int], piece: tuple[int, ...], s: int) -> int:
+    """A lower bound on what the piece adds to robot s's cost: its first
+    vertex as a leaf on s, the rest as leaves."""
+    v = piece[0]
     cv = t.cost[v]
-    return min(cv[1 << d] for d, u in enumerate(t.nbr[v]) if u >= 0 and owner[u] == s)
+    first = min(cv[1 << d] for d, u in enumerate(t.nbr[v]) if u >= 0 and owner[u] == s)
+    leaf = t.leaf_min
+    return first + sum(leaf[x] for x in piece[1:])
 
 
-def _saving(t: GraphTables, v: int) -> int:
-    """What giving v away saves, at least (its cheapest cost as a leaf)."""
-    return min(t.cost[v][1 << d] for d in range(4))
+class Option(NamedTuple):
+    """A piece robot r could hand to robot s, with its estimated effects."""
+    piece: tuple[int, ...]
+    gain: int      # at least what s's cost grows by
+    saving: int    # at least what r's cost drops by
 
 
-def boundary(view: OwnershipView, r: int) -> dict[int, list[int]]:
-    """Robot r's vertices that touch another robot, by that robot (cached
-    until an award touches r or its neighbours)."""
+def options(view: OwnershipView, r: int) -> dict[int, list[Option]]:
+    """For each robot s next to r, the pieces r could hand to s, smallest
+    first (cached until an award touches r or its neighbours)."""
     hit = view._boundary.get(r)
     if hit is not None:
         return hit[1]
-    owner, nbr = view.owner, view.t.nbr
-    out: dict[int, list[int]] = {}
+    t, owner, nbr = view.t, view.owner, view.t.nbr
+    root = view.roots[r]
+    by: dict[int, list[int]] = {}
     for v in sorted(view.members[r]):
+        if v == root:
+            continue
         for u in nbr[v]:
             if u >= 0:
                 s = owner[u]
                 if s >= 0 and s != r:
-                    lst = out.setdefault(s, [])
+                    lst = by.setdefault(s, [])
                     if not lst or lst[-1] != v:
                         lst.append(v)
-    view._boundary[r] = (view.version[r], out)
+    leaf = t.leaf_min
+    out: dict[int, list[Option]] = {}
+    for s, vs in by.items():
+        opts = []
+        for v in vs:
+            piece = (v, *view.hanging(r, v))
+            opts.append(Option(piece, _gain_bound(t, owner, piece, s), sum(leaf[x] for x in piece)))
+        opts.sort(key=lambda o: (len(o.piece), o.gain - o.saving, o.piece[0]))
+        out[s] = opts
+    view._boundary[r] = (0, out)
     return out
 
 
-def find_chains(view: OwnershipView, r0: int, alive: list[bool], *, max_len: int = 8,
-                max_chains: int = 6) -> list[list[Transfer]]:
-    """Candidate chains from r0, shortest first, from the view alone."""
-    t, owner, cost, roots = view.t, view.owner, view.cost, view.roots
+def find_chains(view: OwnershipView, r0: int, alive: list[bool], *, max_chains: int = 4,
+                max_piece: int = 64) -> list[list[Transfer]]:
+    """Candidate chains from r0, fewest vertices moved first, from the view.
+
+    Each hand-over is a piece: a boundary vertex of the giver, with whatever
+    of the giver's set hangs from it (nothing, unless it is a cut vertex).
+    The search is Dijkstra's over robots, a hand-over costing the vertices it
+    moves; it only continues through a robot whose estimated cost, after
+    gaining its piece and giving the next, stays below the top (or does not
+    grow), and a chain ends at a robot that can take its piece and stay below.
+    """
+    t, owner, cost = view.t, view.owner, view.cost
     top = cost[r0]
-    parent: dict[int, tuple[int, int] | None] = {r0: None}  # robot -> (giver, vertex)
-    depth = {r0: 0}
-    q = deque([r0])
-    found: list[tuple[int, int, int]] = []   # (length, end cost, end robot)
-    while q and len(found) < max_chains:
-        r = q.popleft()
-        if depth[r] >= max_len:
+    came: dict[int, tuple[int, Option, int]] = {}  # robot -> (giver, option, moved)
+    done: set[int] = set()
+    heap = [(0, r0)]
+    found: list[int] = []
+    while heap and len(found) < max_chains:
+        moved, r = heapq.heappop(heap)
+        if r in done:
             continue
-        came = parent[r]
-        bnd = boundary(view, r)
-        for s in sorted(bnd):
-            if s in parent or not alive[s]:
+        done.add(r)
+        if r != r0:
+            opt_in = came[r][1]
+            if cost[r] + opt_in.gain < top:
+                found.append(r)  # an end: r takes the piece and stays below the top
                 continue
-            best = None
-            for v in bnd[s]:
-                if v == roots[r] or not view.removable(v):
-                    continue
-                if came is not None and not _still_attached(t, owner, came[1], r, v):
-                    continue
-                key = (_gain_bound(t, owner, v, s) - _saving(t, v), v)
-                if best is None or key < best[0]:
-                    best = (key, v)
-            if best is None:
+            g_in, p_in = opt_in.gain, opt_in.piece
+        else:
+            g_in, p_in = 0, ()
+        for s, opts in sorted(options(view, r).items()):
+            if s in done or not alive[s]:
                 continue
-            v = best[1]
-            parent[s] = (r, v)
-            depth[s] = depth[r] + 1
-            if cost[s] + _gain_bound(t, owner, v, s) < top:
-                found.append((depth[s], cost[s], s))
-                if len(found) >= max_chains:
+            for o in opts:
+                if len(o.piece) > max_piece:
                     break
-            q.append(s)
+                if p_in and not _still_attached(t, owner, p_in, r, o.piece):
+                    continue
+                after = cost[r] + g_in - o.saving
+                if r != r0 and not (after < top or after <= cost[r]):
+                    continue
+                key = moved + len(o.piece)
+                old = came.get(s)
+                if old is None or key < old[2]:
+                    came[s] = (r, o, key)
+                    heapq.heappush(heap, (key, s))
+                break  # the smallest valid piece towards s
     chains = []
-    for _, _, s in sorted(found):
+    for s in found:
         chain = []
         x = s
-        while parent[x] is not None:
-            giver, v = parent[x]
-            chain.append((v, giver, x))
+        while x != r0:
+            giver, o, _ = came[x]
+            chain.append((o.piece, giver, x))
             x = giver
         chains.append(chain[::-1])
     return chains
 
 
-def _still_attached(t: GraphTables, owner: list[int], gained: int, r: int, give: int) -> bool:
-    """After r gains ``gained``, giving away ``give`` must not strand it: the
-    gained vertex needs another neighbour in r's set."""
-    return any(u >= 0 and u != give and owner[u] == r for u in t.nbr[gained])
+def _still_attached(t: GraphTables, owner: list[int], gained: tuple[int, ...], r: int,
+                    give: tuple[int, ...]) -> bool:
+    """After r gains the piece ``gained``, giving away ``give`` must not
+    strand it: the gained piece needs a neighbour in r's set outside ``give``."""
+    out = set(give)
+    return any(u >= 0 and u not in out and owner[u] == r for x in gained for u in t.nbr[x])
 
 
-def roles(chain: list[Transfer]) -> dict[int, tuple[int, int]]:
-    """robot -> (vertex it gains or -1, vertex it gives or -1)."""
-    out: dict[int, tuple[int, int]] = {}
-    for v, giver, taker in chain:
-        g0, _ = out.get(giver, (-1, -1))
-        out[giver] = (g0, v)
-        _, l0 = out.get(taker, (-1, -1))
-        out[taker] = (v, l0)
+def roles(chain: list[Transfer]) -> dict[int, tuple[tuple[int, ...], tuple[int, ...]]]:
+    """robot -> (piece it gains, piece it gives); () for none."""
+    out: dict[int, tuple[tuple[int, ...], tuple[int, ...]]] = {}
+    for piece, giver, taker in chain:
+        g0, _ = out.get(giver, ((), ()))
+        out[giver] = (g0, piece)
+        _, l0 = out.get(taker, ((), ()))
+        out[taker] = (piece, l0)
     return out
+
+
+def find_moves(view: OwnershipView, alive: list[bool], *, max_moves: int = 8,
+               max_piece: int = 64) -> list[list[Transfer]]:
+    """Pairwise moves, when no chain helps the most loaded robot: a robot
+    hands a piece to a lighter neighbour that stays below the giver's cost.
+    Each such move lowers the sum of squared costs without raising the max,
+    so loads diffuse towards the light robots (Cybenko's diffusion), and
+    the areas round the most loaded robot change shape until a chain opens.
+    Best estimated gain first."""
+    cost = view.cost
+    cands = []
+    for r in range(len(cost)):
+        if not alive[r]:
+            continue
+        for s, opts in options(view, r).items():
+            if not alive[s] or cost[s] >= cost[r]:
+                continue
+            best = None
+            for o in opts:
+                if len(o.piece) > max_piece:
+                    break
+                if cost[s] + o.gain >= cost[r]:
+                    continue
+                benefit = (cost[r] ** 2 + cost[s] ** 2
+                           - (cost[r] - o.saving) ** 2 - (cost[s] + o.gain) ** 2)
+                if benefit <= 0:
+                    continue
+                key = (-benefit, len(o.piece), o.piece[0])
+                if best is None or key < best[0]:
+                    best = (key, o.piece)
+            if best is not None:
+                cands.append((best[0], r, s, best[1]))
+    cands.sort()
+    return [[(piece, r, s)] for _, r, s, piece in cands[:max_moves]]

@@ -15,15 +15,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from protocol.messages import Award
+from protocol.messages import RESET, Award
 from stc.tree import GraphTables
 
 
 class OwnershipView:
     def __init__(self, t: GraphTables, roots: list[int], root_costs: list[int]):
-        n_vertices = len(t.nbr)
         self.t = t
         self.roots = list(roots)
+        self.root_costs = list(root_costs)
+        self.log: list[Award] = []
+        self.snapshot: tuple[list[int], list[int]] | None = None  # (owner, cost) at RESET
+        self._init()
+
+    def _init(self) -> None:
+        """Every robot owns its start vertex alone."""
+        t, roots = self.t, self.roots
+        n_vertices = len(t.nbr)
+        root_costs = self.root_costs
         self.owner: list[int] = [-1] * n_vertices
         self.owner_np = np.full(n_vertices, -1, dtype=np.int32)
         n = len(roots)
@@ -31,7 +40,6 @@ class OwnershipView:
         self.unassigned_pairs = [0] * n          # (own vertex, unassigned neighbour) pairs
         self.borders: list[dict[int, int]] = [dict() for _ in range(n)]  # robot -> edge count
         self.cost: list[int] = list(root_costs)
-        self.log: list[Award] = []
         # positions (x + iy) of the assigned vertices, in the order assigned
         # (for Eq. 10's sums: see agents.auctioneer.PsuCache)
         self.assigned_z = np.empty(n_vertices, dtype=complex)
@@ -54,14 +62,34 @@ class OwnershipView:
             return  # already applied (shared view, or a duplicate)
         if a.k != len(self.log) + 1:
             raise ValueError(f"award {a.k} applied out of order (view at {len(self.log)})")
+        if a.winner < 0:
+            self._phase(a.winner)
+            self.log.append(a)
+            return
         prev = self.owner[a.vertex]
         if prev != a.winner:
             self._move(a.vertex, prev, a.winner)
+            for u in a.more:
+                self._move(u, prev, a.winner)
         self.cost[a.winner] = a.winner_cost
         self._asleep[a.winner] = None
         if a.loser >= 0 and a.loser != a.winner:
             self.cost[a.loser] = a.loser_cost
         self.log.append(a)
+
+    def _phase(self, what: int) -> None:
+        """RESET: keep a copy and release all but the starts; RESTORE: back to the copy."""
+        if what == RESET:
+            self.snapshot = (list(self.owner), list(self.cost))
+            self._init()
+        else:
+            owner, cost = self.snapshot
+            self._init()
+            for v, o in enumerate(owner):
+                if o >= 0 and self.owner[v] != o:
+                    self._move(v, -1, o)
+            self.cost = list(cost)
+        self.forget_sleep()
 
     def _move(self, v: int, old: int, new: int) -> None:
         """Vertex v changes hands; keep the pair counts exact."""
@@ -110,17 +138,28 @@ class OwnershipView:
                 asleep[b] = None
 
     def removable(self, y: int) -> bool:
-        """Rule 2's filter: y is not a cut vertex of its owner's vertex set.
+        """Rule 2's filter: y is not a cut vertex of its owner's vertex set."""
+        return y not in self.cut_info(self.owner[y])[0]
 
-        The cut vertices of a robot's set are found once per change of that
-        set (Tarjan's depth-first search), then every query is a lookup.
-        """
-        p = self.owner[y]
+    def cut_info(self, p: int) -> tuple[dict[int, list[tuple[int, int]]], list[int]]:
+        """Robot p's cut vertices, each with the parts of p's set that hang
+        from it (away from p's start), found once per change of p's set by
+        Tarjan's depth-first search from p's start: ``(cuts, order)`` where a
+        hanging part is ``order[lo:hi]``."""
         hit = self._cuts.get(p)
         if hit is None or hit[0] != self.version[p]:
-            hit = (self.version[p], cut_vertices(self.members[p], self.t.nbr, self.owner, p))
+            hit = (self.version[p], *cut_vertices(self.members[p], self.t.nbr, self.owner, p,
+                                                   self.roots[p]))
             self._cuts[p] = hit
-        return y not in hit[1]
+        return hit[1], hit[2]
+
+    def hanging(self, p: int, v: int) -> tuple[int, ...]:
+        """The vertices of p that would lose their way to p's start without v."""
+        cuts, order = self.cut_info(p)
+        parts = cuts.get(v)
+        if not parts:
+            return ()
+        return tuple(x for lo, hi in parts for x in order[lo:hi])
 
     # -- sleep without asking ----------------------------------------------
     def forget_sleep(self) -> None:
@@ -177,17 +216,23 @@ def _bump(borders: list[dict[int, int]], a: int, b: int, by: int) -> None:
             del borders[x][y]
 
 
-def cut_vertices(members: set[int], nbr, owner: list[int], p: int) -> set[int]:
+def cut_vertices(members: set[int], nbr, owner: list[int], p: int, root: int | None = None
+                 ) -> tuple[dict[int, list[tuple[int, int]]], list[int]]:
     """Articulation points of the graph G_s induces on ``members`` (all owned
-    by p and connected), by an iterative depth-first search."""
-    if len(members) < 3:
-        return set()
-    root = min(members)
+    by p and connected), by an iterative depth-first search from ``root``.
+
+    Returns ``(cuts, order)``: ``order`` lists the vertices in discovery
+    order, and ``cuts[v]`` the ranges ``order[lo:hi]`` of the depth-first
+    subtrees that hang from v (those that reach above v only through v); for
+    the root, every child subtree past the first."""
+    if root is None:
+        root = min(members)
     disc = {root: 0}
     low = {root: 0}
-    cuts: set[int] = set()
-    clock = 1
-    root_children = 0
+    size = {root: 1}
+    order = [root]
+    cuts: dict[int, list[tuple[int, int]]] = {}
+    children_of_root = []
     stack = [(root, -1, iter(nbr[root]))]
     while stack:
         v, parent, it = stack[-1]
@@ -195,10 +240,11 @@ def cut_vertices(members: set[int], nbr, owner: list[int], p: int) -> set[int]:
             if u < 0 or owner[u] != p:
                 continue
             if u not in disc:
-                disc[u] = low[u] = clock
-                clock += 1
+                disc[u] = low[u] = len(order)
+                size[u] = 1
+                order.append(u)
                 if v == root:
-                    root_children += 1
+                    children_of_root.append(u)
                 stack.append((u, v, iter(nbr[u])))
                 break
             if u != parent and disc[u] < low[v]:
@@ -207,10 +253,11 @@ def cut_vertices(members: set[int], nbr, owner: list[int], p: int) -> set[int]:
             stack.pop()
             if stack:
                 w = stack[-1][0]
+                size[w] += size[v]
                 if low[v] < low[w]:
                     low[w] = low[v]
                 if w != root and low[v] >= disc[w]:
-                    cuts.add(w)
-    if root_children > 1:
-        cuts.add(root)
-    return cuts
+                    cuts.setdefault(w, []).append((disc[v], disc[v] + size[v]))
+    if len(children_of_root) > 1:
+        cuts[root] = [(disc[c], disc[c] + size[c]) for c in children_of_root[1:]]
+    return cuts, order

@@ -106,6 +106,19 @@ def build_parser() -> argparse.ArgumentParser:
     chk = sub.add_parser("check", help="check a plan.json from its paths alone")
     chk.add_argument("plan", type=Path)
     chk.add_argument("--quiet", action="store_true")
+
+    bench = sub.add_parser("bench", help="reproduce the paper's experiments and plan the real "
+                                         "maps: report.md, report.csv and PNG plots")
+    bench.add_argument("--out", type=Path, required=True, metavar="DIR",
+                       help="where report.md, report.csv and the plots go")
+    bench.add_argument("--quick", action="store_true", help="a small subset (about a minute)")
+    bench.add_argument("--transport", choices=("in-process", "zenoh"), default="in-process",
+                       help="zenoh: also run the rows that fit the machine over Zenoh")
+    bench.add_argument("--seeds", type=int, metavar="N",
+                       help="seeds per Table 3 class (default 3; --quick: 1)")
+    bench.add_argument("--jobs", type=int, metavar="N",
+                       help="worker processes for the Fig. 7/8 sweeps (default 2; "
+                            "the tables always run one at a time)")
     return ap
 
 
@@ -238,7 +251,14 @@ def cmd_agent(args) -> int:
                       str(args.zenoh_config) if args.zenoh_config else None, args.lease_ms)
 
 
+def cmd_bench(args) -> int:
+    from .bench import main_from_args
+
+    return main_from_args(args)
+
+
 COMMANDS = {"run": cmd_run, "maps": cmd_maps, "check": cmd_check, "agent": cmd_agent}
+COMMANDS["bench"] = cmd_bench
 
 
 def main(argv: list[str] | None = None) -> int:

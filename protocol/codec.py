@@ -15,11 +15,11 @@ from dataclasses import dataclass
 
 import msgpack
 
-from .messages import (COORD, PROTOCOL_VERSION, Announce, Award, Batch, Begin, Bid, Done, Exit, Hello,
-                       Improve, Quote, QuoteReply, Report, Turn)
+from .messages import (COORD, PROTOCOL_VERSION, RESTORE, Announce, Award, Batch, Begin, Bid, Done,
+                       Exit, Grow, Hello, Improve, Quote, QuoteReply, Report, Turn)
 
 CODES = {Award: 1, Begin: 2, Turn: 3, Announce: 4, Bid: 5, Batch: 6, Done: 7, Report: 8,
-         Hello: 9, Exit: 10, Improve: 11, Quote: 12, QuoteReply: 13}
+         Hello: 9, Exit: 10, Improve: 11, Quote: 12, QuoteReply: 13, Grow: 14}
 TYPES = {v: k for k, v in CODES.items()}
 
 MAX_MESSAGE = 1 << 18   # bytes: a turn carries at most one batch of awards
@@ -77,12 +77,7 @@ BIG = 1 << 62
 
 
 def _award(x, L: Limits) -> Award:
-    if not isinstance(x, list) or len(x) != 6:
-        raise DecodeError("bad award")
-    k, v, w, wc, lo, lc = x
-    return Award(_int(k, 1, BIG, "auction number"), _int(v, 0, L.vertices, "vertex"),
-                 _int(w, 0, L.robots, "winner"), _int(wc, 0, BIG, "cost"),
-                 _int(lo, -1, L.robots, "loser"), _int(lc, 0, BIG, "cost"))
+    return _awards([x], L)[0]
 
 
 def _awards(x, L: Limits) -> tuple[Award, ...]:
@@ -93,14 +88,21 @@ def _awards(x, L: Limits) -> tuple[Award, ...]:
     V, R = L.vertices, L.robots
     out = []
     for a in x:
-        if type(a) is not list or len(a) != 6:
+        if type(a) is not list or len(a) != 7:
             raise DecodeError("bad award")
-        k, v, w, wc, lo, lc = a
+        k, v, w, wc, lo, lc, more = a
         if not (type(k) is int and type(v) is int and type(w) is int and type(wc) is int
                 and type(lo) is int and type(lc) is int and k >= 1 and 0 <= v < V
-                and 0 <= w < R and -1 <= lo < R and 0 <= wc < BIG and 0 <= lc < BIG):
+                and RESTORE <= w < R and -1 <= lo < R and 0 <= wc < BIG and 0 <= lc < BIG
+                and type(more) is list):
             raise DecodeError(f"bad award {a!r}"[:80])
-        out.append(Award(k, v, w, wc, lo, lc))
+        if more:
+            if len(more) > V or not all(type(u) is int and 0 <= u < V for u in more):
+                raise DecodeError("bad award vertex list")
+            more = tuple(more)
+        else:
+            more = ()
+        out.append(Award(k, v, w, wc, lo, lc, more))
     return tuple(out)
 
 
@@ -182,6 +184,11 @@ def _exit(b, L):
     return Exit(reason)
 
 
+def _grow(b, L):
+    k, tail = _shape(b, 2, "grow")
+    return Grow(_int(k, 0, BIG, "auction number"), _awards(tail, L))
+
+
 def _improve(b, L):
     k, tail = _shape(b, 2, "improve")
     return Improve(_int(k, 0, BIG, "auction number"), _awards(tail, L))
@@ -190,8 +197,14 @@ def _improve(b, L):
 def _quote(b, L):
     k, initiator, attempt, gains, gives, tail = _shape(b, 6, "quote")
     return Quote(_int(k, 0, BIG, "auction number"), _int(initiator, 0, L.robots, "robot"),
-                 _int(attempt, 0, BIG, "attempt"), _int(gains, -1, L.vertices, "vertex"),
-                 _int(gives, -1, L.vertices, "vertex"), _awards(tail, L))
+                 _int(attempt, 0, BIG, "attempt"), _vertices(gains, L), _vertices(gives, L),
+                 _awards(tail, L))
+
+
+def _vertices(x, L: Limits) -> tuple[int, ...]:
+    if not isinstance(x, list) or len(x) > L.vertices:
+        raise DecodeError("bad vertex list")
+    return tuple(_int(v, 0, L.vertices, "vertex") for v in x)
 
 
 def _quote_reply(b, L):
@@ -203,5 +216,5 @@ def _quote_reply(b, L):
                       _int(cost_final, -1, BIG, "cost"))
 
 
-_BUILD = {Improve: _improve, Quote: _quote, QuoteReply: _quote_reply, Hello: _hello, Exit: _exit, Award: _award, Begin: _begin, Turn: _turn, Announce: _announce, Bid: _bid,
+_BUILD = {Grow: _grow, Improve: _improve, Quote: _quote, QuoteReply: _quote_reply, Hello: _hello, Exit: _exit, Award: _award, Begin: _begin, Turn: _turn, Announce: _announce, Bid: _bid,
           Batch: _batch, Done: _done, Report: _report}

@@ -21,7 +21,9 @@ class Award(NamedTuple):
 
     ``loser`` is the vertex's previous owner (-1 when it was unassigned; equal
     to ``winner`` when the owner kept it).  Both new estimated costs travel
-    with it, so every view stays exact without asking anyone.
+    with it, so every view stays exact without asking anyone.  Auctions move
+    one vertex; a transfer of the improvement phase may move ``vertex`` with
+    the part of the giver's tree that hangs from it (``more``).
     """
     k: int
     vertex: int
@@ -29,6 +31,7 @@ class Award(NamedTuple):
     winner_cost: int
     loser: int
     loser_cost: int
+    more: tuple[int, ...] = ()  # further vertices that move with ``vertex`` (a transfer)
 
 
 class Begin(NamedTuple):
@@ -92,6 +95,17 @@ class Report(NamedTuple):
     rejected: int = 0
 
 
+RESET = -1    # Award.winner of a log entry that releases every vertex but the starts
+RESTORE = -2  # Award.winner of a log entry that brings back the partition before RESET
+
+
+class Grow(NamedTuple):
+    """The regrowth's turn (improvement phase), to the robot that grows next,
+    after ``k`` log entries."""
+    k: int
+    tail: tuple[Award, ...]
+
+
 class Improve(NamedTuple):
     """The improvement phase's turn, to the most loaded robot, after ``k``
     awards.  ``tail`` holds the awards since the last batch."""
@@ -100,13 +114,13 @@ class Improve(NamedTuple):
 
 
 class Quote(NamedTuple):
-    """Initiator -> a robot on a chain: your exact cost if you gain ``gains``
-    (or -1) and then give away ``gives`` (or -1)?"""
+    """Initiator -> a robot on a chain: your exact cost if you gain the piece
+    ``gains`` and then give away the piece ``gives`` (either may be empty)?"""
     k: int
     initiator: int
     attempt: int
-    gains: int
-    gives: int
+    gains: tuple[int, ...]
+    gives: tuple[int, ...]
     tail: tuple[Award, ...]
 
 
@@ -132,4 +146,4 @@ class Exit(NamedTuple):
 
 
 MESSAGE_TYPES = (Award, Begin, Turn, Announce, Bid, Batch, Done, Report, Hello, Exit, Improve,
-                 Quote, QuoteReply)
+                 Quote, QuoteReply, Grow)

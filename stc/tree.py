@@ -23,13 +23,15 @@ class GraphTables:
         self.nbr: list[tuple[int, int, int, int]] = [tuple(int(x) for x in row) for row in g.nbr]
         self.cost: list[list[int]] = cost_table(g).tolist()
         self.changed: list[bool] = [bool(k >= 2) for k in g.kind.tolist()]
+        # the cheapest a vertex can cost (as a leaf): what removing it saves at least
+        self.leaf_min: list[int] = [min(row[1 << d] for d in range(4)) for row in self.cost]
 
 
 @dataclass(frozen=True)
 class Removal:
-    """The outcome of deleting a vertex and reconstructing the tree."""
+    """The outcome of deleting vertices and reconstructing the tree."""
 
-    vertex: int
+    vertices: tuple[int, ...]
     masks: dict[int, int]  # new masks of every vertex whose mask changes
     cost: int
 
@@ -112,20 +114,22 @@ class SpanningTree:
                 self.frontier[w] = self.frontier.get(w, 0) + 1
 
     # -- Algorithm 3 line 19: delete and reconstruct ----------------------------
-    def plan_removal(self, v: int) -> Removal | None:
-        """What deleting v would leave, without changing the tree.
+    def plan_removal(self, v: int, more: tuple[int, ...] = ()) -> Removal | None:
+        """What deleting v (and the vertices ``more``) would leave, without
+        changing the tree.
 
         A leaf just goes.  Otherwise the part still joined to the start keeps
         its edges and the cut-off vertices are re-attached greedily, vertices
         with unchanged costs first (section 3.2), each through its cheapest
-        edge.  None when v is the start or the rest cannot be reconnected.
+        edge.  None when the start would go or the rest cannot be reconnected.
         """
-        if v == self.root or v not in self.mask:
+        gone = {v, *more}
+        if self.root in gone or any(x not in self.mask for x in gone):
             return None
         t = self.t
         nbr = t.nbr
         m = self.mask[v]
-        if m & (m - 1) == 0:  # degree <= 1
+        if not more and m & (m - 1) == 0:  # a leaf
             masks: dict[int, int] = {}
             cost = self.cost - t.cost[v][m]
             if m:
@@ -135,9 +139,9 @@ class SpanningTree:
                 nm = mu & ~(1 << OPP[d])
                 masks[u] = nm
                 cost += t.cost[u][nm] - t.cost[u][mu]
-            return Removal(v, masks, cost)
+            return Removal((v,), masks, cost)
 
-        # The component of the root once v is gone, by tree edges.
+        # The component of the root once the vertices are gone, by tree edges.
         base = {self.root}
         stack = [self.root]
         mask = self.mask
@@ -147,16 +151,18 @@ class SpanningTree:
             for d in range(4):
                 if mx >> d & 1:
                     y = nbr[x][d]
-                    if y != v and y not in base:
+                    if y not in gone and y not in base:
                         base.add(y)
                         stack.append(y)
         new: dict[int, int] = {}
-        for d in range(4):
-            if m >> d & 1:
-                u = nbr[v][d]
-                if u in base:
-                    new[u] = mask[u] & ~(1 << OPP[d])
-        orphans = {x for x in mask if x not in base and x != v}
+        for g in gone:
+            mg = mask[g]
+            for d in range(4):
+                if mg >> d & 1:
+                    u = nbr[g][d]
+                    if u in base:
+                        new[u] = new.get(u, mask[u]) & ~(1 << OPP[d])
+        orphans = {x for x in mask if x not in base and x not in gone}
         for x in orphans:
             new[x] = 0
 
@@ -195,31 +201,56 @@ class SpanningTree:
                     heapq.heappush(heap, (t.changed[y], y))
         if left:
             return None
-        cost = self.cost - t.cost[v][m]
+        cost = self.cost - sum(t.cost[g][mask[g]] for g in gone)
         for x, nm in new.items():
             cost += t.cost[x][nm] - t.cost[x][mask[x]]
-        return Removal(v, new, cost)
+        return Removal(tuple(sorted(gone)), new, cost)
 
     def apply_removal(self, rem: Removal) -> None:
-        v = rem.vertex
-        del self.mask[v]
+        for v in rem.vertices:
+            del self.mask[v]
         self.mask.update(rem.masks)
         self.cost = rem.cost
+        self._recount_frontier(rem.vertices)
+
+    def _recount_frontier(self, around) -> None:
+        """Exact frontier counts for the given vertices and their neighbours."""
         t = self.t
-        touching = 0
-        for u in t.nbr[v]:
-            if u < 0:
+        mask = self.mask
+        todo = set()
+        for v in around:
+            todo.add(v)
+            for u in t.nbr[v]:
+                if u >= 0:
+                    todo.add(u)
+        for x in todo:
+            if x in mask:
+                self.frontier.pop(x, None)
                 continue
-            if u in self.mask:
-                touching += 1
+            c = sum(1 for u in t.nbr[x] if u >= 0 and u in mask)
+            if c:
+                self.frontier[x] = c
             else:
-                c = self.frontier[u] - 1
-                if c:
-                    self.frontier[u] = c
-                else:
-                    del self.frontier[u]
-        if touching:
-            self.frontier[v] = touching
+                self.frontier.pop(x, None)
+
+    def add_many(self, vs) -> bool:
+        """Add the connected set ``vs`` (next to the tree): each vertex as a
+        leaf through its cheapest edge, unchanged-cost vertices first."""
+        pending = set(vs)
+        t = self.t
+        heap = [(t.changed[x], x) for x in pending if x in self.frontier]
+        heapq.heapify(heap)
+        queued = {x for _, x in heap}
+        while heap:
+            _, x = heapq.heappop(heap)
+            _, d = self.attach_option(x)
+            self.add(x, d)
+            pending.discard(x)
+            for y in t.nbr[x]:
+                if y >= 0 and y in pending and y not in queued:
+                    queued.add(y)
+                    heapq.heappush(heap, (t.changed[y], y))
+        return not pending
 
     def recompute_cost(self) -> int:
         """C_i from scratch (for checks)."""

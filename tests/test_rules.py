@@ -183,6 +183,19 @@ def test_cut_vertices_are_exactly_the_non_removable_vertices():
                     comp.add(u)
                     stack.append(u)
         owner = [0 if v in comp else -1 for v in range(g.size)]
-        cuts = cut_vertices(comp, t.nbr, owner, 0)
+        root = min(comp)
+        cuts, order = cut_vertices(comp, t.nbr, owner, 0, root)
+        assert sorted(order) == sorted(comp)
         for y in comp:
             assert (y not in cuts) == removable(owner, t, y, 0)
+            if y in cuts and y != root:
+                # what hangs from y is exactly what loses its way to the root without y
+                hang = {x for lo, hi in cuts[y] for x in order[lo:hi]}
+                reach, stack = {root}, [root]
+                while stack:
+                    x = stack.pop()
+                    for u in t.nbr[x]:
+                        if u >= 0 and u in comp and u != y and u not in reach:
+                            reach.add(u)
+                            stack.append(u)
+                assert hang == comp - reach - {y}

@@ -1,0 +1,267 @@
+"""``astc-swarm bench``: a tiny suite end to end, the paper's lower bounds, the
+mega-cell bound, and the CSV against re-planned rows."""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from coordinator import bench
+from coordinator.bench import (CSV_COLUMNS, MODES, PAPER_TABLE2, PAPER_TABLE3, BenchError, Row,
+                               Suite, Sweeps, check_paper_lb, default_suite, lower_bound,
+                               mega_bound, mega_cells, plan_row, resolve, run_bench,
+                               same_to_4_digits, table2_rows, table3_rows)
+from coordinator.cli import main
+from stc.grid import GridMap
+from stc.maps import builtin_names
+
+BENCHMARKS = Path(__file__).resolve().parent.parent.parent / "shared" / "benchmarks"
+
+
+def grid(text: str) -> np.ndarray:
+    """'.' free, '#' blocked; rows split by whitespace."""
+    return np.array([[ch == "." for ch in row] for row in text.split()], dtype=bool)
+
+
+PNGS = ("fig7_bias_ratio.png", "makespan_vs_robots.png", "fig8_decision_orders.png",
+        "runtime_vs_size.png", "table3_ratio.png")
+
+
+def tiny_suite() -> Suite:
+    t2 = [r for r in table2_rows() if r.id in ("free/2", "living-room/4")]
+    t3 = table3_rows(1, (2,))  # 16x16, 5 robots, 20 blocked cells
+    real = bench.real_rows(("indoor_real.yaml",), BENCHMARKS)
+    sweeps = Sweeps(fig7_maps=("random:12x12:0.1:unit:1",), fig7_robots=(1, 2), fig7_start_sets=2,
+                    fig8_maps=("random:12x12:0.1:unit:1",), fig8_robots=(2, 3), fig8_orders=3)
+    return Suite(table2=t2, table3=t3, real=real, sweeps=sweeps)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    if not (BENCHMARKS / "indoor_real.yaml").is_file():
+        pytest.skip("../shared/benchmarks is not here")
+    out = tmp_path_factory.mktemp("bench")
+    suite = tiny_suite()
+    res = run_bench(out, suite, jobs=1, command="astc-swarm bench --out X (test)")
+    return out, suite, res
+
+
+def read_csv(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+# -- a tiny bench end to end -------------------------------------------------------
+
+def test_tiny_bench_writes_every_file(tiny):
+    out, _, res = tiny
+    assert res.ok
+    for name in ("report.md", "report.csv", "fig7.csv", "fig8.csv") + PNGS:
+        assert (out / name).is_file(), name
+        assert out / name in res.files
+    for name in PNGS:
+        with Image.open(out / name) as im:
+            assert im.format == "PNG"
+            assert im.size[0] > 300 and im.size[1] > 200
+
+
+def test_csv_has_every_row_in_both_modes(tiny):
+    out, suite, _ = tiny
+    rows = read_csv(out / "report.csv")
+    with open(out / "report.csv", newline="") as f:
+        assert next(csv.reader(f)) == list(CSV_COLUMNS)
+    got = sorted((r["id"], r["mode"], r["transport"]) for r in rows)
+    want = sorted((row.id, m, "in-process") for row in suite.rows for m in MODES)
+    assert got == want
+    for r in rows:
+        assert r["check_ok"] == "True", r
+        assert float(r["coverage_rate"]) == 1.0
+        assert int(r["makespan"]) >= float(r["lower_bound"])
+        assert math.isclose(float(r["ratio"]), int(r["makespan"]) / float(r["lower_bound"]),
+                            rel_tol=1e-5)
+        assert float(r["target"]) == pytest.approx(max(1.05 * float(r["lower_bound"]),
+                                                       int(r["mega_bound"])), abs=1e-5)
+    paper = {r["id"]: r for r in rows if r["mode"] == "paper"}
+    assert float(paper["free/2"]["paper_makespan"]) == 200.0
+    assert float(paper["living-room/4"]["paper_rc"]) == pytest.approx(7.591e-2)
+    assert float(paper["16x16/5r/20b/s0"]["paper_runtime_s"]) == pytest.approx(1e-3)
+    assert paper["indoor_real"]["rows"] == "46" and paper["indoor_real"]["cols"] == "56"
+
+
+def test_sweep_csvs(tiny):
+    out, _, _ = tiny
+    f7 = read_csv(out / "fig7.csv")
+    assert len(f7) == 2 * 2 * len(MODES)  # robots x start sets x modes
+    assert {int(r["robots"]) for r in f7} == {1, 2}
+    f8 = read_csv(out / "fig8.csv")
+    assert len(f8) == 2 * (3 + 1) * len(MODES)  # robots x (sequential + 3 orders) x modes
+    seq = [r for r in f8 if r["sequential"] == "True"]
+    assert len(seq) == 2 * len(MODES)
+    for r in f8:
+        assert sorted(map(int, r["order"].split())) == list(range(int(r["robots"])))
+
+
+def test_report_md_has_command_machine_and_tables(tiny):
+    out, suite, _ = tiny
+    md = (out / "report.md").read_text()
+    assert md.splitlines()[2] == "Made by: `astc-swarm bench --out X (test)`"
+    for needle in ("machine:", "CPUs", "python ", "date:", "## Columns", "## Table 2",
+                   "## Table 3", "## Real maps", "## Fig. 7", "## Fig. 8",
+                   "## Issue 6 targets", "All plans complete and valid"):
+        assert needle in md, needle
+    for png in PNGS[:4]:
+        assert f"({png})" in md
+    t2 = [ln for ln in md.splitlines() if ln.startswith("| free 20x20 |")]
+    assert len(t2) == 1 and t2[0].count("|") == 22  # 21 columns
+    assert any(ln.startswith("| small 16x16, 20 blocked |") for ln in md.splitlines())
+    real = [ln for ln in md.splitlines() if ln.startswith("| indoor_real.yaml @ 0.5 m |")]
+    assert len(real) == len(MODES) and all(ln.rstrip().endswith("| ok |") for ln in real)
+
+
+def test_csv_numbers_are_the_plans_metrics(tiny):
+    out, suite, _ = tiny
+    rows = {(r["id"], r["mode"]): r for r in read_csv(out / "report.csv")}
+    row = suite.table3[0]
+    for mode in MODES:
+        rec = rows[(row.id, mode)]
+        res, _ = plan_row(row, mode)  # the same row, re-planned directly
+        m = res.plan["metrics"]
+        assert int(rec["makespan"]) == m["makespan"]
+        for k in ("lower_bound", "coverage_rate", "repeated_coverage", "bias_ratio"):
+            assert float(rec[k]) == pytest.approx(m[k], abs=1e-9), k
+        assert int(rec["auctions"]) == m["auctions"]
+        assert int(rec["messages"]) == res.stats["sent"]
+        assert int(rec["robots"]) == len(res.plan["robots"])
+        assert int(rec["reachable_cells"]) == round(m["lower_bound"] * len(res.plan["robots"]))
+        assert [r["start"] for r in res.plan["robots"]] == [list(s) for s in resolve(row)[1]]
+
+
+# -- the paper's figures -----------------------------------------------------------
+
+def test_table2_lower_bounds_are_the_papers_for_every_builtin():
+    rows = table2_rows()
+    assert len(rows) == len(PAPER_TABLE2) == 15
+    assert {r.map_spec for r in rows} == set(builtin_names())
+    for row in rows:
+        gm, starts, how = resolve(row)
+        assert len(starts) == row.robots
+        assert how == ("default" if row.robots == gm.default_robots else "random seed 0")
+        lb = lower_bound(gm, starts)
+        assert same_to_4_digits(lb, row.paper["lower_bound"]), (row.id, lb)
+        # the built-ins have the paper's free-cell counts: no unreachable cell
+        assert lb * row.robots == gm.free.sum()
+        check_paper_lb(row, lb)
+
+
+def test_table3_lower_bounds_are_the_papers_for_every_class():
+    rows = table3_rows(1)
+    assert len(rows) == len(PAPER_TABLE3) == 16
+    for row, (_, n, r, c, k, lb_paper, *_) in zip(rows, PAPER_TABLE3):
+        gm, starts, _ = resolve(row)
+        assert (gm.rows, gm.cols, len(starts)) == (r, c, n)
+        assert int((~gm.free).sum()) == k
+        lb = lower_bound(gm, starts)
+        assert lb == (r * c - k) / n
+        assert same_to_4_digits(lb, lb_paper), (row.id, lb, lb_paper)
+
+
+def test_a_wrong_lower_bound_stops_the_bench():
+    row = dataclasses.replace(table2_rows()[0], paper={"lower_bound": 201.0})
+    with pytest.raises(BenchError, match="lower bound"):
+        bench.run_row(row, "paper")
+
+
+def test_same_to_4_digits():
+    assert same_to_4_digits(317.75, 3.178e2)
+    assert same_to_4_digits(900 / 7, 1.285e2)   # printed truncated in the paper
+    assert same_to_4_digits(75.75, 7.575e1)
+    assert not same_to_4_digits(318.9, 3.178e2)
+    assert not same_to_4_digits(76.0, 7.575e1)
+
+
+# -- the mega-cell bound -----------------------------------------------------------
+
+def test_mega_cell_bound_on_a_hand_made_map():
+    free = grid("""
+        ....##
+        ....##
+        ..#...
+        ......
+    """)
+    # mega cells: row 0: free, free, blocked; row 1: free, one cell blocked (still counts), free
+    assert mega_cells(free) == 5
+    starts = [(0, 0), (3, 5)]
+    assert mega_bound(free, starts) == 4 * math.ceil(5 / 2) == 12
+    assert mega_bound(free, [(0, 0)]) == 20
+    assert mega_bound(free, [(0, 0), (0, 1), (3, 0), (3, 5), (2, 5)]) == 4
+
+
+def test_mega_cell_bound_ignores_pockets_and_pads_odd_sizes():
+    free = grid("""
+        ..#.
+        ..#.
+    """)
+    assert mega_cells(free) == 2
+    assert mega_bound(free, [(0, 0)]) == 4  # the right-hand column is out of reach
+    odd = np.ones((3, 3), dtype=bool)  # 2x2 mega cells, three of them partly outside
+    assert mega_cells(odd) == 4
+    assert mega_bound(odd, [(0, 0), (2, 2), (0, 2)]) == 8
+
+
+def test_target_on_a_mega_aligned_map():
+    gm = GridMap(name="t", free=np.ones((8, 8), dtype=bool))
+    row = Row("table3", "t", "t", "t", 3)
+    # 16 mega cells over 3 robots: 4 * 6 = 24 > 1.05 * 64 / 3 = 22.4
+    assert mega_bound(gm.free, [(0, 0), (7, 7), (0, 7)]) == 24
+    assert max(1.05 * 64 / 3, 24) == 24
+    assert row.name == "t"
+
+
+# -- suites and the command --------------------------------------------------------
+
+def test_default_suites():
+    full = default_suite()
+    assert len(full.table2) == 15
+    assert len(full.table3) == 16 * 3 and len({r.group for r in full.table3}) == 16
+    assert len(full.real) == 9
+    assert {r.auctioneer for r in full.table2} == {"min-cost"}
+    assert {r.auctioneer for r in full.table3} == {"round-robin"}
+    assert full.sweeps.fig7_robots == tuple(range(1, 11)) and full.sweeps.fig8_orders == 200
+    quick = default_suite(quick=True)
+    assert len(quick.table3) < len(full.table3) and len(quick.real) == 3
+    assert {r.id for r in quick.real} == {"floor_large", "terrain_large", "indoor_real"}
+    assert len(default_suite(seeds=2).table3) == 32
+    for row in full.real:
+        if row.starts not in ("default", "random"):
+            assert Path(row.starts).name.endswith(".starts")
+
+
+def test_fig8_orders_are_permutations_with_the_sequential_first():
+    orders = bench.fig8_orders(6, 10)
+    assert orders[0] == tuple(range(6)) and len(orders) == 11
+    assert all(sorted(o) == list(range(6)) for o in orders)
+    assert len(set(orders)) > 5
+    assert orders == bench.fig8_orders(6, 10)
+
+
+def test_bench_command_rejects_bad_seeds(tmp_path, capsys):
+    rc = main(["bench", "--out", str(tmp_path / "x"), "--seeds", "0"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--seeds" in err
+    assert not (tmp_path / "x").exists()
+
+
+def test_command_line_is_rebuilt_from_the_arguments(tmp_path):
+    from coordinator.cli import build_parser
+
+    args = build_parser().parse_args(["bench", "--out", "docs/bench", "--quick",
+                                      "--transport", "zenoh", "--seeds", "2"])
+    assert bench.command_line(args) == \
+        "astc-swarm bench --out docs/bench --quick --transport zenoh --seeds 2"
+    args = build_parser().parse_args(["bench", "--out", "d"])
+    assert bench.command_line(args) == "astc-swarm bench --out d"
