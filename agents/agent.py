@@ -22,14 +22,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from protocol.messages import (ALL, COORD, RESET, RESTORE, Announce, Award, Batch, Begin, Bid,
-                               Done, Grow, Improve, Quote, QuoteReply, Report, Turn)
+                               Done, Grow, Improve, Measure, Measured, Quote, QuoteReply, Report,
+                               Turn)
 from stc.graph import StcGraph
 from stc.roots import Root
 from stc.trajectory import coverage_path
 from stc.tree import GraphTables, Removal, SpanningTree
 
 from .auctioneer import PsuCache, choose_rule1, choose_rule2, rule1_candidates
-from .improver import Transfer, find_chains, find_moves, roles
+from .improver import Geodesic, Transfer, find_chains, find_moves, roles
 from .view import OwnershipView
 
 ROUND_ROBIN = "round-robin"
@@ -60,6 +61,7 @@ class _Auction:
 class _Improvement:
     k: int
     chains: list[list[Transfer]]
+    sources: list[int] = field(default_factory=list)  # more top robots to start chains from
     moves: bool = False        # trying pairwise moves (no chain helped)
     next: int = 0
     attempt: int = 0
@@ -95,8 +97,9 @@ class Agent:
         self.improving: _Improvement | None = None
         self.attempts = 0
         self.saved_tree: SpanningTree | None = None  # my tree before the regrowth
-        self.layer: dict[int, int] = {}              # regrowth: hops from my start
+        self.geo: Geodesic | None = None             # regrowth: distances from my start
         self.restored = False
+        self.measured: dict[int, Measured] | None = None  # the holder's tally
         self.spec: tuple[int, int, Removal] | None = None  # loss prepared at bid time
         self.done = False
         self.report: Report | None = None
@@ -116,9 +119,11 @@ class Agent:
             self._on_bid(msg, out)
         elif isinstance(msg, QuoteReply):
             self._on_quote_reply(msg, out)
+        elif isinstance(msg, Measured):
+            self._on_measured(msg, out)
         elif isinstance(msg, Batch):
             self._learn(msg.awards, out)
-        elif isinstance(msg, (Turn, Announce, Done, Improve, Quote, Grow)):
+        elif isinstance(msg, (Turn, Announce, Done, Improve, Quote, Grow, Measure)):
             self._learn(msg.tail, out)
             if msg.k > self.applied:
                 self.held.append(msg)
@@ -143,6 +148,8 @@ class Agent:
             self._improve_turn(msg.k, out)
         elif isinstance(msg, Grow):
             self._grow_turn(msg.k, out)
+        elif isinstance(msg, Measure):
+            out.append((msg.holder, self._measure(msg.k)))
         elif isinstance(msg, Quote):
             ok, gain, final = self._quote(msg.gains, msg.gives)
             out.append((msg.initiator, QuoteReply(msg.k, self.me, msg.attempt, ok, gain, final)))
@@ -379,7 +386,11 @@ class Agent:
         if self.stats["transfers"] >= self.cfg.max_transfers:
             self._done(k, out)
             return
-        self.improving = _Improvement(k, find_chains(self.view, self.me, self.alive))
+        # Chains from me first, then from the other robots at my (the top)
+        # cost: relieving any of them lowers the count at the top.
+        cost = self.view.cost
+        others = [r for r in self.members if r != self.me and cost[r] == cost[self.me]]
+        self.improving = _Improvement(k, find_chains(self.view, self.me, self.alive), others)
         self._try_next_chain(out)
 
     def _try_next_chain(self, out: Out) -> None:
@@ -405,9 +416,13 @@ class Agent:
                     gains, gives = rl[r]
                     out.append((r, Quote(imp.k, self.me, imp.attempt, gains, gives, tail)))
                 return
+            if imp.sources:
+                imp.chains = find_chains(self.view, imp.sources.pop(0), self.alive)
+                imp.next = 0
+                continue
             if imp.moves:
                 break
-            # No chain helps me: let loads diffuse elsewhere instead.
+            # No chain helps the top: let loads diffuse elsewhere instead.
             imp.moves = True
             imp.chains = find_moves(self.view, self.alive)
             imp.next = 0
@@ -434,8 +449,8 @@ class Agent:
 
     def _improves(self, imp: _Improvement) -> bool:
         """Does the quoted chain strictly lower (max cost, robots at the max,
-        sum of squared costs)?  A chain must take me below my (the top)
-        cost with nobody else ending above it or climbing to it; a pairwise
+        sum of squared costs)?  A chain must take its first robot (at the top
+        cost) below it with nobody else ending above it or climbing to it; a pairwise
         move must leave both robots below the giver's old cost and lower the
         sum of squares."""
         cost = self.view.cost
@@ -443,8 +458,9 @@ class Agent:
         if not all(q.ok for q in qs.values()):
             return False
         if not imp.moves:
-            top = cost[self.me]
-            return all(q.cost_final < top or (q.robot != self.me and q.cost_final <= cost[q.robot])
+            first = imp.chain[0][1]  # the top robot the chain relieves
+            top = cost[first]
+            return all(q.cost_final < top or (q.robot != first and q.cost_final <= cost[q.robot])
                        for q in qs.values())
         (_, giver, taker), = imp.chain
         old = cost[giver]
@@ -485,7 +501,7 @@ class Agent:
         if a.winner == RESET:
             self.saved_tree = self.tree
             self.tree = SpanningTree(self.t, self.root_vertices[self.me])
-            self.layer = {self.tree.root: 0}
+            self.geo = Geodesic(self.t, self.tree.root)
         else:
             self.tree = self.saved_tree
             self.restored = True
@@ -520,31 +536,26 @@ class Agent:
     def _grow_turn(self, k: int, out: Out) -> None:
         """Take my best unassigned neighbour while I am the cheapest grower.
 
-        The regrowth is balanced (the cheapest robot grows) and compact: a
-        vertex fewest hops from my start first (a breadth-first ball, as in
-        the region growing of Voronoi-style partitions), unchanged-cost
-        vertices before changed-cost ones (Rule 1's preference), then nearest
-        my start, then the lowest vertex."""
+        The regrowth is balanced (the cheapest robot grows) and compact:
+        unchanged-cost vertices before changed-cost ones (Rule 1's
+        preference), then the vertex nearest my start along the map
+        (``Geodesic``: round areas, as the cells of a geodesic Voronoi
+        partition), then the lowest vertex."""
         t, view, tree = self.t, self.view, self.tree
-        owner, pos = view.owner, self.g.pos
-        root = pos[tree.root]
+        owner, geo = view.owner, self.geo
         while True:
             best = None
             for y in tree.frontier:
-                if owner[y] >= 0:
-                    continue
-                hop = 1 + min(self.layer[u] for u in t.nbr[y] if u >= 0 and u in tree.mask)
-                d = pos[y] - root
-                key = (t.changed[y], hop, float(d[0] * d[0] + d[1] * d[1]), y)
-                if best is None or key < best:
-                    best = key
+                if owner[y] < 0:
+                    key = (t.changed[y], geo(y), y)
+                    if best is None or key < best:
+                        best = key
             if best is None:
                 break
-            y = best[3]
+            y = best[2]
             cost, _ = tree.attach_option(y)
             k += 1
             self._learn((Award(k, y, self.me, cost, -1, 0),), out)
-            self.layer[y] = best[1]
             self.stats["grown"] = self.stats.get("grown", 0) + 1
             if k % self.cfg.batch == 0:
                 out.append((ALL, Batch(tuple(view.log[k - self.cfg.batch:k]))))
@@ -564,15 +575,40 @@ class Agent:
             self._done(k, out)
 
     def _improvement_over(self, k: int, out: Out) -> None:
-        """No chain or move helps any more.  Keep the result if it beats the
-        paper's plan; otherwise go back to the paper's plan and improve that."""
-        view = self.view
-        if view.snapshot is not None and not self.restored:
-            before = max(view.snapshot[1][r] for r in self.members)
-            if max(view.cost[r] for r in self.members) >= before:
-                k = self._log_special(k, RESTORE, out)
-                self._hand_improve(k, out)
-                return
+        """No chain or move helps any more.  Keep the result only if its
+        paths beat the paper's plan (longest path, then total length, so
+        repeated coverage too): every robot measures both of its own."""
+        if self.view.snapshot is None:
+            self._done(k, out)
+            return
+        self.measured = {self.me: self._measure(k)}
+        out.append((ALL, Measure(k, self.me, self._tail())))
+        if len(self.measured) == len(self.members):
+            self._decide(k, out)
+
+    def _measure(self, k: int) -> Measured:
+        root = self.cfg.roots[self.me]
+
+        def length(tree: SpanningTree) -> int:
+            return len(coverage_path(self.g, tree.mask, root.vertex, root.entry,
+                                     list(root.lead_in)))
+
+        return Measured(k, self.me, length(self.tree), length(self.saved_tree))
+
+    def _on_measured(self, m: Measured, out: Out) -> None:
+        if self.measured is None or m.k != self.view.seq or m.robot in self.measured:
+            return
+        self.measured[m.robot] = m
+        if len(self.measured) == len(self.members):
+            self._decide(m.k, out)
+
+    def _decide(self, k: int, out: Out) -> None:
+        ms = self.measured.values()
+        now = (max(m.now for m in ms), sum(m.now for m in ms))
+        before = (max(m.before for m in ms), sum(m.before for m in ms))
+        self.measured = None
+        if not now < before:
+            k = self._log_special(k, RESTORE, out)
         self._done(k, out)
 
     def _done(self, k: int, out: Out) -> None:

@@ -89,65 +89,80 @@ def find_chains(view: OwnershipView, r0: int, alive: list[bool], *, max_chains: 
 
     Each hand-over is a piece: a boundary vertex of the giver, with whatever
     of the giver's set hangs from it (nothing, unless it is a cut vertex).
-    The search is Dijkstra's over robots, a hand-over costing the vertices it
-    moves; it only continues through a robot whose estimated cost, after
-    gaining its piece and giving the next, stays below the top (or does not
-    grow), and a chain ends at a robot that can take its piece and stay below.
+    The search is Dijkstra's over hand-overs (robot, giver), a hand-over
+    costing the vertices it moves, so a robot can be passed through with
+    whichever incoming piece lets it pass one on.  It only continues through
+    a robot whose estimated cost, after gaining a piece and giving the next,
+    stays below the top (or does not grow), and a chain ends at a robot that
+    can take its piece and stay below.
     """
     t, owner, cost = view.t, view.owner, view.cost
+    # A search that found nothing finds nothing again until a robot it went
+    # through changes.
+    miss = view._no_chain.get(r0)
+    if miss is not None and all(view.version[r] == v for r, v in miss.items()):
+        return []
     top = cost[r0]
-    came: dict[int, tuple[int, Option, int]] = {}  # robot -> (giver, option, moved)
-    done: set[int] = set()
-    heap = [(0, r0)]
-    found: list[int] = []
+    start = (r0, -1)
+    # state (robot, giver) -> (previous state, option, vertices moved)
+    came: dict[tuple[int, int], tuple[tuple[int, int] | None, Option | None, int]] = {
+        start: (None, None, 0)}
+    done: set[tuple[int, int]] = set()
+    heap = [(0, r0, -1)]
+    found: list[tuple[int, int]] = []
     while heap and len(found) < max_chains:
-        moved, r = heapq.heappop(heap)
-        if r in done:
+        moved, r, via = heapq.heappop(heap)
+        state = (r, via)
+        if state in done:
             continue
-        done.add(r)
-        if r != r0:
-            opt_in = came[r][1]
+        done.add(state)
+        prev, opt_in, _ = came[state]
+        if opt_in is not None:
             if cost[r] + opt_in.gain < top:
-                found.append(r)  # an end: r takes the piece and stays below the top
+                found.append(state)  # an end: r takes the piece and stays below the top
                 continue
             g_in, p_in = opt_in.gain, opt_in.piece
         else:
             g_in, p_in = 0, ()
+        on_path = set()
+        x = state
+        while x is not None:
+            on_path.add(x[0])
+            x = came[x][0]
+        # where the gained piece holds on to r's set: what r gives next must
+        # leave it one of these
+        anchors = {u for x in p_in for u in t.nbr[x] if u >= 0 and owner[u] == r}
         for s, opts in sorted(options(view, r).items()):
-            if s in done or not alive[s]:
+            if s in on_path or not alive[s] or (s, r) in done:
                 continue
             for o in opts:
                 if len(o.piece) > max_piece:
                     break
-                if p_in and not _still_attached(t, owner, p_in, r, o.piece):
+                if p_in and (anchors <= set(o.piece) if len(o.piece) > 1
+                             else anchors == {o.piece[0]}):
                     continue
                 after = cost[r] + g_in - o.saving
-                if r != r0 and not (after < top or after <= cost[r]):
+                if opt_in is not None and not (after < top or after <= cost[r]):
                     continue
                 key = moved + len(o.piece)
-                old = came.get(s)
+                old = came.get((s, r))
                 if old is None or key < old[2]:
-                    came[s] = (r, o, key)
-                    heapq.heappush(heap, (key, s))
-                break  # the smallest valid piece towards s
+                    came[(s, r)] = (state, o, key)
+                    heapq.heappush(heap, (key, s, r))
+                break  # the smallest valid piece from r towards s
+    if not found:
+        seen = {r for r, _ in done} | {r for r, _ in came}
+        view._no_chain[r0] = {r: view.version[r] for r in seen}
     chains = []
-    for s in found:
+    for state in found:
         chain = []
-        x = s
-        while x != r0:
-            giver, o, _ = came[x]
-            chain.append((o.piece, giver, x))
-            x = giver
+        x = state
+        while came[x][0] is not None:
+            prev, o, _ = came[x]
+            chain.append((o.piece, x[1], x[0]))
+            x = prev
         chains.append(chain[::-1])
     return chains
-
-
-def _still_attached(t: GraphTables, owner: list[int], gained: tuple[int, ...], r: int,
-                    give: tuple[int, ...]) -> bool:
-    """After r gains the piece ``gained``, giving away ``give`` must not
-    strand it: the gained piece needs a neighbour in r's set outside ``give``."""
-    out = set(give)
-    return any(u >= 0 and u not in out and owner[u] == r for x in gained for u in t.nbr[x])
 
 
 def roles(chain: list[Transfer]) -> dict[int, tuple[tuple[int, ...], tuple[int, ...]]]:
@@ -194,3 +209,61 @@ def find_moves(view: OwnershipView, alive: list[bool], *, max_moves: int = 8,
                 cands.append((best[0], r, s, best[1]))
     cands.sort()
     return [[(piece, r, s)] for _, r, s, piece in cands[:max_moves]]
+
+
+class Geodesic:
+    """Distances from one vertex along G_s with diagonal steps (length sqrt 2
+    for a diagonal, 1 for a side), found lazily by Dijkstra's algorithm:
+    round in open space, bent round obstacles.  The regrowth grows each
+    robot's area in order of this distance from its start."""
+
+    DIAG = 2 ** 0.5
+
+    def __init__(self, t: GraphTables, source: int):
+        self.nbr = t.nbr
+        self.dist: dict[int, float] = {}
+        self.best = {source: 0.0}
+        self.heap = [(0.0, source)]
+
+    def _steps(self, v: int):
+        nbr = self.nbr
+        row = nbr[v]
+        for d in range(4):
+            u = row[d]
+            if u < 0:
+                continue
+            yield u, 1.0
+            w = nbr[u][(d + 1) % 4]           # diagonal via the side d first
+            if w < 0:
+                u2 = row[(d + 1) % 4]         # or via the other side
+                w = nbr[u2][d] if u2 >= 0 else -1
+            if w >= 0:
+                yield w, self.DIAG
+        # the diagonal reached only through the other side first
+        for d in range(4):
+            u = row[(d + 1) % 4]
+            if u >= 0 and row[d] < 0:
+                w = nbr[u][d]
+                if w >= 0:
+                    yield w, self.DIAG
+
+    def __call__(self, y: int) -> float:
+        dist = self.dist
+        got = dist.get(y)
+        if got is not None:
+            return got
+        heap, best = self.heap, self.best
+        while heap:
+            d, v = heapq.heappop(heap)
+            if v in dist:
+                continue
+            dist[v] = d
+            for u, w in self._steps(v):
+                nd = d + w
+                if u not in dist and nd < best.get(u, float("inf")):
+                    best[u] = nd
+                    heapq.heappush(heap, (nd, u))
+            if v == y:
+                return d
+        dist[y] = float("inf")
+        return dist[y]

@@ -25,8 +25,13 @@ import time
 
 
 def _say(obj: dict) -> None:
-    sys.stdout.write(json.dumps(obj) + "\n")
-    sys.stdout.flush()
+    """Tell the coordinator; once it is gone there is nobody to tell, but the
+    agents must still be stopped, so a broken pipe is not an error here."""
+    try:
+        sys.stdout.write(json.dumps(obj) + "\n")
+        sys.stdout.flush()
+    except (BrokenPipeError, OSError):
+        pass
 
 
 def _spawn(cmd: dict) -> int:

@@ -12,6 +12,7 @@ import asyncio
 import os
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -36,14 +37,21 @@ class AgentExit(Exception):
     """The agent cannot start (no coordinator, bad config); the message says why."""
 
 
-def _fetch_spec(session: zenoh.Session, keys: Keys, deadline: float) -> RunSpec:
+class Interrupted(Exception):
+    """SIGINT/SIGTERM while starting up."""
+
+
+def _fetch_spec(session: zenoh.Session, keys: Keys, deadline: float,
+                stopping: threading.Event) -> RunSpec:
     last = "no answer"
-    while time.monotonic() < deadline:
+    while time.monotonic() < deadline and not stopping.is_set():
         for reply in session.get(keys.config, timeout=2.0):
             if reply.ok is not None:
                 return decode_spec(reply.ok.payload.to_bytes())
             last = f"error reply: {reply.err.payload.to_bytes()[:100]!r}"
         time.sleep(0.1)
+    if stopping.is_set():
+        raise AgentExit("stopped while waiting for the run config")
     raise AgentExit(f"no run config at {keys.config} ({last})")
 
 
@@ -62,18 +70,30 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
     loop = asyncio.get_running_loop()
     keys = Keys(run)
     stop = asyncio.Event()
+    stopping = threading.Event()  # the same, for the start-up threads
     why = {"reason": ""}
 
     def quit_(reason: str) -> None:
         if not stop.is_set():
             why["reason"] = reason
             stop.set()
+            stopping.set()
+
+    async def unless_stopped(coro):
+        """Start-up waits give way to SIGINT/SIGTERM at once."""
+        task = asyncio.ensure_future(coro)
+        halt = asyncio.ensure_future(stop.wait())
+        done, _ = await asyncio.wait({task, halt}, return_when=asyncio.FIRST_COMPLETED)
+        halt.cancel()
+        if task in done:
+            return task.result()
+        raise Interrupted(why["reason"])
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, quit_, f"signal {sig.name}")
     conf = zenoh_config(mode="client", connect=connect, config_file=config_file,
                         lease_ms=lease_ms, connect_timeout_ms=int(start_timeout * 1000))
-    session = await asyncio.to_thread(zenoh.open, conf)
+    session = await unless_stopped(asyncio.to_thread(zenoh.open, conf))
     bus = None
     try:
         token = session.liveliness().declare_token(keys.alive(robot))
@@ -86,8 +106,8 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                     pass
 
         live = session.liveliness().declare_subscriber(keys.coord_alive, on_coord)
-        spec = await asyncio.to_thread(_fetch_spec, session, keys,
-                                       time.monotonic() + start_timeout)
+        spec = await unless_stopped(asyncio.to_thread(
+            _fetch_spec, session, keys, time.monotonic() + start_timeout, stopping))
         if not 0 <= robot < spec.robots:
             raise AgentExit(f"robot {robot} is not in this run ({spec.robots} robots)")
         agent, limits = build_agent(spec, robot)
@@ -158,6 +178,12 @@ def agent_main(connect: list[str], run: str, robot: int, config_file: str | None
     except AgentExit as e:
         print(f"astc-swarm agent {robot}: {e}", file=sys.stderr)
         return 2
+    except Interrupted as e:
+        # A start-up thread may still be inside zenoh.open; leave without
+        # waiting for it (the kernel closes whatever it opened).
+        print(f"astc-swarm agent {robot}: stopped ({e})", file=sys.stderr)
+        sys.stderr.flush()
+        os._exit(130)
     except zenoh.ZError as e:
         print(f"astc-swarm agent {robot}: zenoh: {e}", file=sys.stderr)
         return 2

@@ -49,6 +49,7 @@ class OwnershipView:
         self.version = [0] * n        # bumped whenever a robot's vertex set changes
         self._cuts: dict[int, tuple[int, set[int]]] = {}
         self._boundary: dict[int, tuple[int, dict[int, list[int]]]] = {}
+        self._no_chain: dict[int, dict[int, int]] = {}   # improver: searches that failed
         for robot, v in enumerate(roots):
             self._move(v, -1, robot)
 

@@ -23,7 +23,6 @@ improvement phase of issue 6).  ``run_rows`` plans a given list of rows and
 from __future__ import annotations
 
 import csv
-import dataclasses
 import io
 import math
 import os
@@ -45,7 +44,9 @@ from stc.metrics import reachable_cells
 from .plan import RunConfig
 
 MODES = ("paper", "improved")
-BENCHMARKS_DIR = Path(__file__).resolve().parent.parent.parent / "shared" / "benchmarks"
+# ../shared/benchmarks beside the checkout (ASTC_BENCHMARKS overrides it).
+BENCHMARKS_DIR = Path(os.environ.get("ASTC_BENCHMARKS") or
+                      Path(__file__).resolve().parent.parent.parent / "shared" / "benchmarks")
 # Seeds fixed here so that every run of the bench plans the same inputs.
 TABLE2_START_SEED = 0     # random starts for Table 2 counts other than a map's default
 REAL_RANDOM_SEED = 0      # random starts of the ROS map
@@ -306,7 +307,14 @@ def run_row(row: Row, mode: str, transport: str = "in-process") -> tuple[dict, d
     """Plan and check one row; returns (CSV record, plan or None on error)."""
     from stc.checker import check_plan
 
-    gm, starts, starts_desc = resolve(row)
+    try:
+        gm, starts, starts_desc = resolve(row)
+    except Exception as e:  # e.g. a map file that is not there: reported, not fatal
+        rec = {c: "" for c in CSV_COLUMNS}
+        rec.update(section=row.section, id=row.id, group=row.group, map=row.name,
+                   robots=row.robots, mode=mode, transport=transport, check_ok=False,
+                   error=f"{type(e).__name__}: {e}"[:300])
+        return rec, None
     reach = reachable_cells(gm.free, starts)
     lb = float(reach.sum()) / len(starts)
     check_paper_lb(row, lb)
@@ -379,7 +387,7 @@ def run_rows(rows: list[Row], modes=MODES, transport: str = "in-process",
             imp = next(r for r in reversed(records) if r["mode"] == "improved")
             if plans["paper"] is not None and plans["improved"] is not None:
                 imp["changed_by_improve"] = _paths(plans["paper"]) != _paths(plans["improved"])
-        if transport == "zenoh" and zenoh_fits(row):
+        if transport == "zenoh" and plans.get(modes[0]) is not None and zenoh_fits(row):
             for mode in modes:
                 rec, plan = run_row(row, mode, "zenoh")
                 if plan is not None and plans.get(mode) is not None:

@@ -16,10 +16,12 @@ from dataclasses import dataclass
 import msgpack
 
 from .messages import (COORD, PROTOCOL_VERSION, RESTORE, Announce, Award, Batch, Begin, Bid, Done,
-                       Exit, Grow, Hello, Improve, Quote, QuoteReply, Report, Turn)
+                       Exit, Grow, Hello, Improve, Measure, Measured, Quote, QuoteReply, Report,
+                       Turn)
 
 CODES = {Award: 1, Begin: 2, Turn: 3, Announce: 4, Bid: 5, Batch: 6, Done: 7, Report: 8,
-         Hello: 9, Exit: 10, Improve: 11, Quote: 12, QuoteReply: 13, Grow: 14}
+         Hello: 9, Exit: 10, Improve: 11, Quote: 12, QuoteReply: 13, Grow: 14,
+         Measure: 15, Measured: 16}
 TYPES = {v: k for k, v in CODES.items()}
 
 MAX_MESSAGE = 1 << 18   # bytes: a turn carries at most one batch of awards
@@ -43,6 +45,11 @@ def encode(msg: object, sender: int, epoch: int = 0) -> bytes:
 def decode(raw: bytes, limits: Limits) -> tuple[int, int, object]:
     """-> (sender, epoch, message)."""
     if len(raw) > MAX_REPORT:
+        raise DecodeError(f"oversize message ({len(raw)} bytes)")
+    # Only a report may be big: tell from the envelope's first bytes (a
+    # 5-array, a small version, a small type code) before unpacking it all.
+    if len(raw) > MAX_MESSAGE and not (len(raw) > 2 and raw[0] == 0x95
+                                       and raw[2] == CODES[Report]):
         raise DecodeError(f"oversize message ({len(raw)} bytes)")
     try:
         obj = msgpack.unpackb(raw, use_list=True, raw=False, strict_map_key=True)
@@ -184,6 +191,18 @@ def _exit(b, L):
     return Exit(reason)
 
 
+def _measure(b, L):
+    k, holder, tail = _shape(b, 3, "measure")
+    return Measure(_int(k, 0, BIG, "auction number"), _int(holder, 0, L.robots, "robot"),
+                   _awards(tail, L))
+
+
+def _measured(b, L):
+    k, robot, now, before = _shape(b, 4, "measured")
+    return Measured(_int(k, 0, BIG, "auction number"), _int(robot, 0, L.robots, "robot"),
+                    _int(now, 0, BIG, "length"), _int(before, 0, BIG, "length"))
+
+
 def _grow(b, L):
     k, tail = _shape(b, 2, "grow")
     return Grow(_int(k, 0, BIG, "auction number"), _awards(tail, L))
@@ -216,5 +235,5 @@ def _quote_reply(b, L):
                       _int(cost_final, -1, BIG, "cost"))
 
 
-_BUILD = {Grow: _grow, Improve: _improve, Quote: _quote, QuoteReply: _quote_reply, Hello: _hello, Exit: _exit, Award: _award, Begin: _begin, Turn: _turn, Announce: _announce, Bid: _bid,
+_BUILD = {Measure: _measure, Measured: _measured, Grow: _grow, Improve: _improve, Quote: _quote, QuoteReply: _quote_reply, Hello: _hello, Exit: _exit, Award: _award, Begin: _begin, Turn: _turn, Announce: _announce, Bid: _bid,
           Batch: _batch, Done: _done, Report: _report}

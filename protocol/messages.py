@@ -134,6 +134,22 @@ class QuoteReply(NamedTuple):
     cost_final: int
 
 
+class Measure(NamedTuple):
+    """Holder -> all, at the end of the improvement phase: how long are your
+    paths, now and in the paper's plan?"""
+    k: int
+    holder: int
+    tail: tuple[Award, ...]
+
+
+class Measured(NamedTuple):
+    """Robot -> holder: its path length now and with its tree from before the regrowth."""
+    k: int
+    robot: int
+    now: int
+    before: int
+
+
 class Hello(NamedTuple):
     """Agent -> coordinator: subscribed, configured and ready."""
     robot: int
@@ -146,4 +162,4 @@ class Exit(NamedTuple):
 
 
 MESSAGE_TYPES = (Award, Begin, Turn, Announce, Bid, Batch, Done, Report, Hello, Exit, Improve,
-                 Quote, QuoteReply, Grow)
+                 Quote, QuoteReply, Grow, Measure, Measured)

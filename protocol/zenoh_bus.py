@@ -67,6 +67,7 @@ class ZenohBus:
         self._subs: list = []
         self._endpoint: int | None = None
         self._deliver = None
+        self.closed = False
 
     # -- receiving ----------------------------------------------------------
     def attach(self, endpoint: int, deliver) -> None:
@@ -87,6 +88,8 @@ class ZenohBus:
             pass  # the loop is closed: we are shutting down
 
     def _on_raw(self, raw: bytes) -> None:
+        if self.closed:
+            return  # queued on the loop before close(): nobody to answer any more
         try:
             sender, _epoch, msg = decode(raw, self.limits)
             if TRACE is not None:
@@ -119,12 +122,15 @@ class ZenohBus:
         return pub
 
     def send(self, src: int, dest: int, msg: object) -> None:
+        if self.closed:
+            return
         if TRACE is not None:
             TRACE.append((time.monotonic(), "send", type(msg).__name__, getattr(msg, "k", -1), dest))
         self._publisher(dest).put(encode(msg, src))
         self.sent += 1
 
     def close(self) -> None:
+        self.closed = True
         for s in self._subs:
             try:
                 s.undeclare()

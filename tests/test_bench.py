@@ -265,3 +265,29 @@ def test_command_line_is_rebuilt_from_the_arguments(tmp_path):
         "astc-swarm bench --out docs/bench --quick --transport zenoh --seeds 2"
     args = build_parser().parse_args(["bench", "--out", "d"])
     assert bench.command_line(args) == "astc-swarm bench --out d"
+
+
+def test_a_missing_map_is_reported_not_fatal(tmp_path):
+    row = Row("real", "nope", "nope", str(tmp_path / "nope.map"), 0,
+              starts=str(tmp_path / "nope.starts"), label="nope.map")
+    recs = bench.run_rows([row])
+    assert [r["mode"] for r in recs] == list(MODES)
+    for r in recs:
+        assert r["check_ok"] is False and "no such file" in r["error"]
+    res = run_bench(tmp_path / "out", Suite(real=[row]))
+    assert not res.ok
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "FAILED" in md and "nope" in md
+
+
+def test_zenoh_rows_run_over_zenoh_too():
+    row = next(r for r in table2_rows() if r.id == "free/2")
+    big = table3_rows(1, (11,))[0]  # 60 robots: too many for Zenoh on this machine
+    assert bench.zenoh_fits(row) and not bench.zenoh_fits(big)
+    recs = bench.run_rows([row], modes=("paper",), transport="zenoh")
+    assert [(r["mode"], r["transport"]) for r in recs] == [("paper", "in-process"),
+                                                          ("paper", "zenoh")]
+    ip, z = recs
+    assert z["check_ok"] is True, z["error"]
+    assert z["same_as_in_process"] is True
+    assert z["makespan"] == ip["makespan"] and z["messages"] > 0

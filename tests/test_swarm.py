@@ -153,19 +153,6 @@ def launcher_agents(sid: int) -> tuple[int | None, list[int]]:
     return lp, fork_order(kids)
 
 
-_SESSION_CLOSED_NOISE = re.compile(
-    r"^error handling \w+ from -?\d+\n(?:(?!error handling ).*\n)*?zenoh\.ZError: session closed\n",
-    re.M)
-
-
-def split_known_noise(text: str) -> tuple[list[str], int]:
-    """Removes the tracebacks of the known bug (an agent handling a message
-    after its session closed, see test_bus_drops_messages_queued_before_close)
-    -> (the other non-empty stderr lines, how many such tracebacks)."""
-    clean, n = _SESSION_CLOSED_NOISE.subn("", text if text.endswith("\n") else text + "\n")
-    return [ln for ln in clean.splitlines() if ln.strip()], n
-
-
 def start_cli(args: list[str], err_path: Path) -> subprocess.Popen:
     err = open(err_path, "wb")
     try:
@@ -482,17 +469,70 @@ async def test_no_agent_process_left_after_success():
     assert mine == [], mine
 
 
+class AuctionWatcher:
+    """A client session on a CLI run's hub that tells when the auction is on:
+    it has seen the coordinator's Begin or an auctioneer's Batch on the run's
+    ``all`` key (every agent has then fetched its config and said hello)."""
+
+    def __init__(self, endpoint: str, run: str):
+        import threading
+
+        from protocol.codec import CODES
+        from protocol.messages import Batch
+
+        self.on = threading.Event()
+        self._codes = {CODES[Begin], CODES[Batch]}
+        self.session = open_client(endpoint, 30.0)
+        self.sub = self.session.declare_subscriber(Keys(run).all, self._cb)
+
+    def _cb(self, sample) -> None:
+        try:
+            obj = msgpack.unpackb(sample.payload.to_bytes())
+        except Exception:
+            return
+        if isinstance(obj, list) and len(obj) == 5 and obj[1] in self._codes:
+            self.on.set()
+
+    def close(self) -> None:
+        self.session.close()
+
+
+CLI_MAP = ["--map", "random:60x60:0.1:mega:2", "--robots", "20", "--quiet"]
+
+
+def start_cli_run(tmp_path: Path, run: str):
+    """`astc-swarm run` in its own session, 20 agents, caught mid-auction.
+    -> (process, its stderr file, the agents' pids in robot order)."""
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    err = tmp_path / "stderr"
+    proc = start_cli(["run", *CLI_MAP, "--run-id", run, "--listen", endpoint], err)
+    watcher = None
+    try:
+        watcher = AuctionWatcher(endpoint, run)
+        _, agents = wait_agents(proc, 20)
+        assert watcher.on.wait(30), f"no auction traffic seen; stderr: {err.read_text()[-500:]}"
+        time.sleep(0.3)  # well inside the auction (it lasts ~2 s here)
+        assert proc.poll() is None, f"the run ended too soon ({proc.returncode})"
+        # the agents of the forks, in robot order
+        assert len(agents) == 20
+        return proc, err, agents
+    except BaseException:
+        kill_group(proc.pid)
+        proc.wait()
+        raise
+    finally:
+        if watcher is not None:
+            watcher.close()
+
+
 KILL_ROBOT = 7
 
 
 def test_killed_agent_fails_the_run_and_leaves_nothing(tmp_path):
-    err = tmp_path / "stderr"
-    proc = start_cli(["run", "--map", "random:60x60:0.1:mega:2", "--robots", "20", "--quiet"], err)
+    proc, err, agents = start_cli_run(tmp_path, "kill-agent")
     pgid = proc.pid
     try:
-        _, agents = wait_agents(proc, 20)
-        time.sleep(0.6)  # let the auction get going
-        assert proc.poll() is None, "the run ended before an agent could be killed"
         victim = agents[KILL_ROBOT]
         os.kill(victim, signal.SIGKILL)
         t_kill = time.monotonic()
@@ -504,9 +544,7 @@ def test_killed_agent_fails_the_run_and_leaves_nothing(tmp_path):
         elapsed = time.monotonic() - t_kill
         text = err.read_text()
         assert rc != 0, f"a run with a killed agent exited 0: {text}"
-        lines, noise = split_known_noise(text)
-        if noise:
-            print(f"known bug: {noise} 'session closed' traceback(s) on stderr")
+        lines = [ln for ln in text.splitlines() if ln.strip()]
         assert len(lines) == 1, f"expected one line on stderr, got:\n{text}"
         assert "Traceback" not in "\n".join(lines)
         assert re.search(rf"\brobot {KILL_ROBOT}\b", lines[0]), lines[0]
@@ -522,13 +560,9 @@ def test_killed_agent_fails_the_run_and_leaves_nothing(tmp_path):
 
 
 def test_sigint_stops_everything(tmp_path):
-    err = tmp_path / "stderr"
-    proc = start_cli(["run", "--map", "random:60x60:0.1:mega:2", "--robots", "20", "--quiet"], err)
+    proc, err, agents = start_cli_run(tmp_path, "ctrl-c")
     pgid = proc.pid
     try:
-        _, agents = wait_agents(proc, 20)
-        time.sleep(0.6)
-        assert proc.poll() is None, "the run ended before it could be interrupted"
         os.killpg(pgid, signal.SIGINT)  # what Ctrl-C in a terminal does
         t_int = time.monotonic()
         try:
@@ -539,9 +573,7 @@ def test_sigint_stops_everything(tmp_path):
         elapsed = time.monotonic() - t_int
         text = err.read_text()
         assert rc == 130, f"exit code {rc} after SIGINT; stderr:\n{text}"
-        lines, noise = split_known_noise(text)
-        if noise:
-            print(f"known bug: {noise} 'session closed' traceback(s) on stderr")
+        lines = [ln for ln in text.splitlines() if ln.strip()]
         assert lines == ["astc-swarm: interrupted"], text
         assert elapsed < 15
         assert wait_group_gone(pgid, 10.0), f"left behind: {describe_group(pgid)}"
@@ -554,15 +586,11 @@ def test_sigint_stops_everything(tmp_path):
 
 
 def test_sigkilled_coordinator_leaves_no_process(tmp_path):
-    """kill -9 of the coordinator alone (it is also the embedded hub): its
-    launcher sees its stdin close and stops the agents."""
-    err = tmp_path / "stderr"
-    proc = start_cli(["run", "--map", "random:60x60:0.1:mega:2", "--robots", "20", "--quiet"], err)
+    """kill -9 of the coordinator alone (it is also the embedded hub), mid-
+    auction: its launcher sees its stdin close and stops the agents."""
+    proc, err, agents = start_cli_run(tmp_path, "kill-coord")
     pgid = proc.pid
     try:
-        _, agents = wait_agents(proc, 20)
-        time.sleep(0.6)
-        assert proc.poll() is None, "the run ended before the coordinator could be killed"
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
         assert wait_group_gone(pgid, 10.0), f"left behind: {describe_group(pgid)}"
@@ -571,19 +599,10 @@ def test_sigkilled_coordinator_leaves_no_process(tmp_path):
         kill_group(pgid)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG agents/launcher.py: after the coordinator dies, _say() raises BrokenPipeError on "
-    "the first child it reaps, so the launcher dies in the middle of _stop() without "
-    "signalling the other agents; with the embedded hub gone they never see the "
-    "coordinator's token vanish and stay until their 600 s idle timeout"))
 def test_sigkilled_coordinator_and_a_crashing_agent_leave_no_process(tmp_path):
-    err = tmp_path / "stderr"
-    proc = start_cli(["run", "--map", "random:60x60:0.1:mega:2", "--robots", "20", "--quiet"], err)
+    proc, err, agents = start_cli_run(tmp_path, "kill-coord-crash")
     pgid = proc.pid
     try:
-        _, agents = wait_agents(proc, 20)
-        time.sleep(0.6)
-        assert proc.poll() is None, "the run ended before the coordinator could be killed"
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
         time.sleep(0.2)
@@ -595,6 +614,34 @@ def test_sigkilled_coordinator_and_a_crashing_agent_leave_no_process(tmp_path):
         assert "Traceback" not in text, text
     finally:
         kill_group(pgid)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+async def test_waiting_agent_obeys_signals(sig, tmp_path):
+    import threading
+
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    run = "no-coordinator"
+    router = await asyncio.to_thread(zenoh.open, zenoh_config(mode="router", listen=[endpoint]))
+    up = threading.Event()
+    procs = []
+    try:
+        live = router.liveliness().declare_subscriber(
+            Keys(run).alive_any,
+            lambda s: up.set() if s.kind == zenoh.SampleKind.PUT else None, history=True)
+        procs.append(await start_hand_agent(endpoint, run, 0, tmp_path / "agent.err"))
+        # its token is up: it has opened its session and now asks for the config
+        assert await asyncio.to_thread(up.wait, 30), "the agent never came up"
+        await asyncio.sleep(0.3)
+        assert procs[0].returncode is None
+        procs[0].send_signal(sig)
+        codes = await reap(procs, 5.0)
+        live.undeclare()
+    finally:
+        await reap(procs, 0.0)
+        await asyncio.to_thread(router.close)
+    assert codes[0] is not None, f"the agent still waits 5 s after {sig.name}"
 
 
 async def test_stopped_agent_is_named_within_bounded_time():
@@ -642,11 +689,6 @@ async def test_stopped_agent_is_named_within_bounded_time():
     assert left == [], f"agent processes left behind: {left}"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG protocol/zenoh_bus.py: ZenohBus keeps delivering messages that a Zenoh callback "
-    "queued on the loop before close(); the agent's reply then fails with "
-    "'zenoh.ZError: session closed', logged with a traceback (seen on the CLI's stderr "
-    "after SIGINT, ~1 run in 8)"))
 async def test_bus_drops_messages_queued_before_close(caplog):
     import threading
 
