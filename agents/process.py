@@ -60,7 +60,7 @@ def build_agent(spec: RunSpec, robot: int) -> tuple[Agent, Limits]:
     g = build_graph(free)
     roots = assign_roots(g, list(spec.starts))
     cfg = AgentConfig(robot=robot, roots=tuple(roots), auctioneer=spec.auctioneer,
-                      max_iter=spec.max_iter, batch=spec.batch)
+                      max_iter=spec.max_iter, batch=spec.batch, improve=spec.improve)
     return Agent(g, GraphTables(g), cfg), Limits(spec.robots, g.size)
 
 

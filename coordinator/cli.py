@@ -88,6 +88,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="auction budget (default 0.375 x reachable free cells)")
     run.add_argument("--out", type=Path, metavar="DIR", help="write plan.json and plan.png here")
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    run.add_argument("--paper", action="store_true",
+                     help="the paper's A-STC alone, without the improvement phase")
+    run.add_argument("--animate", action="store_true",
+                     help="also write plan.gif: the robots covering the map step by step")
     _add_zenoh_args(run)
     run.add_argument("--no-spawn", action="store_true",
                      help="do not start agents here: wait for `astc-swarm agent` processes")
@@ -149,7 +153,7 @@ def cmd_run(args) -> int:
     seed = args.seed if args.robots is not None else None
     transport = "in-process" if args.in_process else "zenoh"
     cfg = RunConfig(auctioneer=args.auctioneer, max_iter=args.max_iter, seed=seed,
-                    transport=transport)
+                    transport=transport, improve=not args.paper)
     if args.zenoh_config is not None and not args.zenoh_config.is_file():
         raise InputError(f"{args.zenoh_config}: no such file")
     if args.in_process:
@@ -177,20 +181,42 @@ def cmd_run(args) -> int:
     from stc.checker import check_plan
 
     chk = check_plan(plan)
+    written = []
     if args.out is not None:
-        write_plan(plan, args.out)
-        from .plot import render_plan
-
-        render_plan(plan, args.out / "plan.png")
+        written = _write_outputs(plan, args.out, animate=args.animate)
     if not args.quiet:
         print_summary(plan, res.pockets, Console())
-        if args.out is not None:
-            Console().print(f"wrote {args.out / 'plan.json'} and {args.out / 'plan.png'}")
+        if written:
+            Console().print("wrote " + ", ".join(str(p) for p in written))
     if not chk.ok:
         for p in chk.problems:
             print(f"astc-swarm: plan check failed: {p}", file=sys.stderr)
         return 1
     return 0
+
+
+def _write_outputs(plan: dict, out: Path, *, animate: bool) -> list[Path]:
+    """plan.json, plan.png; paths in metres when the map has a metric frame
+    (paths.csv and one nav_msgs/Path JSON per robot); plan.gif on request."""
+    from .plan import write_plan
+    from .plot import render_plan
+
+    written = [write_plan(plan, out)]
+    render_plan(plan, out / "plan.png")
+    written.append(out / "plan.png")
+    if plan["map"]["resolution_m"] is not None and plan["map"]["origin_m"] is not None:
+        from .waypoints import write_nav_paths, write_paths_csv
+
+        written.append(write_paths_csv(plan, out / "paths.csv"))
+        navs = write_nav_paths(plan, out / "nav_paths")
+        if navs:
+            written.append(out / "nav_paths")
+    if animate:
+        from .animate import write_gif
+
+        write_gif(plan, out / "plan.gif")
+        written.append(out / "plan.gif")
+    return written
 
 
 def cmd_maps(args) -> int:

@@ -165,7 +165,7 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
     keys = Keys(run)
     spec = RunSpec(run=run, map_name=gm.name, grid=tuple(gm.grid_strings()), starts=tuple(starts),
                    auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch,
-                   resolution_m=gm.resolution_m, origin_m=gm.origin_m)
+                   resolution_m=gm.resolution_m, origin_m=gm.origin_m, improve=cfg.improve)
     spec_bytes = encode_spec(spec)
 
     if opts.connect:

@@ -275,6 +275,20 @@ async def test_zenoh_plan_equals_in_process(spec, n, seed, auctioneer):
     assert_same_plan(res.plan, ref)
 
 
+@pytest.mark.parametrize("auctioneer", ["round-robin", "min-cost"])
+@pytest.mark.parametrize("spec,n,seed", [("office", 8, 3), ("random:40x40:0.2:mega:3", 12, 4),
+                                         ("random:30x30:0.15:unit:2", 6, 7)])
+async def test_zenoh_improved_plan_equals_in_process(spec, n, seed, auctioneer):
+    """The improvement phase (regrowth, chains, moves, the final measurement)
+    runs on the same protocol: same plan on both transports."""
+    gm, starts = setup(spec, n, seed)
+    cfg = RunConfig(auctioneer=auctioneer, seed=seed, improve=True)
+    ref = plan_in_process(gm, starts, cfg).plan
+    assert ref["config"]["algorithm"] == "a-stc+improve"
+    res = await zrun(gm, starts, cfg)
+    assert_same_plan(res.plan, ref)
+
+
 async def test_zenoh_equals_in_process_with_small_max_iter():
     """A run cut short by maxIter ends the same way on both transports."""
     gm, starts = setup("office", 6, 5)
