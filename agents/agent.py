@@ -21,9 +21,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from protocol.messages import (ALL, COORD, RESET, RESTORE, Announce, Award, Batch, Begin, Bid,
-                               Done, Grow, Improve, Measure, Measured, Quote, QuoteReply, Report,
-                               Turn)
+from protocol.messages import (ALL, COORD, RELEASE, RESET, RESTORE, Announce, Award, Batch, Begin,
+                               Bid, Done, Grow, Improve, Measure, Measured, Pause, Paused, Quote,
+                               QuoteReply, Report, Resume, Turn)
 from stc.graph import StcGraph
 from stc.roots import Root
 from stc.trajectory import coverage_path
@@ -32,6 +32,8 @@ from stc.tree import GraphTables, Removal, SpanningTree
 from .auctioneer import PsuCache, choose_rule1, choose_rule2, rule1_candidates
 from .improver import Geodesic, Transfer, find_chains, find_moves, roles
 from .view import OwnershipView
+
+PAUSE_REPEAT_S = 0.5  # a paused agent repeats its Paused this often
 
 ROUND_ROBIN = "round-robin"
 MIN_COST = "min-cost"
@@ -100,20 +102,59 @@ class Agent:
         self.geo: Geodesic | None = None             # regrowth: distances from my start
         self.restored = False
         self.measured: dict[int, Measured] | None = None  # the holder's tally
+        # membership (fault tolerance): the epoch, and what a pause holds back
+        self.epoch = 0
+        self.paused = False
+        self.paused_at: float | None = None          # when the last Paused went out
+        self.pause_since = 0                          # the coordinator has the log up to here
+        self.future: list[tuple[object, int]] = []   # from a later epoch than mine
+        self.acted: set = set()                      # turns already taken (duplicates)
+        self.started = False
+        self.dropped = False                          # the others declared me dead
+        self.regrown = False                          # a RESET is in the log
         self.spec: tuple[int, int, Removal] | None = None  # loss prepared at bid time
         self.done = False
         self.report: Report | None = None
         self.stats = {"auctions": 0, "passes": 0, "skipped": 0, "announces": 0, "bids": 0,
-                      "transfers": 0, "chains_tried": 0}
+                      "transfers": 0, "chains_tried": 0, "stale": 0, "duplicates": 0}
 
     # -- entry point --------------------------------------------------------
-    def handle(self, msg: object) -> Out:
+    def handle(self, msg: object, epoch: int = 0, now: float = 0.0) -> Out:
+        """Turn one incoming message, sent in membership epoch ``epoch``,
+        into outgoing ones.  ``now`` is the caller's clock (only used to pace
+        re-sent pause answers)."""
         out: Out = []
-        self._dispatch(msg, out)
+        if self.dropped:
+            return out
+        if isinstance(msg, Pause):
+            self._on_pause(msg, now, out)
+        elif isinstance(msg, Resume):
+            self._on_resume(msg, out)
+        elif epoch < self.epoch:
+            self.stats["stale"] += 1      # from before the last membership change
+        elif epoch > self.epoch or self.paused:
+            self.future.append((msg, epoch))  # after a Resume I have not seen yet
+        else:
+            self._dispatch(msg, out)
+        return out
+
+    def tick(self, now: float) -> Out:
+        """Time passes: while paused, say so again now and then (a Paused or
+        the Resume may have been lost)."""
+        out: Out = []
+        if self.paused and not self.dropped and (self.paused_at is None or
+                                                  now - self.paused_at >= PAUSE_REPEAT_S):
+            self.paused_at = now
+            out.append((COORD, self._paused_msg()))
         return out
 
     def _dispatch(self, msg: object, out: Out) -> None:
-        if self.done:
+        if isinstance(msg, (Turn, Grow, Improve)):
+            key = (self.epoch, type(msg).__name__, msg.k, getattr(msg, "passes", 0))
+            if key in self.acted:
+                self.stats["duplicates"] += 1
+                return
+        if self.done and not isinstance(msg, (Batch,)):
             return
         if isinstance(msg, Bid):
             self._on_bid(msg, out)
@@ -131,12 +172,23 @@ class Agent:
                 self._act(msg, out)
             # else: a stale duplicate of something already acted on
         elif isinstance(msg, Begin):
-            self.members = [r for r in msg.robots]
-            self.alive = [r in set(msg.robots) for r in range(len(self.alive))]
+            if self.started:
+                return
+            self.started = True
+            self.members = sorted(msg.robots)
+            if self.me not in self.members:
+                self.dropped = True
+                return
+            for r in range(len(self.alive)):
+                if r not in self.members:   # never joined: its start is free
+                    self.alive[r] = False
+                    self.view.release(r)
             if self._first_holder() == self.me:
                 self._take_turn(0, 0, out)
 
     def _act(self, msg: object, out: Out) -> None:
+        if isinstance(msg, (Turn, Grow, Improve)):
+            self.acted.add((self.epoch, type(msg).__name__, msg.k, getattr(msg, "passes", 0)))
         if isinstance(msg, Turn):
             self._take_turn(msg.k, msg.passes, out)
         elif isinstance(msg, Announce):
@@ -247,13 +299,78 @@ class Agent:
             current = cand
         return None, passes
 
-    def _first_holder(self) -> int:
+    def _first_holder(self, current: bool = False) -> int:
         """The first auctioneer, from the initial state (not the view, which
-        agents sharing one view may already have moved on)."""
+        agents sharing one view may already have moved on), or, after a
+        membership change, from the current costs."""
         if self.cfg.auctioneer == ROUND_ROBIN:
             return self.members[0]
+        if current:
+            cost = self.view.cost
+            return min(self.members, key=lambda r: (cost[r], r))
         c0 = self.t.cost
         return min(self.members, key=lambda r: (c0[self.root_vertices[r]][0], r))
+
+    def _resume_holder(self) -> int:
+        """Who holds the turn after the last award, as the auction itself
+        would have it (passes that followed are re-run): with round-robin the
+        robot after the last auctioneer, with min-cost the cheapest."""
+        if self.cfg.auctioneer != ROUND_ROBIN:
+            return self._first_holder(current=True)
+        last = next((a.by for a in reversed(self.view.log) if a.winner >= 0 and a.by >= 0), None)
+        if last is None:
+            return self.members[0]
+        later = [r for r in self.members if r > last]
+        return later[0] if later else self.members[0]
+
+    # -- membership changes (fault tolerance) --------------------------------
+    def _paused_msg(self) -> Paused:
+        lo = min(self.pause_since, self.applied)
+        return Paused(self.epoch, self.me, self.applied, tuple(self.view.log[lo:self.applied]))
+
+    def _on_pause(self, msg: Pause, now: float, out: Out) -> None:
+        """Stop where I am: drop the auction, chain or tally in progress (the
+        coordinator restarts from the log, in a new epoch)."""
+        if msg.epoch < self.epoch or (msg.epoch == self.epoch and not self.paused):
+            return  # an old pause, or one I am already past
+        self.epoch = msg.epoch
+        self.pause_since = msg.since
+        self.paused = True
+        self.auction = None
+        self.improving = None
+        self.measured = None
+        self.held = []
+        self.spec = None
+        self.future = [(m, e) for m, e in self.future if e >= self.epoch]
+        self.paused_at = now
+        out.append((COORD, self._paused_msg()))
+
+    def _on_resume(self, msg: Resume, out: Out) -> None:
+        if msg.epoch < self.epoch or (msg.epoch == self.epoch and not self.paused):
+            return  # old, or a copy of one I have acted on
+        self.epoch = msg.epoch
+        self.paused = False
+        self.members = sorted(msg.members)
+        if self.me not in self.members:
+            self.dropped = True  # declared dead while I was away: stay out
+            return
+        self.done = False
+        self.report = None
+        self._learn(msg.entries, out)
+        k = self.applied
+        if self.me == self.members[0]:
+            # the lowest member restarts the phase the log is in
+            if self.regrown:
+                self._hand_grow(k, out)
+            else:
+                holder = self._resume_holder()
+                if holder == self.me:
+                    self._take_turn(k, 0, out)
+                else:
+                    out.append((holder, Turn(k, 0, self._tail())))
+        later, self.future = self.future, []
+        for m, e in later:
+            out.extend(self.handle(m, e))
 
     def _choose(self, k: int) -> int | None:
         """Algorithm 2: the auction vertex, or None when asleep.
@@ -347,7 +464,7 @@ class Agent:
             loser_cost = a.bids[prev].cost_if_lose
         else:
             loser_cost = win.cost
-        award = Award(a.k + 1, a.vertex, win.bidder, win.cost, prev, loser_cost)
+        award = Award(a.k + 1, a.vertex, win.bidder, win.cost, prev, loser_cost, (), self.me)
         self._learn((award,), out)
         self.stats["auctions"] += 1
         if award.k % self.cfg.batch == 0:
@@ -497,8 +614,20 @@ class Agent:
 
     # -- regrowth (improvement phase, step 1) ---------------------------------
     def _phase(self, a: Award) -> None:
-        """RESET: keep my tree, start again from my start vertex; RESTORE: back."""
+        """RESET: keep my tree, start again from my start vertex; RESTORE:
+        back; RELEASE: robot ``a.vertex`` has left, its vertices are free."""
+        if a.winner == RELEASE:
+            r = a.vertex
+            self.alive[r] = False
+            if r in self.members:
+                self.members.remove(r)
+            if r == self.me:
+                self.dropped = True
+            self.psu.vals.clear()   # P_su sums are recomputed from the view
+            self.applied = a.k
+            return
         if a.winner == RESET:
+            self.regrown = True
             self.saved_tree = self.tree
             self.tree = SpanningTree(self.t, self.root_vertices[self.me])
             self.geo = Geodesic(self.t, self.tree.root)
@@ -621,6 +750,6 @@ class Agent:
         # coordinator, which sees every path (stc.roots.retime_lead_ins).
         path = coverage_path(self.g, self.tree.mask, root.vertex, root.entry, list(root.lead_in))
         self.report = Report(self.me, self.tree.cost, tuple(self.tree.edges()),
-                             tuple(sorted(self.tree.mask)), tuple(path))
+                             tuple(sorted(self.tree.mask)), tuple(path), k=self.applied)
         self.done = True
         out.append((COORD, self.report))

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from protocol.messages import RESET, Award
+from protocol.messages import RELEASE, RESET, Award
 from stc.tree import GraphTables
 
 
@@ -26,6 +26,7 @@ class OwnershipView:
         self.root_costs = list(root_costs)
         self.log: list[Award] = []
         self.snapshot: tuple[list[int], list[int]] | None = None  # (owner, cost) at RESET
+        self.gone: set[int] = set()    # robots that left (released)
         self._init()
 
     def _init(self) -> None:
@@ -51,7 +52,10 @@ class OwnershipView:
         self._boundary: dict[int, tuple[int, dict[int, list[int]]]] = {}
         self._no_chain: dict[int, dict[int, int]] = {}   # improver: searches that failed
         for robot, v in enumerate(roots):
-            self._move(v, -1, robot)
+            if robot in self.gone:
+                self.cost[robot] = 0
+            else:
+                self._move(v, -1, robot)
 
     @property
     def seq(self) -> int:
@@ -63,6 +67,10 @@ class OwnershipView:
             return  # already applied (shared view, or a duplicate)
         if a.k != len(self.log) + 1:
             raise ValueError(f"award {a.k} applied out of order (view at {len(self.log)})")
+        if a.winner == RELEASE:
+            self.release(a.vertex)
+            self.log.append(a)
+            return
         if a.winner < 0:
             self._phase(a.winner)
             self.log.append(a)
@@ -77,6 +85,48 @@ class OwnershipView:
         if a.loser >= 0 and a.loser != a.winner:
             self.cost[a.loser] = a.loser_cost
         self.log.append(a)
+
+    def release(self, r: int) -> None:
+        """Robot r left: its vertices are unassigned again, and the plan from
+        before a regrowth can no longer be restored."""
+        self.gone.add(r)
+        for v in sorted(self.members[r]):
+            self._unassign(v, r)
+        self.cost[r] = 0
+        self.snapshot = None
+        # keep Eq. 10's positions to the assigned vertices only
+        assigned = [v for v, o in enumerate(self.owner) if o >= 0]
+        pos = self.t.g.pos
+        self.assigned_z[:len(assigned)] = pos[assigned, 0] + 1j * pos[assigned, 1]
+        self.n_assigned = len(assigned)
+        self.forget_sleep()
+
+    def _unassign(self, v: int, old: int) -> None:
+        """The reverse of assigning v to ``old``: pair counts stay exact."""
+        owner = self.owner
+        ua, borders = self.unassigned_pairs, self.borders
+        touched = {old}
+        for u in self.t.nbr[v]:
+            if u < 0:
+                continue
+            o = owner[u]
+            if o >= 0:
+                touched.add(o)
+            if o < 0:
+                ua[old] -= 1
+            elif o != old:
+                _bump(borders, old, o, -1)
+                ua[o] += 1
+            # o == old: an internal pair becomes (old's u, unassigned v)
+            if o == old:
+                ua[old] += 1
+        self.members[old].discard(v)
+        self.version[old] += 1
+        owner[v] = -1
+        self.owner_np[v] = -1
+        self.unassigned += 1
+        for r in touched:
+            self._boundary.pop(r, None)
 
     def _phase(self, what: int) -> None:
         """RESET: keep a copy and release all but the starts; RESTORE: back to the copy."""

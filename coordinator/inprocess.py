@@ -35,7 +35,7 @@ def run_in_memory(agents: list[Agent], bus: InMemoryBus | None = None,
     bus = bus or InMemoryBus()
     reports: dict[int, Report] = {}
 
-    def coordinator(sender: int, msg: object) -> None:
+    def coordinator(sender: int, msg: object, epoch: int = 0) -> None:
         if isinstance(msg, Report):
             reports[msg.robot] = msg
 

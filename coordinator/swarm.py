@@ -201,7 +201,7 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
 
         live = session.liveliness().declare_subscriber(keys.alive_any, on_alive, history=True)
         bus = ZenohBus(session, keys, Limits(n, g.size), loop)
-        bus.attach(COORD, lambda sender, msg: _on_message(st, sender, msg))
+        bus.attach(COORD, lambda sender, msg, epoch: _on_message(st, sender, msg))
 
         if procs is not None:
             await procs.start(range(n), agent_endpoints, run, opts.zenoh_config, opts.lease_ms)

@@ -1,11 +1,12 @@
 """The transport interface, and the in-memory transport.
 
 A bus connects endpoints (robot ids, and ``COORD`` for the coordinator).
-``send(src, dest, msg)`` takes a message to one robot, to ``ALL`` (every
-other endpoint) or to ``COORD``; ``attach(endpoint, deliver)`` registers the
-function that gets ``(sender, msg)`` for that endpoint.  ``connect_agent``
-wires a sans-I/O agent to any bus.  The Zenoh bus (``zenoh_bus``) has the
-same two methods.
+``send(src, dest, msg, epoch)`` takes a message to one robot, to ``ALL``
+(every other endpoint) or to ``COORD``, stamped with the sender's membership
+epoch; ``attach(endpoint, deliver)`` registers the function that gets
+``(sender, msg, epoch)`` for that endpoint.  ``connect_agent`` wires a
+sans-I/O agent to any bus.  The Zenoh bus (``zenoh_bus``) has the same two
+methods.
 """
 from __future__ import annotations
 
@@ -15,22 +16,22 @@ from typing import Callable, Protocol
 from .codec import Limits, decode, encode
 from .messages import ALL, COORD
 
-Deliver = Callable[[int, object], None]
+Deliver = Callable[[int, object, int], None]
 
 
 class Bus(Protocol):
     def attach(self, endpoint: int, deliver: Deliver) -> None: ...
 
-    def send(self, src: int, dest: int, msg: object) -> None: ...
+    def send(self, src: int, dest: int, msg: object, epoch: int = 0) -> None: ...
 
 
 def connect_agent(bus: Bus, agent) -> None:
     """Feed the agent whatever reaches its endpoint; send what it answers."""
     me = agent.me
 
-    def deliver(sender: int, msg: object) -> None:
-        for dest, out in agent.handle(msg):
-            bus.send(me, dest, out)
+    def deliver(sender: int, msg: object, epoch: int = 0) -> None:
+        for dest, out in agent.handle(msg, epoch):
+            bus.send(me, dest, out, agent.epoch)
 
     bus.attach(me, deliver)
 
@@ -54,11 +55,11 @@ class InMemoryBus:
     def attach(self, endpoint: int, deliver: Deliver) -> None:
         self.endpoints[endpoint] = deliver
 
-    def send(self, src: int, dest: int, msg: object) -> None:
+    def send(self, src: int, dest: int, msg: object, epoch: int = 0) -> None:
         if self.wire is not None:
-            _, _, msg = decode(encode(msg, src), self.wire)
+            _, epoch, msg = decode(encode(msg, src, epoch), self.wire)
         self.sent += 1
-        self.queue.append((src, dest, msg))
+        self.queue.append((src, dest, msg, epoch))
 
     def _next(self):
         q = self.queue
@@ -75,7 +76,7 @@ class InMemoryBus:
         q = self.queue
         eps = self.endpoints
         while q:
-            src, dest, msg = self._next()
+            src, dest, msg, epoch = self._next()
             if dest == ALL:
                 targets = [d for e, d in eps.items() if e != src]
             else:
@@ -83,7 +84,7 @@ class InMemoryBus:
                 targets = [d] if d is not None else []
             for deliver in targets:
                 self.delivered += 1
-                deliver(src, msg)
+                deliver(src, msg, epoch)
             if max_deliveries is not None and self.delivered > max_deliveries:
                 raise RuntimeError("in-memory run did not terminate")
 

@@ -15,13 +15,13 @@ from dataclasses import dataclass
 
 import msgpack
 
-from .messages import (COORD, PROTOCOL_VERSION, RESTORE, Announce, Award, Batch, Begin, Bid, Done,
-                       Exit, Grow, Hello, Improve, Measure, Measured, Quote, QuoteReply, Report,
-                       Turn)
+from .messages import (COORD, PROTOCOL_VERSION, RELEASE, Announce, Award, Batch, Begin, Bid, Done,
+                       Exit, Grow, Hello, Improve, Measure, Measured, Pause, Paused, Quote,
+                       QuoteReply, Report, Resume, Turn)
 
 CODES = {Award: 1, Begin: 2, Turn: 3, Announce: 4, Bid: 5, Batch: 6, Done: 7, Report: 8,
          Hello: 9, Exit: 10, Improve: 11, Quote: 12, QuoteReply: 13, Grow: 14,
-         Measure: 15, Measured: 16}
+         Measure: 15, Measured: 16, Pause: 17, Paused: 18, Resume: 19}
 TYPES = {v: k for k, v in CODES.items()}
 
 MAX_MESSAGE = 1 << 18   # bytes: a turn carries at most one batch of awards
@@ -95,13 +95,13 @@ def _awards(x, L: Limits) -> tuple[Award, ...]:
     V, R = L.vertices, L.robots
     out = []
     for a in x:
-        if type(a) is not list or len(a) != 7:
+        if type(a) is not list or len(a) != 8:
             raise DecodeError("bad award")
-        k, v, w, wc, lo, lc, more = a
+        k, v, w, wc, lo, lc, more, by = a
         if not (type(k) is int and type(v) is int and type(w) is int and type(wc) is int
                 and type(lo) is int and type(lc) is int and k >= 1 and 0 <= v < V
-                and RESTORE <= w < R and -1 <= lo < R and 0 <= wc < BIG and 0 <= lc < BIG
-                and type(more) is list):
+                and RELEASE <= w < R and -1 <= lo < R and 0 <= wc < BIG and 0 <= lc < BIG
+                and type(more) is list and type(by) is int and -1 <= by < R):
             raise DecodeError(f"bad award {a!r}"[:80])
         if more:
             if len(more) > V or not all(type(u) is int and 0 <= u < V for u in more):
@@ -109,7 +109,7 @@ def _awards(x, L: Limits) -> tuple[Award, ...]:
             more = tuple(more)
         else:
             more = ()
-        out.append(Award(k, v, w, wc, lo, lc, more))
+        out.append(Award(k, v, w, wc, lo, lc, more, by))
     return tuple(out)
 
 
@@ -169,14 +169,33 @@ def _pairs(x, hi: int, what: str) -> tuple[tuple[int, int], ...]:
 
 
 def _report(b, L):
-    robot, cost, edges, vertices, path, sent, rejected = _shape(b, 7, "report")
+    robot, cost, edges, vertices, path, sent, rejected, k = _shape(b, 8, "report")
     if not isinstance(vertices, list):
         raise DecodeError("bad vertex list")
     return Report(_int(robot, 0, L.robots, "robot"), _int(cost, 0, BIG, "cost"),
                   _pairs(edges, L.vertices, "edge"),
                   tuple(_int(v, 0, L.vertices, "vertex") for v in vertices),
                   _pairs(path, BIG, "cell"), _int(sent, 0, BIG, "count"),
-                  _int(rejected, 0, BIG, "count"))
+                  _int(rejected, 0, BIG, "count"), _int(k, 0, BIG, "auction number"))
+
+
+def _pause(b, L):
+    epoch, since = _shape(b, 2, "pause")
+    return Pause(_int(epoch, 0, BIG, "epoch"), _int(since, 0, BIG, "auction number"))
+
+
+def _paused(b, L):
+    epoch, robot, applied, tail = _shape(b, 4, "paused")
+    return Paused(_int(epoch, 0, BIG, "epoch"), _int(robot, 0, L.robots, "robot"),
+                  _int(applied, 0, BIG, "auction number"), _awards(tail, L))
+
+
+def _resume(b, L):
+    epoch, members, entries = _shape(b, 3, "resume")
+    if not isinstance(members, list):
+        raise DecodeError("bad member list")
+    return Resume(_int(epoch, 0, BIG, "epoch"),
+                  tuple(_int(r, 0, L.robots, "robot") for r in members), _awards(entries, L))
 
 
 def _hello(b, L):
@@ -235,5 +254,5 @@ def _quote_reply(b, L):
                       _int(cost_final, -1, BIG, "cost"))
 
 
-_BUILD = {Measure: _measure, Measured: _measured, Grow: _grow, Improve: _improve, Quote: _quote, QuoteReply: _quote_reply, Hello: _hello, Exit: _exit, Award: _award, Begin: _begin, Turn: _turn, Announce: _announce, Bid: _bid,
+_BUILD = {Pause: _pause, Paused: _paused, Resume: _resume, Measure: _measure, Measured: _measured, Grow: _grow, Improve: _improve, Quote: _quote, QuoteReply: _quote_reply, Hello: _hello, Exit: _exit, Award: _award, Begin: _begin, Turn: _turn, Announce: _announce, Bid: _bid,
           Batch: _batch, Done: _done, Report: _report}

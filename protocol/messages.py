@@ -32,6 +32,7 @@ class Award(NamedTuple):
     loser: int
     loser_cost: int
     more: tuple[int, ...] = ()  # further vertices that move with ``vertex`` (a transfer)
+    by: int = -1                # the auctioneer (or -1): where the turn goes on from
 
 
 class Begin(NamedTuple):
@@ -93,10 +94,37 @@ class Report(NamedTuple):
     path: tuple[tuple[int, int], ...]
     sent: int = 0
     rejected: int = 0
+    k: int = 0     # the log position it reports at
+
+
+class Pause(NamedTuple):
+    """Coordinator -> all: membership is changing (a robot died, or the run
+    stalled); stop, and say how far your log goes, with the entries after
+    ``since`` (what the coordinator has).  Starts epoch ``epoch``."""
+    epoch: int
+    since: int
+
+
+class Paused(NamedTuple):
+    """Agent -> coordinator: stopped at log position ``applied``; ``tail``
+    holds its latest log entries."""
+    epoch: int
+    robot: int
+    applied: int
+    tail: tuple[Award, ...]
+
+
+class Resume(NamedTuple):
+    """Coordinator -> all: go on with these members, after these log entries
+    (the missing ones, and a RELEASE for each robot that left)."""
+    epoch: int
+    members: tuple[int, ...]
+    entries: tuple[Award, ...]
 
 
 RESET = -1    # Award.winner of a log entry that releases every vertex but the starts
 RESTORE = -2  # Award.winner of a log entry that brings back the partition before RESET
+RELEASE = -3  # Award.winner of a log entry that releases robot ``vertex``'s vertices (it died)
 
 
 class Grow(NamedTuple):
@@ -162,4 +190,4 @@ class Exit(NamedTuple):
 
 
 MESSAGE_TYPES = (Award, Begin, Turn, Announce, Bid, Batch, Done, Report, Hello, Exit, Improve,
-                 Quote, QuoteReply, Grow, Measure, Measured)
+                 Quote, QuoteReply, Grow, Measure, Measured, Pause, Paused, Resume)

@@ -91,7 +91,7 @@ class ZenohBus:
         if self.closed:
             return  # queued on the loop before close(): nobody to answer any more
         try:
-            sender, _epoch, msg = decode(raw, self.limits)
+            sender, epoch, msg = decode(raw, self.limits)
             if TRACE is not None:
                 TRACE.append((time.monotonic(), "recv", type(msg).__name__, getattr(msg, "k", -1), sender))
         except DecodeError as e:
@@ -100,7 +100,7 @@ class ZenohBus:
         if sender == self._endpoint:
             return  # our own broadcast
         try:
-            self._deliver(sender, msg)
+            self._deliver(sender, msg, epoch)
         except Exception:  # an agent bug must not kill the process silently
             log.exception("error handling %s from %s", type(msg).__name__, sender)
             self.reject("handler error")
@@ -121,12 +121,12 @@ class ZenohBus:
             self._pubs[dest] = pub
         return pub
 
-    def send(self, src: int, dest: int, msg: object) -> None:
+    def send(self, src: int, dest: int, msg: object, epoch: int = 0) -> None:
         if self.closed:
             return
         if TRACE is not None:
             TRACE.append((time.monotonic(), "send", type(msg).__name__, getattr(msg, "k", -1), dest))
-        self._publisher(dest).put(encode(msg, src))
+        self._publisher(dest).put(encode(msg, src, epoch))
         self.sent += 1
 
     def close(self) -> None:

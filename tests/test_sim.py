@@ -1,0 +1,217 @@
+"""Deterministic simulation of the swarm under faults (issue 4, item 7).
+
+All agents and the coordinator's core in one process, a seeded scheduler and
+a fake clock (coordinator.sim); kills, pauses past the lease, loss,
+duplication, delays and reordering.  The invariants are checked after every
+step; a failing example is a seed and a fault list, and replays exactly.
+"""
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from coordinator.inprocess import make_agents, run_in_memory
+from coordinator.plan import RunConfig, build_plan
+from coordinator.sim import Faults, Simulation
+from protocol.codec import Limits
+from protocol.messages import RELEASE
+from stc.checker import check_plan
+from stc.graph import build_graph
+from stc.grid import GridMap
+from stc.maps import load_map, random_starts
+from stc.roots import assign_roots
+
+
+def make(spec: str, n: int, seed: int, improve: bool = False, policy: str = "round-robin"):
+    gm = load_map(spec)
+    starts = random_starts(gm, n, seed)
+    g = build_graph(gm.free)
+    agents = make_agents(g, assign_roots(g, starts), auctioneer=policy,
+                         max_iter=int(0.375 * gm.free.sum()), shared_view=False, improve=improve)
+    return gm, starts, g, agents
+
+
+class Invariants:
+    """Checked after every step of a simulation."""
+
+    def __init__(self, agents):
+        self.agents = agents
+        self.entries: dict[int, dict[int, object]] = {}   # k -> robot -> entry
+        self.seen = {a.me: 0 for a in agents}
+        self.steps = 0
+
+    @property
+    def log(self) -> dict:
+        return {k: next(iter(by.values())) for k, by in self.entries.items()}
+
+    def __call__(self, sim: Simulation) -> None:
+        self.steps += 1
+        gone = sim.core.dead | sim.killed
+        for a in self.agents:
+            if a.me in sim.killed:
+                continue
+            log = a.view.log
+            # the logs of live robots are prefixes of one log: one winner per entry
+            # (a robot stopped mid-auction may hold an entry nobody else ever saw;
+            # it is declared dead and its log no longer counts)
+            for e in log[self.seen[a.me]:]:
+                by = self.entries.setdefault(e.k, {})
+                by[a.me] = e
+                for r, other in by.items():
+                    if r not in gone and a.me not in gone:
+                        assert other == e, f"entry {e.k}: {other} at robot {r}, {e} at robot {a.me}"
+            self.seen[a.me] = len(log)
+            if a.dropped:
+                continue
+            # its own tree is its share of its own view: connected, acyclic, with its start
+            tree = a.tree
+            assert tree.root in tree.mask
+            assert set(tree.mask) == a.view.members[a.me], f"robot {a.me}: tree and view differ"
+            assert len(tree.edges()) == len(tree.mask) - 1
+        # a released robot owns nothing, now or later
+        live = {k: e for k, by in self.entries.items() for r, e in by.items() if r not in gone}
+        released = {e.vertex for e in live.values() if e.winner == RELEASE}
+        for k, e in live.items():
+            if e.winner >= 0 and e.winner in released:
+                rel = min(kk for kk, ee in live.items()
+                          if ee.winner == RELEASE and ee.vertex == e.winner)
+                assert k < rel, f"entry {k} gives a vertex to robot {e.winner}, released at {rel}"
+        for a in self.agents:
+            if a.me not in sim.killed and not a.dropped:
+                for r in a.view.gone:
+                    assert not a.view.members[r], f"robot {a.me} still sees dead robot {r} own vertices"
+
+    def full_tree_check(self) -> None:
+        for a in self.agents:
+            if a.dropped:
+                continue
+            adj = {v: [] for v in a.tree.mask}
+            for u, w in a.tree.edges():
+                adj[u].append(w)
+                adj[w].append(u)
+            seen, stack = {a.tree.root}, [a.tree.root]
+            while stack:
+                for y in adj[stack.pop()]:
+                    if y not in seen:
+                        seen.add(y)
+                        stack.append(y)
+            assert seen == set(a.tree.mask)
+
+
+def plan_of(gm, starts, g, res):
+    alive = [r in res.reports for r in range(len(starts))]
+    return build_plan(gm, g, starts, res.reports, alive, RunConfig(), 0, auctions=0, messages=0,
+                      runtime_s=0.0).plan
+
+
+def simulate(spec, n, seed, faults, *, improve=False, policy="round-robin", check=True):
+    gm, starts, g, agents = make(spec, n, seed, improve, policy)
+    inv = Invariants(agents) if check else None
+    sim = Simulation(agents, faults, seed, wire=Limits(n, g.size), check=inv)
+    res = sim.run()
+    return gm, starts, g, res, inv, agents
+
+
+def assert_complete(gm, starts, g, res):
+    assert res.finished, res.failure
+    plan = plan_of(gm, starts, g, res)
+    chk = check_plan(plan)
+    assert chk.ok, chk.problems
+    assert chk.metrics["coverage_rate"] == 1.0
+    for r in range(len(starts)):
+        assert (r in res.reports) == (r not in res.dead)
+    return plan
+
+
+# -- fault scenarios ----------------------------------------------------------------
+
+MAPS = [("living-room", 4), ("random:14x14:0.15:unit:3", 5), ("random:16x16:0.1:mega:2", 6)]
+
+
+@st.composite
+def scenarios(draw):
+    spec, n = draw(st.sampled_from(MAPS))
+    seed = draw(st.integers(0, 2 ** 31))
+    kind = draw(st.sampled_from(["kill", "kill-half", "pause", "loss", "mixed"]))
+    rng = random.Random(seed)
+    f = Faults(jitter=draw(st.sampled_from([0.0, 0.002])), dup=draw(st.sampled_from([0.0, 0.1])))
+    if kind == "kill":
+        f.kills = [(rng.uniform(0, 0.15), rng.randrange(n))]
+    elif kind == "kill-half":
+        f.kills = [(rng.uniform(0, 0.15), r) for r in rng.sample(range(n), n // 2)]
+    elif kind == "pause":
+        t0 = rng.uniform(0, 0.1)
+        f.pauses = [(t0, t0 + rng.uniform(1.5, 3.0), rng.randrange(n))]
+        f.lease = 1.0
+    elif kind == "loss":
+        f.loss = 0.1
+    else:
+        f.loss = 0.05
+        f.kills = [(rng.uniform(0, 0.15), rng.randrange(n))]
+    improve = draw(st.booleans())
+    policy = draw(st.sampled_from(["round-robin", "min-cost"]))
+    return spec, n, seed, f, improve, policy
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scenarios())
+def test_simulated_faults_keep_every_invariant(scenario):
+    spec, n, seed, faults, improve, policy = scenario
+    gm, starts, g, res, inv, agents = simulate(spec, n, seed, faults, improve=improve, policy=policy)
+    assert res.time < 300, "the run did not end in bounded time"
+    assert_complete(gm, starts, g, res)
+    inv.full_tree_check()
+    killed = {r for _, r in faults.kills}
+    assert res.dead >= killed - {r for r in killed if r in res.reports}
+    assert not (res.dead & set(res.reports))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_same_seed_same_result(seed):
+    f = Faults(loss=0.05, dup=0.05, jitter=0.002, kills=[(0.05, 1)])
+    a = simulate("living-room", 4, seed, f, check=False)[3]
+    f = Faults(loss=0.05, dup=0.05, jitter=0.002, kills=[(0.05, 1)])
+    b = simulate("living-room", 4, seed, f, check=False)[3]
+    assert a.reports == b.reports and a.dead == b.dead and a.time == b.time
+    assert a.recoveries == b.recoveries
+
+
+@pytest.mark.parametrize("improve", [False, True])
+@pytest.mark.parametrize("policy", ["round-robin", "min-cost"])
+@pytest.mark.parametrize("seed", range(5))
+def test_duplication_and_reordering_change_nothing(seed, policy, improve):
+    spec, n = MAPS[seed % len(MAPS)]
+    gm, starts, g, agents = make(spec, n, seed, improve, policy)
+    ref = run_in_memory(agents)
+    f = Faults(dup=0.3, jitter=0.003)
+    res = simulate(spec, n, seed, f, improve=improve, policy=policy)[3]
+    assert res.finished and not res.recoveries and not res.dead
+    assert {r: (m.edges, m.path) for r, m in res.reports.items()} == \
+        {r: (m.edges, m.path) for r, m in ref.items()}
+
+
+def test_ten_percent_loss_still_gives_a_complete_plan():
+    for seed in range(4):
+        spec, n = MAPS[seed % len(MAPS)]
+        gm, starts, g, res, inv, _ = simulate(spec, n, seed, Faults(loss=0.1))
+        assert not res.dead, "loss alone must not cost a robot"
+        assert_complete(gm, starts, g, res)
+
+
+def test_a_robot_paused_past_its_lease_is_left_out_and_ignored():
+    f = Faults(pauses=[(0.02, 3.0, 2)], lease=1.0)
+    gm, starts, g, res, inv, agents = simulate("living-room", 4, 1, f)
+    assert 2 in res.dead and 2 not in res.reports
+    assert agents[2].dropped  # it woke up, read the news, and stayed out
+    plan = assert_complete(gm, starts, g, res)
+    assert plan["robots"][2]["alive"] is False and plan["robots"][2]["path"] == []
+
+
+def test_half_the_robots_killed_at_once():
+    f = Faults(kills=[(0.03, r) for r in (0, 2, 4)])
+    gm, starts, g, res, inv, _ = simulate("random:16x16:0.1:mega:2", 6, 4, f)
+    assert res.dead == {0, 2, 4}
+    assert_complete(gm, starts, g, res)
