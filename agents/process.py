@@ -115,17 +115,22 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
         started = asyncio.Event()
         last_msg = [time.monotonic()]
 
-        def deliver(sender: int, msg: object) -> None:
+        def deliver(sender: int, msg: object, epoch: int = 0) -> None:
             last_msg[0] = time.monotonic()
             if isinstance(msg, Exit):
                 quit_(msg.reason)
                 return
             if isinstance(msg, Begin):
                 started.set()
-            for dest, out in agent.handle(msg):
-                if isinstance(out, Report):
-                    out = out._replace(sent=bus.sent + 1, rejected=bus.rejected)
-                bus.send(robot, dest, out)
+            emit(agent.handle(msg, epoch, time.monotonic()))
+
+        def emit(out) -> None:
+            for dest, m in out:
+                if isinstance(m, Report):
+                    m = m._replace(sent=bus.sent + 1, rejected=bus.rejected)
+                bus.send(robot, dest, m, agent.epoch)
+            if agent.dropped:
+                quit_("the others took me for dead")
 
         bus.attach(robot, deliver)
         # Say hello until the auction begins: a hello sent before the
@@ -139,8 +144,9 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                     quit_("no begin from the coordinator")
         while not stop.is_set():
             try:
-                await asyncio.wait_for(stop.wait(), 1.0)
+                await asyncio.wait_for(stop.wait(), 0.25)
             except asyncio.TimeoutError:
+                emit(agent.tick(time.monotonic()))
                 if time.monotonic() - last_msg[0] > idle_timeout:
                     quit_(f"no message for {idle_timeout:.0f} s")
         live.undeclare()

@@ -24,7 +24,7 @@ import zenoh
 
 from protocol.codec import Limits
 from protocol.keys import Keys
-from protocol.messages import ALL, COORD, Batch, Begin, Done, Exit, Hello, Report
+from protocol.messages import ALL, COORD, Exit
 from protocol.runspec import RunSpec, encode_spec
 from protocol.zenoh_bus import ZenohBus, zenoh_config
 from stc.graph import build_graph
@@ -32,6 +32,7 @@ from stc.grid import GridMap
 from stc.metrics import reachable_cells
 from stc.roots import assign_roots
 
+from .core import CoordinatorCore, CoreConfig
 from .plan import PlanResult, RunConfig, build_plan, default_max_iter
 
 
@@ -47,24 +48,10 @@ class SwarmOptions:
     spawn: bool = True                  # start the agents here (else they come by hand)
     run_id: str | None = None
     lease_ms: int | None = None
-    ready_timeout: float | None = None  # default: 20 s + 0.25 s per robot
-    stall_timeout: float = 60.0         # no progress at all for this long: give up
-    report_timeout: float = 30.0
+    ready_timeout: float | None = None  # default: 20 s + 0.25 s per robot; then start without
+    stall_timeout: float = 10.0         # no progress this long: pause, resume (a lost message)
+    give_up: float = 120.0              # no progress at all this long: fail, saying who
     progress: bool = False
-
-
-@dataclass
-class _State:
-    n: int
-    hello: dict[int, int] = field(default_factory=dict)   # robot -> pid
-    alive: set[int] = field(default_factory=set)
-    reports: dict[int, Report] = field(default_factory=dict)
-    auctions: int = 0
-    assigned: int = 0
-    done: bool = False
-    t_done: float | None = None
-    last_progress: float = field(default_factory=time.monotonic)
-    event: asyncio.Event = field(default_factory=asyncio.Event)
 
 
 def free_port() -> int:
@@ -178,11 +165,20 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
         agent_endpoints = [ep.replace("0.0.0.0", "127.0.0.1").replace("[::]", "127.0.0.1")
                            for ep in listen]
     loop = asyncio.get_running_loop()
-    st = _State(n)
+    core = CoordinatorCore(n, CoreConfig(
+        ready_timeout=opts.ready_timeout or 20.0 + 0.25 * n, stall_timeout=opts.stall_timeout,
+        give_up=opts.give_up))
+    wake = asyncio.Event()
     procs = AgentProcesses() if opts.spawn else None
     session = await asyncio.to_thread(zenoh.open, conf)
     bus = None
+    t_begin = t_done = None
     try:
+        def emit(out) -> None:
+            for dest, msg in out:
+                bus.send(COORD, dest, msg, core.epoch)
+            wake.set()
+
         def on_query(query: zenoh.Query) -> None:
             query.reply(keys.config, spec_bytes)  # immutable bytes: safe off the loop
 
@@ -193,42 +189,59 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
             r = keys.robot_of_alive(str(sample.key_expr))
             if r is None:
                 return
-            put = sample.kind == zenoh.SampleKind.PUT
+            up = sample.kind == zenoh.SampleKind.PUT
             try:
-                loop.call_soon_threadsafe(_alive_changed, st, r, put)
+                loop.call_soon_threadsafe(lambda: emit(core.on_alive(r, up, time.monotonic())))
             except RuntimeError:
                 pass  # loop closed: shutting down
 
-        live = session.liveliness().declare_subscriber(keys.alive_any, on_alive, history=True)
         bus = ZenohBus(session, keys, Limits(n, g.size), loop)
-        bus.attach(COORD, lambda sender, msg, epoch: _on_message(st, sender, msg))
+        bus.attach(COORD, lambda sender, msg, epoch: emit(
+            core.on_message(sender, msg, epoch, time.monotonic())))
+        live = session.liveliness().declare_subscriber(keys.alive_any, on_alive, history=True)
 
+        core.start(time.monotonic())
         if procs is not None:
             await procs.start(range(n), agent_endpoints, run, opts.zenoh_config, opts.lease_ms)
         progress = _Progress(opts.progress, n, g.size - n, max_iter)
+        exited: set[int] = set()
         try:
-            ready_timeout = opts.ready_timeout or 20.0 + 0.25 * n
-            await _wait(st, lambda: len(st.hello) == n, ready_timeout, procs,
-                        lambda: _missing("never said hello", set(range(n)) - set(st.hello)),
-                        progress)
-            t_ready = time.perf_counter()
-            bus.send(COORD, ALL, Begin(tuple(range(n))))
-            st.last_progress = time.monotonic()
-            await _wait(st, lambda: len(st.reports) == n, None, procs,
-                        lambda: _stalled(st), progress, stall=opts.stall_timeout,
-                        report_timeout=opts.report_timeout)
+            while not core.finished:
+                wake.clear()
+                try:
+                    await asyncio.wait_for(wake.wait(), 0.1)
+                except asyncio.TimeoutError:
+                    pass
+                now = time.monotonic()
+                if procs is not None:
+                    for r, code in list(procs.exits.items()):
+                        if r not in exited:
+                            exited.add(r)
+                            emit(core.on_exit(r, code, now))
+                emit(core.tick(now))
+                if t_begin is None and core.phase != "hello":
+                    t_begin = time.perf_counter()
+                if t_done is None and core.done_k is not None:
+                    t_done = time.perf_counter()
+                progress.update(core)
         finally:
             progress.close()
-            bus.send(COORD, ALL, Exit("plan collected"))
+            bus.send(COORD, ALL, Exit("the coordinator is leaving"), core.epoch)
+        if core.phase == "failed":
+            raise SwarmError(core.failure)
         runtime = time.perf_counter() - t0
-        phases = {"ready_s": round(t_ready - t0, 3), "auction_s": round(st.t_done - t_ready, 3)
-                  if st.t_done else None, "total_s": round(runtime, 3)}
-        messages = bus.sent + sum(r.sent for r in st.reports.values())
-        res = build_plan(gm, g, starts, st.reports, [True] * n,
-                         dataclasses.replace(cfg, transport="zenoh"),
-                         max_iter, auctions=st.auctions, messages=messages, runtime_s=runtime)
-        res.stats = {"run": run, "rejected": bus.rejected + sum(r.rejected for r in st.reports.values()),
-                     "pids": dict(st.hello), "phases": phases}
+        phases = {"ready_s": round((t_begin or t0) - t0, 3),
+                  "auction_s": round(t_done - t_begin, 3) if t_done and t_begin else None,
+                  "total_s": round(runtime, 3)}
+        reports = core.reports
+        messages = bus.sent + sum(r.sent for r in reports.values())
+        alive = [r in reports for r in range(n)]
+        res = build_plan(gm, g, starts, reports, alive, dataclasses.replace(cfg, transport="zenoh"),
+                         max_iter, auctions=max((r.k for r in reports.values()), default=0),
+                         messages=messages, runtime_s=runtime)
+        res.stats = {"run": run, "rejected": bus.rejected + sum(r.rejected for r in reports.values()),
+                     "pids": dict(core.hello), "phases": phases, "dead": sorted(core.dead),
+                     "recoveries": list(core.recoveries)}
         return res
     finally:
         if procs is not None:
@@ -236,74 +249,6 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
         if bus is not None:
             bus.close()
         session.close()
-
-
-def _alive_changed(st: _State, robot: int, up: bool) -> None:
-    (st.alive.add if up else st.alive.discard)(robot)
-    st.event.set()
-
-
-def _on_message(st: _State, sender: int, msg: object) -> None:
-    if isinstance(msg, Hello):
-        st.hello.setdefault(msg.robot, msg.pid)
-    elif isinstance(msg, Report):
-        st.reports.setdefault(msg.robot, msg)
-        st.last_progress = time.monotonic()
-    elif isinstance(msg, Batch):
-        if msg.awards and msg.awards[-1].k > st.auctions:
-            st.assigned += sum(1 for a in msg.awards if a.k > st.auctions and a.loser < 0)
-            st.auctions = msg.awards[-1].k
-            st.last_progress = time.monotonic()
-    elif isinstance(msg, Done):
-        fresh = [a for a in msg.tail if a.k > st.auctions]
-        st.assigned += sum(1 for a in fresh if a.loser < 0)
-        st.auctions = max(st.auctions, msg.k)
-        st.done = True
-        st.t_done = time.perf_counter()
-        st.last_progress = time.monotonic()
-    st.event.set()
-
-
-def _missing(what: str, robots: set[int]) -> str:
-    ids = sorted(robots)
-    shown = ", ".join(map(str, ids[:10])) + (" ..." if len(ids) > 10 else "")
-    return f"robot{'s' if len(ids) > 1 else ''} {shown} {what}"
-
-
-def _stalled(st: _State) -> str:
-    if st.done:
-        return _missing("never reported", set(range(st.n)) - set(st.reports))
-    lost = set(st.hello) - st.alive
-    if lost:
-        return _missing("lost (liveliness token gone)", lost)
-    return f"no progress after auction {st.auctions} (a robot stopped answering)"
-
-
-async def _wait(st: _State, cond, timeout, procs, explain, progress, *, stall=None,
-                report_timeout=None) -> None:
-    start = time.monotonic()
-    done_at = None
-    while not cond():
-        st.event.clear()
-        progress.update(st)
-        try:
-            await asyncio.wait_for(st.event.wait(), 0.25)
-        except asyncio.TimeoutError:
-            pass
-        now = time.monotonic()
-        if procs is not None:
-            dead = [r for r in procs.dead() if r not in st.reports]
-            if dead:
-                raise SwarmError(_missing("exited early", set(dead)))
-        if timeout is not None and now - start > timeout:
-            raise SwarmError(explain())
-        if stall is not None and now - st.last_progress > stall:
-            raise SwarmError(explain())
-        if st.done and report_timeout is not None:
-            done_at = done_at or now
-            if now - done_at > report_timeout:
-                raise SwarmError(explain())
-    progress.update(st)
 
 
 class _Progress:
@@ -321,16 +266,17 @@ class _Progress:
         self.ready = self.p.add_task("agents ready", total=n)
         self.assign = self.p.add_task("vertices assigned", total=max(1, to_assign))
         self.auct = self.p.add_task("auctions (of maxIter)", total=max(1, max_iter))
-        self.rep = self.p.add_task("agents asleep+reported", total=n)
+        self.rep = self.p.add_task("agents asleep, reported", total=n)
         self.p.start()
 
-    def update(self, st: _State) -> None:
+    def update(self, core: CoordinatorCore) -> None:
         if self.p is None:
             return
-        self.p.update(self.ready, completed=len(st.hello))
-        self.p.update(self.assign, completed=st.assigned)
-        self.p.update(self.auct, completed=min(st.auctions, self.p.tasks[self.auct].total))
-        self.p.update(self.rep, completed=len(st.reports))
+        self.p.update(self.ready, completed=len(core.hello))
+        assigned = sum(1 for a in core.log.values() if a.winner >= 0 and a.loser < 0)
+        self.p.update(self.assign, completed=min(assigned, self.p.tasks[self.assign].total))
+        self.p.update(self.auct, completed=min(core.auctions, self.p.tasks[self.auct].total))
+        self.p.update(self.rep, completed=len(core.reports))
 
     def close(self) -> None:
         if self.p is not None:

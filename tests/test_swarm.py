@@ -7,6 +7,7 @@ started by hand with ``astc-swarm agent``) around a real Zenoh hub on
 from __future__ import annotations
 
 import asyncio
+import json
 import os
 import re
 import signal
@@ -514,13 +515,14 @@ class AuctionWatcher:
 CLI_MAP = ["--map", "random:60x60:0.1:mega:2", "--robots", "20", "--quiet"]
 
 
-def start_cli_run(tmp_path: Path, run: str):
+def start_cli_run(tmp_path: Path, run: str, extra: list[str] = ()):
     """`astc-swarm run` in its own session, 20 agents, caught mid-auction.
     -> (process, its stderr file, the agents' pids in robot order)."""
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     err = tmp_path / "stderr"
-    proc = start_cli(["run", *CLI_MAP, "--run-id", run, "--listen", endpoint], err)
+    proc = start_cli(["run", *CLI_MAP, "--paper", "--run-id", run, "--listen", endpoint, *extra],
+                     err)
     watcher = None
     try:
         watcher = AuctionWatcher(endpoint, run)
@@ -543,27 +545,30 @@ def start_cli_run(tmp_path: Path, run: str):
 KILL_ROBOT = 7
 
 
-def test_killed_agent_fails_the_run_and_leaves_nothing(tmp_path):
-    proc, err, agents = start_cli_run(tmp_path, "kill-agent")
+def test_killed_agent_is_dropped_and_the_run_completes(tmp_path):
+    """SIGKILL of one agent mid-auction: the survivors re-auction its area and
+    the plan covers everything, with the dead robot marked; nothing is left."""
+    out = tmp_path / "out"
+    proc, err, agents = start_cli_run(tmp_path, "kill-agent", ["--out", str(out)])
     pgid = proc.pid
     try:
         victim = agents[KILL_ROBOT]
         os.kill(victim, signal.SIGKILL)
-        t_kill = time.monotonic()
         try:
             rc = proc.wait(timeout=90)
         except subprocess.TimeoutExpired:
-            pytest.fail(f"the coordinator did not exit within 90 s of an agent's death; "
+            pytest.fail(f"the run did not end within 90 s of an agent's death; "
                         f"stderr: {err.read_text()[-2000:]}")
-        elapsed = time.monotonic() - t_kill
         text = err.read_text()
-        assert rc != 0, f"a run with a killed agent exited 0: {text}"
-        lines = [ln for ln in text.splitlines() if ln.strip()]
-        assert len(lines) == 1, f"expected one line on stderr, got:\n{text}"
-        assert "Traceback" not in "\n".join(lines)
-        assert re.search(rf"\brobot {KILL_ROBOT}\b", lines[0]), lines[0]
-        print(f"coordinator exited {rc} {elapsed:.2f} s after the kill: {lines[0]}")
-        assert elapsed < 90
+        assert rc == 0, f"exit {rc}: {text}"
+        assert "Traceback" not in text, text
+        plan = json.loads((out / "plan.json").read_text())
+        chk = check_plan(plan)
+        assert chk.ok, chk.problems
+        assert chk.metrics["coverage_rate"] == 1.0
+        robots = plan["robots"]
+        assert robots[KILL_ROBOT]["alive"] is False and robots[KILL_ROBOT]["path"] == []
+        assert all(r["alive"] for r in robots if r["id"] != KILL_ROBOT)
         assert wait_group_gone(pgid, 10.0), f"left behind: {describe_group(pgid)}"
         assert not pid_alive(victim)
     finally:
@@ -658,15 +663,14 @@ async def test_waiting_agent_obeys_signals(sig, tmp_path):
     assert codes[0] is not None, f"the agent still waits 5 s after {sig.name}"
 
 
-async def test_stopped_agent_is_named_within_bounded_time():
-    """An agent frozen mid-auction (SIGSTOP) with a short Zenoh lease: the run
-    fails naming it, within stall_timeout + the stop grace, and the frozen
-    process is killed."""
+async def test_agent_paused_past_its_lease_is_dropped_and_ignored():
+    """An agent frozen mid-auction (SIGSTOP) with a short Zenoh lease is taken
+    for dead once its token goes; the others finish without it; when it is
+    let go (SIGCONT) it cannot change anything; no process is left."""
     gm, starts = setup("random:60x60:0.1:mega:2", 20, 0)
     victim_robot = 5
-    t0 = time.monotonic()
     task = asyncio.ensure_future(plan_over_zenoh(gm, starts, RunConfig(), SwarmOptions(
-        lease_ms=1000, stall_timeout=4, ready_timeout=15)))
+        lease_ms=1000, ready_timeout=15)))
     agents: list[int] = []
     try:
         deadline = time.monotonic() + 30
@@ -683,8 +687,9 @@ async def test_stopped_agent_is_named_within_bounded_time():
         assert not task.done(), "the run ended before an agent could be stopped"
         os.kill(agents[victim_robot], signal.SIGSTOP)
         t_stop = time.monotonic()
-        with pytest.raises(SwarmError) as exc:
-            await asyncio.wait_for(task, 60)
+        await asyncio.sleep(2.5)               # past the 1 s lease
+        os.kill(agents[victim_robot], signal.SIGCONT)  # back, with stale state
+        res = await asyncio.wait_for(task, 90)
         elapsed = time.monotonic() - t_stop
     finally:
         if not task.done():
@@ -695,10 +700,12 @@ async def test_stopped_agent_is_named_within_bounded_time():
                 os.kill(pid, signal.SIGCONT)
             except ProcessLookupError:
                 pass
-    msg = str(exc.value)
-    print(f"SwarmError {elapsed:.1f} s after SIGSTOP ({time.monotonic() - t0:.1f} s in all): {msg}")
-    assert {int(x) for x in re.findall(r"\d+", msg)} == {victim_robot}, msg
-    assert elapsed < 20
+    print(f"plan {elapsed:.1f} s after SIGSTOP; dead {res.stats['dead']}; "
+          f"recoveries {res.stats['recoveries']}")
+    assert res.stats["dead"] == [victim_robot]
+    chk = check_plan(res.plan)
+    assert chk.ok, chk.problems
+    assert res.plan["robots"][victim_robot]["alive"] is False
     left = await asyncio.to_thread(wait_pids_gone, agents, 2.0)
     assert left == [], f"agent processes left behind: {left}"
 
@@ -720,7 +727,7 @@ async def test_bus_drops_messages_queued_before_close(caplog):
         bus = ZenohBus(session, keys, Limits(2, 100), loop)
         seen: list[object] = []
 
-        def deliver(sender, msg):  # like an agent: every message gets an answer
+        def deliver(sender, msg, epoch=0):  # like an agent: every message gets an answer
             seen.append(msg)
             bus.send(0, COORD, Hello(0, 1))
 
@@ -785,7 +792,9 @@ async def test_agents_started_by_hand(tmp_path):
 
 # --------------------------------------------- 7. an agent that never answers, bounded
 
-async def test_missing_agent_is_named_within_bounded_time(tmp_path):
+async def test_missing_agent_is_left_out_within_bounded_time(tmp_path):
+    """One of three robots never comes: after the ready timeout the run goes
+    on without it, covers everything and marks it dead."""
     gm, starts = setup("office", 3, 6)
     n = len(starts)
     missing = n - 1
@@ -799,26 +808,21 @@ async def test_missing_agent_is_named_within_bounded_time(tmp_path):
     try:
         for i in range(n - 1):
             procs.append(await start_hand_agent(endpoint, run, i, tmp_path / f"agent{i}.err"))
-        with pytest.raises(SwarmError) as exc:
-            await asyncio.wait_for(task, 30)
+        res = await asyncio.wait_for(task, 30)
         elapsed = time.monotonic() - t0
-        t1 = time.monotonic()
         codes = await reap(procs, 10.0)
-        leave = time.monotonic() - t1
     finally:
         if not task.done():
             task.cancel()
             await asyncio.gather(task, return_exceptions=True)
         await reap(procs, 0.0)
-    msg = str(exc.value)
-    assert re.search(rf"\brobot {missing}\b", msg), msg
-    named = {int(x) for x in re.findall(r"\d+", msg)}
-    assert named == {missing}, msg
+    assert res.stats["dead"] == [missing]
+    assert res.plan["robots"][missing]["alive"] is False
+    chk = check_plan(res.plan)
+    assert chk.ok and chk.metrics["coverage_rate"] == 1.0, chk.problems
     assert elapsed < 20, f"plan_over_zenoh took {elapsed:.1f} s with ready_timeout=5"
     errs = {i: (tmp_path / f"agent{i}.err").read_text() for i in range(n - 1)}
-    assert None not in codes.values(), f"hand-started agents still running 10 s later: {codes}"
     assert codes == {i: 0 for i in range(n - 1)}, (codes, errs)
-    assert leave < 10
 
 
 async def test_hand_agents_leave_when_the_coordinator_is_killed(tmp_path):
