@@ -360,7 +360,9 @@ class Agent:
         k = self.applied
         if self.me == self.members[0]:
             # the lowest member restarts the phase the log is in
-            if self.regrown:
+            if self.restored:
+                self._done(k, out)      # the paper's plan was chosen: that is final
+            elif self.regrown:
                 self._hand_grow(k, out)
             else:
                 holder = self._resume_holder()
@@ -628,11 +630,11 @@ class Agent:
             return
         if a.winner == RESET:
             self.regrown = True
-            self.saved_tree = self.tree
+            self.saved_tree = self.tree.copy()
             self.tree = SpanningTree(self.t, self.root_vertices[self.me])
             self.geo = Geodesic(self.t, self.tree.root)
         else:
-            self.tree = self.saved_tree
+            self.tree = self.saved_tree.copy()
             self.restored = True
         self.spec = None
         self.applied = a.k

@@ -140,6 +140,7 @@ class OwnershipView:
                 if o >= 0 and self.owner[v] != o:
                     self._move(v, -1, o)
             self.cost = list(cost)
+            self.snapshot = None  # used up: the choice is made
         self.forget_sleep()
 
     def _move(self, v: int, old: int, new: int) -> None:
