@@ -360,9 +360,9 @@ class Agent:
         k = self.applied
         if self.me == self.members[0]:
             # the lowest member restarts the phase the log is in
-            if self.restored:
+            if self.restored and self._next_grower() is None:
                 self._done(k, out)      # the paper's plan was chosen: that is final
-            elif self.regrown:
+            elif self.regrown:          # (after a death: grow into its area first)
                 self._hand_grow(k, out)
             else:
                 holder = self._resume_holder()

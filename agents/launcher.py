@@ -48,8 +48,9 @@ def _spawn(cmd: dict) -> int:
         os.dup2(2, 1)  # the launcher's stdout is its channel to the coordinator
         from agents.process import agent_main
 
+        key = bytes.fromhex(cmd["key"]) if cmd.get("key") else None
         code = agent_main(cmd["connect"], cmd["run"], int(cmd["robot"]), cmd.get("config"),
-                          cmd.get("lease_ms"))
+                          cmd.get("lease_ms"), key)
     except BaseException as e:  # noqa: BLE001 - a child must never return into the launcher
         try:
             print(f"astc-swarm agent {cmd.get('robot')}: {type(e).__name__}: {e}", file=sys.stderr)

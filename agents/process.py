@@ -9,6 +9,7 @@ on SIGINT/SIGTERM, or after ``idle_timeout`` seconds without a message.
 from __future__ import annotations
 
 import asyncio
+import hmac
 import os
 import signal
 import sys
@@ -19,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import zenoh
 
-from protocol.codec import Limits
+from protocol.codec import MAC_BYTES, Limits, mac
 from protocol.keys import Keys
 from protocol.messages import COORD, Begin, Exit, Hello, Report
 from protocol.runspec import RunSpec, decode_spec
@@ -42,12 +43,18 @@ class Interrupted(Exception):
 
 
 def _fetch_spec(session: zenoh.Session, keys: Keys, deadline: float,
-                stopping: threading.Event) -> RunSpec:
+                stopping: threading.Event, key: bytes | None) -> RunSpec:
     last = "no answer"
     while time.monotonic() < deadline and not stopping.is_set():
         for reply in session.get(keys.config, timeout=2.0):
             if reply.ok is not None:
-                return decode_spec(reply.ok.payload.to_bytes())
+                raw = reply.ok.payload.to_bytes()
+                if key:
+                    raw, tag = raw[:-MAC_BYTES], raw[-MAC_BYTES:]
+                    if not hmac.compare_digest(tag, mac(key, raw)):
+                        raise AgentExit("the run config has a bad authentication code "
+                                        "(wrong --key-file?)")
+                return decode_spec(raw)
             last = f"error reply: {reply.err.payload.to_bytes()[:100]!r}"
         time.sleep(0.1)
     if stopping.is_set():
@@ -55,18 +62,18 @@ def _fetch_spec(session: zenoh.Session, keys: Keys, deadline: float,
     raise AgentExit(f"no run config at {keys.config} ({last})")
 
 
-def build_agent(spec: RunSpec, robot: int) -> tuple[Agent, Limits]:
+def build_agent(spec: RunSpec, robot: int, key: bytes | None = None) -> tuple[Agent, Limits]:
     free = np.array([[ch == "." for ch in row] for row in spec.grid], dtype=bool)
     g = build_graph(free)
     roots = assign_roots(g, list(spec.starts))
     cfg = AgentConfig(robot=robot, roots=tuple(roots), auctioneer=spec.auctioneer,
                       max_iter=spec.max_iter, batch=spec.batch, improve=spec.improve)
-    return Agent(g, GraphTables(g), cfg), Limits(spec.robots, g.size)
+    return Agent(g, GraphTables(g), cfg), Limits(spec.robots, g.size, key)
 
 
 async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Path | None = None,
-                    lease_ms: int | None = None, start_timeout: float = 60.0,
-                    idle_timeout: float = 600.0) -> int:
+                    lease_ms: int | None = None, key: bytes | None = None,
+                    start_timeout: float = 60.0, idle_timeout: float = 600.0) -> int:
     loop = asyncio.get_running_loop()
     keys = Keys(run)
     stop = asyncio.Event()
@@ -107,10 +114,10 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
 
         live = session.liveliness().declare_subscriber(keys.coord_alive, on_coord)
         spec = await unless_stopped(asyncio.to_thread(
-            _fetch_spec, session, keys, time.monotonic() + start_timeout, stopping))
+            _fetch_spec, session, keys, time.monotonic() + start_timeout, stopping, key))
         if not 0 <= robot < spec.robots:
             raise AgentExit(f"robot {robot} is not in this run ({spec.robots} robots)")
-        agent, limits = build_agent(spec, robot)
+        agent, limits = build_agent(spec, robot, key)
         bus = ZenohBus(session, keys, limits, loop)
         started = asyncio.Event()
         last_msg = [time.monotonic()]
@@ -165,12 +172,12 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
 
 
 def agent_main(connect: list[str], run: str, robot: int, config_file: str | None = None,
-               lease_ms: int | None = None) -> int:
+               lease_ms: int | None = None, key: bytes | None = None) -> int:
     """Process entry point (also the target of spawned agent processes)."""
     try:
         coro = run_agent(connect=connect, run=run, robot=robot,
                          config_file=Path(config_file) if config_file else None,
-                         lease_ms=lease_ms)
+                         lease_ms=lease_ms, key=key)
         prof = os.environ.get("ASTC_CPROFILE")
         if prof:  # a developer's switch: profile this agent process
             import cProfile

@@ -73,6 +73,9 @@ def _add_zenoh_args(p: argparse.ArgumentParser) -> None:
                    help="a Zenoh JSON5 config file (TLS, user/password, ...)")
     p.add_argument("--lease-ms", type=_nonneg_int, metavar="MS",
                    help="Zenoh lease of the agents' sessions")
+    p.add_argument("--key-file", type=Path, metavar="FILE",
+                   help="the run's message key (hex); `run` creates it if missing.  Local agents "
+                        "get a fresh key anyway; agents started by hand need this file")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -104,6 +107,8 @@ def build_parser() -> argparse.ArgumentParser:
     ag.add_argument("--robot", type=_nonneg_int, required=True, help="this robot's id")
     ag.add_argument("--zenoh-config", type=Path, metavar="FILE")
     ag.add_argument("--lease-ms", type=_nonneg_int, metavar="MS")
+    ag.add_argument("--key-file", type=Path, metavar="FILE",
+                    help="the run's message key, as given to the coordinator")
 
     sub.add_parser("maps", help="list the built-in maps")
 
@@ -168,7 +173,8 @@ def cmd_run(args) -> int:
         opts = SwarmOptions(connect=args.connect, listen=args.listen,
                             zenoh_config=args.zenoh_config, spawn=not args.no_spawn,
                             run_id=args.run_id, lease_ms=args.lease_ms,
-                            progress=not args.quiet)
+                            progress=not args.quiet,
+                            key=_key(args.key_file, create=True) if args.key_file else None)
         if args.no_spawn and not args.quiet:
             print(f"waiting for {len(starts)} agents: astc-swarm agent --connect ENDPOINT "
                   f"--run {opts.run_id or '<run id>'} --robot I", file=sys.stderr)
@@ -273,8 +279,33 @@ def cmd_agent(args) -> int:
         check_run_id(args.run)
     except ValueError as e:
         raise InputError(str(e))
+    key = _key(args.key_file, create=False) if args.key_file else None
     return agent_main(args.connect, args.run, args.robot,
-                      str(args.zenoh_config) if args.zenoh_config else None, args.lease_ms)
+                      str(args.zenoh_config) if args.zenoh_config else None, args.lease_ms, key)
+
+
+def _key(path: Path, *, create: bool) -> bytes:
+    """A run key file: 64 hex digits.  ``run`` makes one (readable by its
+    owner only) when the file does not exist yet."""
+    import os
+    import secrets
+
+    if not path.exists():
+        if not create:
+            raise InputError(f"{path}: no such file")
+        key = secrets.token_bytes(32)
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "w") as f:
+            f.write(key.hex() + "\n")
+        return key
+    try:
+        text = path.read_text().strip()
+        key = bytes.fromhex(text)
+    except (OSError, ValueError) as e:
+        raise InputError(f"{path}: not a key file (expected hex digits): {e}")
+    if len(key) < 16:
+        raise InputError(f"{path}: key too short ({len(key)} bytes, need at least 16)")
+    return key
 
 
 def cmd_bench(args) -> int:

@@ -76,7 +76,7 @@ class Simulation:
 
     def send(self, src: int, dest: int, msg: object, epoch: int) -> None:
         if self.wire is not None:
-            _, epoch, msg = decode(encode(msg, src, epoch), self.wire)
+            _, epoch, msg = decode(encode(msg, src, epoch, self.wire.key), self.wire)
         if dest == ALL:
             targets = [r for r in self.agents if r != src] + ([COORD] if src != COORD else [])
         else:

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import zenoh
 
-from protocol.codec import Limits
+from protocol.codec import Limits, mac
 from protocol.keys import Keys
 from protocol.messages import ALL, COORD, Exit
 from protocol.runspec import RunSpec, encode_spec
@@ -52,6 +52,7 @@ class SwarmOptions:
     stall_timeout: float = 10.0         # no progress this long: pause, resume (a lost message)
     give_up: float = 120.0              # no progress at all this long: fail, saying who
     progress: bool = False
+    key: bytes | None = None            # message key (default: random when spawning agents)
 
 
 def free_port() -> int:
@@ -71,14 +72,15 @@ class AgentProcesses:
         self._reader: asyncio.Task | None = None
         self._stopped = asyncio.Event()
 
-    async def start(self, robots, connect, run, config_file, lease_ms) -> None:
+    async def start(self, robots, connect, run, config_file, lease_ms, key=None) -> None:
         self.proc = await asyncio.create_subprocess_exec(
             sys.executable, "-m", "agents.launcher", stdin=asyncio.subprocess.PIPE,
             stdout=asyncio.subprocess.PIPE, cwd=_ROOT)
         self._reader = asyncio.create_task(self._read())
         lines = [json.dumps({"op": "spawn", "robot": r, "connect": list(connect), "run": run,
                              "config": str(config_file) if config_file else None,
-                             "lease_ms": lease_ms}) for r in robots]
+                             "lease_ms": lease_ms, "key": key.hex() if key else None})
+                 for r in robots]
         self.proc.stdin.write(("\n".join(lines) + "\n").encode())
         await self.proc.stdin.drain()
 
@@ -153,7 +155,14 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
     spec = RunSpec(run=run, map_name=gm.name, grid=tuple(gm.grid_strings()), starts=tuple(starts),
                    auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch,
                    resolution_m=gm.resolution_m, origin_m=gm.origin_m, improve=cfg.improve)
+    # Per-run message authentication: spawned agents get the key on their
+    # launcher's stdin (never on a command line); hand-started ones from
+    # --key-file.  Without a key (hand-started agents, no --key-file) the run
+    # is open to anyone on the bus.
+    key = opts.key if opts.key is not None else (secrets.token_bytes(32) if opts.spawn else None)
     spec_bytes = encode_spec(spec)
+    if key:
+        spec_bytes += mac(key, spec_bytes)
 
     if opts.connect:
         conf = zenoh_config(mode="client", connect=opts.connect, config_file=opts.zenoh_config,
@@ -195,14 +204,15 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
             except RuntimeError:
                 pass  # loop closed: shutting down
 
-        bus = ZenohBus(session, keys, Limits(n, g.size), loop)
+        bus = ZenohBus(session, keys, Limits(n, g.size, key), loop)
         bus.attach(COORD, lambda sender, msg, epoch: emit(
             core.on_message(sender, msg, epoch, time.monotonic())))
         live = session.liveliness().declare_subscriber(keys.alive_any, on_alive, history=True)
 
         core.start(time.monotonic())
         if procs is not None:
-            await procs.start(range(n), agent_endpoints, run, opts.zenoh_config, opts.lease_ms)
+            await procs.start(range(n), agent_endpoints, run, opts.zenoh_config, opts.lease_ms,
+                              key)
         progress = _Progress(opts.progress, n, g.size - n, max_iter)
         exited: set[int] = set()
         try:

@@ -57,7 +57,7 @@ class InMemoryBus:
 
     def send(self, src: int, dest: int, msg: object, epoch: int = 0) -> None:
         if self.wire is not None:
-            _, epoch, msg = decode(encode(msg, src, epoch), self.wire)
+            _, epoch, msg = decode(encode(msg, src, epoch, self.wire.key), self.wire)
         self.sent += 1
         self.queue.append((src, dest, msg, epoch))
 

@@ -5,12 +5,17 @@ On the wire a message is one msgpack array::
     [version, type code, sender, epoch, body]
 
 where ``body`` is the message's NamedTuple as an array (nested awards too), so
-nothing is converted field by field on the way out.  ``decode`` checks the
-version, the size, the type code, the body's shape and every id's range, and
-raises ``DecodeError`` for anything else; transports count those and drop them.
+nothing is converted field by field on the way out.  In an authenticated run
+16 bytes follow it: HMAC-SHA256 of the array under the run's key, so only
+holders of the key can speak.  ``decode`` checks the MAC, the version, the
+size, the type code, the body's shape, every id's range and that a message
+speaks for its own sender, and raises ``DecodeError`` for anything else;
+transports count those and drop them.
 """
 from __future__ import annotations
 
+import hashlib
+import hmac
 from dataclasses import dataclass
 
 import msgpack
@@ -32,18 +37,51 @@ class DecodeError(ValueError):
     """A message that is not ours: malformed, wrong version, too big, out of range."""
 
 
+MAC_BYTES = 16
+
+
 @dataclass(frozen=True)
 class Limits:
     robots: int
     vertices: int
+    key: bytes | None = None    # the run's message key, when the run is authenticated
 
 
-def encode(msg: object, sender: int, epoch: int = 0) -> bytes:
-    return msgpack.packb((PROTOCOL_VERSION, CODES[type(msg)], sender, epoch, msg))
+def mac(key: bytes, data: bytes) -> bytes:
+    return hmac.new(key, data, hashlib.sha256).digest()[:MAC_BYTES]
+
+
+def encode(msg: object, sender: int, epoch: int = 0, key: bytes | None = None) -> bytes:
+    raw = msgpack.packb((PROTOCOL_VERSION, CODES[type(msg)], sender, epoch, msg))
+    return raw + mac(key, raw) if key else raw
+
+
+# Who may send what: the robot a message speaks for must be its sender.
+_SPEAKER = {"Bid": "bidder", "Hello": "robot", "Report": "robot", "Paused": "robot",
+            "QuoteReply": "robot", "Measured": "robot", "Announce": "auctioneer",
+            "Quote": "initiator", "Measure": "holder"}
+_FROM_COORD = ("Begin", "Exit", "Pause", "Resume")
 
 
 def decode(raw: bytes, limits: Limits) -> tuple[int, int, object]:
     """-> (sender, epoch, message)."""
+    if limits.key is not None:
+        if len(raw) <= MAC_BYTES:
+            raise DecodeError("unauthenticated message")
+        raw, tag = raw[:-MAC_BYTES], raw[-MAC_BYTES:]
+        if not hmac.compare_digest(tag, mac(limits.key, raw)):
+            raise DecodeError("bad message authentication code")
+    sender, epoch, msg = _decode(raw, limits)
+    name = type(msg).__name__
+    field = _SPEAKER.get(name)
+    if field is not None and getattr(msg, field) != sender:
+        raise DecodeError(f"{name} for robot {getattr(msg, field)} sent by {sender}")
+    if name in _FROM_COORD and sender != COORD:
+        raise DecodeError(f"{name} not from the coordinator")
+    return sender, epoch, msg
+
+
+def _decode(raw: bytes, limits: Limits) -> tuple[int, int, object]:
     if len(raw) > MAX_REPORT:
         raise DecodeError(f"oversize message ({len(raw)} bytes)")
     # Only a report may be big: tell from the envelope's first bytes (a

@@ -126,7 +126,7 @@ class ZenohBus:
             return
         if TRACE is not None:
             TRACE.append((time.monotonic(), "send", type(msg).__name__, getattr(msg, "k", -1), dest))
-        self._publisher(dest).put(encode(msg, src, epoch))
+        self._publisher(dest).put(encode(msg, src, epoch, self.limits.key))
         self.sent += 1
 
     def close(self) -> None:

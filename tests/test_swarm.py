@@ -501,8 +501,11 @@ class AuctionWatcher:
         self.sub = self.session.declare_subscriber(Keys(run).all, self._cb)
 
     def _cb(self, sample) -> None:
+        # The run is authenticated (16 bytes of MAC follow the envelope): the
+        # watcher has no key and only looks at the envelope's type code.
+        raw = sample.payload.to_bytes()
         try:
-            obj = msgpack.unpackb(sample.payload.to_bytes())
+            obj = msgpack.unpackb(raw[:-16])
         except Exception:
             return
         if isinstance(obj, list) and len(obj) == 5 and obj[1] in self._codes:

@@ -1,0 +1,540 @@
+"""The multi-host path without Docker: every process in its own network namespace.
+
+Each test builds its own little network as root:
+
+* a hub namespace holding a Linux bridge ``br0`` (10.77.0.1/24);
+* one namespace per host (an agent, or the coordinator), each joined to the hub
+  by a veth pair: ``eth0`` (10.77.0.<10+i>/24) inside the host, ``vh<i>`` on
+  the hub's bridge.  ``lo`` is up everywhere.
+
+A host namespace has no route but its veth, so whatever the processes say goes
+over the veth links and the hub, as between machines.  Namespaces are named
+``astc-<pid>-<tag>-<host>`` (two test runs never collide) and deleted in
+``finally`` with every process still in them (the links go with them).
+
+The tests:
+
+* the coordinator's own hub in the hub namespace and 4 agents in 4 namespaces:
+  the plan is valid, complete and equal to the in-process plan;
+* the topology of ``docker/compose.yaml`` itself: its services' commands, as
+  written there, run in one namespace per service (``docker/router.py`` as the
+  hub; service names resolve through ``/etc/netns/<ns>/hosts``);
+* a link cut (``ip link set vh<i> down`` for 3 s, then up) while the auction
+  runs, with Zenoh's default lease (the robot is kept) and with a 1 s lease
+  (the robot is dropped and its area auctioned again);
+* 10% packet loss on one agent's link, both ways (nftables, input hooks).
+
+Skipped, saying why, when not root or when ``ip netns`` does not work;
+the loss test also when ``nft`` is absent.
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from coordinator.cli import build_parser
+from coordinator.plan import RunConfig
+from coordinator.planner import plan_in_process
+from stc.checker import check_plan
+from stc.maps import load_map, random_starts
+
+ROOT = Path(__file__).resolve().parent.parent
+COMPOSE = ROOT / "docker" / "compose.yaml"
+PY = sys.executable
+NET = "10.77.0"           # inside our own namespaces only: no host route leads there
+HUB_IP = f"{NET}.1"
+PORT = 7447
+ENDPOINT = f"tcp/{HUB_IP}:{PORT}"
+RUN_LIMIT = 75.0          # no run here comes near this: it guards against hangs
+PREFIX = f"astc-{os.getpid()}-"
+
+
+# ------------------------------------------------------------------ the network
+
+def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess:
+    res = subprocess.run(["ip", *args], capture_output=True, text=True, timeout=20)
+    if check and res.returncode != 0:
+        raise RuntimeError(f"ip {' '.join(args)}: {res.stderr.strip() or res.returncode}")
+    return res
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _kill_namespace_processes(ns: str) -> None:
+    res = _ip("netns", "pids", ns, check=False)
+    for tok in res.stdout.split():
+        try:
+            os.kill(int(tok), signal.SIGKILL)
+        except (ValueError, ProcessLookupError):
+            pass
+
+
+def _delete_namespace(ns: str) -> None:
+    _kill_namespace_processes(ns)
+    _ip("netns", "del", ns, check=False)
+    shutil.rmtree(Path("/etc/netns") / ns, ignore_errors=True)
+
+
+def _sweep_stale() -> None:
+    """Namespaces left by an earlier test run that was killed (its pid is gone)."""
+    res = _ip("netns", "list", check=False)
+    for line in res.stdout.splitlines():
+        name = line.split()[0] if line.split() else ""
+        m = re.match(r"^astc-(\d+)-", name)
+        if m and int(m.group(1)) != os.getpid() and not _pid_alive(int(m.group(1))):
+            _delete_namespace(name)
+
+
+def _netns_unavailable() -> str | None:
+    if sys.platform != "linux":
+        return "network namespaces are Linux only"
+    if os.geteuid() != 0:
+        return "not root: creating network namespaces and veth links needs root"
+    if shutil.which("ip") is None:
+        return "iproute2's `ip` is not installed"
+    a, b = PREFIX + "probe-a", PREFIX + "probe-b"
+    try:
+        _ip("netns", "add", a)
+        _ip("netns", "add", b)
+        _ip("link", "add", "p0", "netns", a, "type", "veth", "peer", "name", "p1", "netns", b)
+        _ip("-n", a, "link", "add", "br0", "type", "bridge")
+        res = subprocess.run(["ip", "netns", "exec", a, PY, "-c", "pass"], capture_output=True,
+                             text=True, timeout=30)
+        if res.returncode != 0:
+            return f"`ip netns exec` does not work here: {res.stderr.strip()[:300]}"
+    except (RuntimeError, OSError, subprocess.TimeoutExpired) as e:
+        return f"`ip netns` does not work here: {e}"
+    finally:
+        for ns in (a, b):
+            _ip("netns", "del", ns, check=False)
+    return None
+
+
+@pytest.fixture(scope="module")
+def netns_ok():
+    why = _netns_unavailable()
+    if why:
+        pytest.skip(why)
+    _sweep_stale()
+
+
+class Net:
+    """A hub namespace with a bridge, and hosts joined to it by veth links."""
+
+    def __init__(self, tag: str, hosts: list[str]):
+        self.hub = f"{PREFIX}{tag}-hub"
+        self.hosts = list(hosts)
+        self.ns = {h: f"{PREFIX}{tag}-{h}" for h in hosts}
+        self.addr = {h: f"{NET}.{10 + i}" for i, h in enumerate(hosts)}
+        self.link = {h: f"vh{i}" for i, h in enumerate(hosts)}  # the hub's end
+        self.procs: list[subprocess.Popen] = []
+        self._made: list[str] = []
+
+    def up(self) -> "Net":
+        hub = self.hub
+        _ip("netns", "add", hub)
+        self._made.append(hub)
+        _ip("-n", hub, "link", "set", "lo", "up")
+        _ip("-n", hub, "link", "add", "br0", "type", "bridge")  # STP off: ports forward at once
+        _ip("-n", hub, "addr", "add", f"{HUB_IP}/24", "dev", "br0")
+        _ip("-n", hub, "link", "set", "br0", "up")
+        for h in self.hosts:
+            ns, vh = self.ns[h], self.link[h]
+            _ip("netns", "add", ns)
+            self._made.append(ns)
+            _ip("-n", ns, "link", "set", "lo", "up")
+            _ip("link", "add", vh, "netns", hub, "type", "veth", "peer", "name", "eth0",
+                "netns", ns)
+            _ip("-n", hub, "link", "set", vh, "master", "br0")
+            _ip("-n", hub, "link", "set", vh, "up")
+            _ip("-n", ns, "addr", "add", f"{self.addr[h]}/24", "dev", "eth0")
+            _ip("-n", ns, "link", "set", "eth0", "up")
+        return self
+
+    def namespaces(self) -> list[str]:
+        return [self.hub] + [self.ns[h] for h in self.hosts]
+
+    def hosts_file(self, names: dict[str, str]) -> None:
+        """/etc/netns/<ns>/hosts, which `ip netns exec` mounts over /etc/hosts."""
+        text = "127.0.0.1 localhost\n" + "".join(f"{ip} {name}\n" for name, ip in names.items())
+        for ns in self.namespaces():
+            d = Path("/etc/netns") / ns
+            d.mkdir(parents=True, exist_ok=True)
+            (d / "hosts").write_text(text)
+
+    def ns_of(self, host: str) -> str:
+        return self.hub if host == "hub" else self.ns[host]
+
+    def start(self, host: str, argv: list[str], log: Path, env: dict | None = None
+              ) -> subprocess.Popen:
+        f = open(log, "wb")
+        try:
+            p = subprocess.Popen(["ip", "netns", "exec", self.ns_of(host), *argv], cwd=ROOT,
+                                 stdin=subprocess.DEVNULL, stdout=f, stderr=subprocess.STDOUT,
+                                 env={**os.environ, **(env or {})})
+        finally:
+            f.close()
+        p.log = log  # type: ignore[attr-defined]
+        self.procs.append(p)
+        return p
+
+    def set_link(self, host: str, up: bool) -> None:
+        _ip("-n", self.hub, "link", "set", self.link[host], "up" if up else "down")
+
+    def link_bytes(self, host: str) -> tuple[int, int]:
+        """(rx, tx) bytes of the hub's end of a host's link."""
+        res = _ip("-n", self.hub, "-s", "-j", "link", "show", self.link[host])
+        st = json.loads(res.stdout)[0]["stats64"]
+        return st["rx"]["bytes"], st["tx"]["bytes"]
+
+    def established(self, port: int = PORT) -> int:
+        """TCP connections established to the hub's port, seen in the hub namespace."""
+        res = subprocess.run(["ip", "netns", "exec", self.hub, "ss", "-Htn", "state",
+                              "established", f"( sport = :{port} )"],
+                             capture_output=True, text=True, timeout=20)
+        return len([ln for ln in res.stdout.splitlines() if ln.strip()])
+
+    def leftovers(self) -> dict[str, str]:
+        out = {}
+        for ns in self.namespaces():
+            pids = _ip("netns", "pids", ns, check=False).stdout.split()
+            if pids:
+                out[ns] = " ".join(pids)
+        return out
+
+    def down(self) -> None:
+        for p in self.procs:
+            if p.poll() is None:
+                p.kill()
+        for p in self.procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                pass
+        for ns in reversed(self._made):
+            _delete_namespace(ns)
+        self._made.clear()
+
+
+@pytest.fixture
+def make_net(netns_ok):
+    nets: list[Net] = []
+
+    def make(tag: str, hosts: list[str]) -> Net:
+        net = Net(tag, hosts)
+        nets.append(net)
+        return net.up()
+
+    try:
+        yield make
+    finally:
+        for net in nets:
+            net.down()
+
+
+def _agent_argv(run: str, robot: int, *extra: str, endpoint: str = ENDPOINT) -> list[str]:
+    return [PY, "-m", "coordinator.cli", "agent", "--connect", endpoint, "--run", run,
+            "--robot", str(robot), *extra]
+
+
+def _coordinator_argv(run: str, out: Path, map_args: list[str], *extra: str) -> list[str]:
+    return [PY, "-m", "coordinator.cli", "run", *map_args, "--no-spawn", "--run-id", run,
+            "--listen", ENDPOINT, "--out", str(out), "--quiet", *extra]
+
+
+def _tail(p: subprocess.Popen, n: int = 1500) -> str:
+    try:
+        return p.log.read_text(errors="replace")[-n:]  # type: ignore[attr-defined]
+    except OSError:
+        return "<no log>"
+
+
+def _wait(p: subprocess.Popen, timeout: float, what: str) -> int:
+    try:
+        return p.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"{what} did not end within {timeout:.0f} s; its output: {_tail(p)}")
+
+
+def _finish(net: Net, coord: subprocess.Popen, agents: list[subprocess.Popen], out: Path,
+            then=None) -> tuple[dict, list[int]]:
+    """Wait for the run, check the coordinator's exit and the plan it wrote;
+    return the plan and the agents' exit codes.  ``then()`` runs once the
+    agents are gone (e.g. stops a router); nothing may be left behind after."""
+    rc = _wait(coord, RUN_LIMIT, "the coordinator")
+    assert rc == 0, f"coordinator exit {rc}: {_tail(coord)}"
+    codes = [_wait(a, 20.0, f"agent {i}") for i, a in enumerate(agents)]
+    if then is not None:
+        then()
+    for i, a in enumerate(agents):
+        assert "Traceback" not in _tail(a, 100_000), f"agent {i}: {_tail(a)}"
+    plan = json.loads((out / "plan.json").read_text())
+    chk = check_plan(plan)
+    assert chk.ok, chk.problems
+    assert chk.metrics["coverage_rate"] == 1.0, chk.metrics
+    assert plan["config"]["transport"] == "zenoh"
+    deadline = time.monotonic() + 10.0
+    while net.leftovers() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not net.leftovers(), f"processes left in the namespaces: {net.leftovers()}"
+    return plan, codes
+
+
+def _reference(map_spec: str, robots: int | None, improve: bool, seed: int = 0) -> list[dict]:
+    """The in-process plan's robots for what `astc-swarm run` would plan."""
+    gm = load_map(map_spec)
+    starts = list(gm.default_starts) if robots is None else random_starts(gm, robots, seed)
+    cfg = RunConfig(improve=improve, seed=None if robots is None else seed)
+    return plan_in_process(gm, starts, cfg).plan["robots"]
+
+
+def _assert_same_robots(got: list[dict], want: list[dict]) -> None:
+    assert len(got) == len(want)
+    for a, b in zip(got, want):  # robot by robot first, for a readable failure
+        assert a["alive"] == b["alive"], a["id"]
+        assert a["tree"] == b["tree"], f"robot {a['id']}: trees differ"
+        assert a["path"] == b["path"], f"robot {a['id']}: paths differ"
+    assert got == want
+
+
+# ------------------------------------------- 1. the coordinator's hub, 4 hosts
+
+def test_agents_in_their_own_namespaces_plan_like_in_process(make_net, tmp_path):
+    """The coordinator's embedded hub in the hub namespace (tcp/10.77.0.1:7447),
+    each of office's 4 default robots in its own namespace behind its veth."""
+    n = 4
+    net = make_net("hub", [f"a{i}" for i in range(n)])
+    out, run = tmp_path / "out", "netns-office"
+    coord = net.start("hub", _coordinator_argv(run, out, ["--map", "office"]), tmp_path / "coord.log")
+    agents = [net.start(f"a{i}", _agent_argv(run, i), tmp_path / f"a{i}.log") for i in range(n)]
+    seen = 0
+    while coord.poll() is None and seen < n:
+        seen = max(seen, net.established())
+        time.sleep(0.05)
+    plan, codes = _finish(net, coord, agents, out)
+    assert codes == [0] * n, [_tail(a) for a in agents]
+    assert seen == n, f"only {seen} of {n} agents were seen connected over their veth"
+    for i in range(n):  # each agent's traffic went over its own link
+        rx, tx = net.link_bytes(f"a{i}")
+        assert rx > 2000 and tx > 2000, (i, rx, tx)
+    _assert_same_robots(plan["robots"], _reference("office", None, improve=True))
+
+
+# ------------------------------------ 2. docker/compose.yaml, one namespace per service
+
+def _compose_services() -> dict:
+    return yaml.safe_load(COMPOSE.read_text())["services"]
+
+
+def _as_list(cmd) -> list[str]:
+    return shlex.split(cmd) if isinstance(cmd, str) else [str(c) for c in cmd]
+
+
+def _compose_argv(svc: dict, out: Path) -> list[str]:
+    """A service's entrypoint + command, for this machine: `astc-swarm` is this
+    checkout's CLI, the router script is docker/router.py, /out is `out`."""
+    entry = _as_list(svc.get("entrypoint", ["astc-swarm"]))
+    cmd = _as_list(svc.get("command", []))
+    if entry == ["astc-swarm"]:
+        head = [PY, "-m", "coordinator.cli"]
+    else:
+        script = next(a for a in entry if a.endswith("router.py"))
+        head = [PY, str(ROOT / "docker" / Path(script).name)]
+    return head + [str(out) if a == "/out" else a for a in cmd]
+
+
+def test_compose_topology_runs_in_namespaces(make_net, tmp_path):
+    """docker/compose.yaml's commands, verbatim but for paths: the router script
+    in the hub namespace, the coordinator and each agent in a namespace of its
+    own, reaching each other by service name (tcp/router:7447)."""
+    services = _compose_services()
+    hosts = [s for s in services if s != "router"]
+    net = make_net("compose", hosts)
+    names = {"router": HUB_IP, **{h: net.addr[h] for h in hosts}}
+    net.hosts_file(names)
+    out = tmp_path / "out"
+    router = net.start("hub", _compose_argv(services["router"], out), tmp_path / "router.log")
+    deadline = time.monotonic() + 15.0
+    while not _listening(net) and time.monotonic() < deadline:
+        assert router.poll() is None, f"the router exited: {_tail(router)}"
+        time.sleep(0.05)
+    assert _listening(net), f"the router does not listen on {PORT}: {_tail(router)}"
+    coord = net.start("coordinator", _compose_argv(services["coordinator"], out),
+                      tmp_path / "coord.log")
+    agent_hosts = [h for h in hosts if h != "coordinator"]
+    agents = [net.start(h, _compose_argv(services[h], out), tmp_path / f"{h}.log")
+              for h in agent_hosts]
+    plan, codes = _finish(net, coord, agents, out, then=lambda: _stop_router(router))
+    assert codes == [0] * len(agents), [_tail(a) for a in agents]
+    args = build_parser().parse_args(_as_list(services["coordinator"]["command"]))
+    _assert_same_robots(plan["robots"], _reference(args.map, args.robots, improve=not args.paper,
+                                                         seed=args.seed))
+
+
+def _listening(net: Net) -> bool:
+    res = subprocess.run(["ip", "netns", "exec", net.hub, "ss", "-Hltn", f"( sport = :{PORT} )"],
+                         capture_output=True, text=True, timeout=20)
+    return bool(res.stdout.strip())
+
+
+def _stop_router(router: subprocess.Popen) -> None:
+    assert router.poll() is None, f"the router died: {_tail(router)}"
+    router.send_signal(signal.SIGTERM)  # `ip netns exec` execs: this reaches the router itself
+    assert _wait(router, 10.0, "the router after SIGTERM") == 0, _tail(router)
+
+
+# ------------------------------------------------------ 3. a link cut mid-auction
+
+CUT_MAP = ["--map", "random:100x100:0.1:mega:2", "--robots", "6", "--paper"]
+CUT_ROBOTS = 6
+CUT_ROBOT = 2
+CUT_AFTER_S = 1.0   # after every agent is connected (the auction runs ~4 s uncut here)
+CUT_FOR_S = 3.0
+AUCTION_MSGS = {"Announce", "Bid", "Turn", "Batch"}
+
+
+def _traces(prefix: Path, n: int) -> dict[int, list]:
+    """What each agent received, with its (system-wide monotonic) time: the
+    developer's switch ASTC_TRACE in protocol/zenoh_bus.py."""
+    out = {}
+    for i in range(n):
+        f = Path(f"{prefix}.{i}")
+        if f.exists():
+            out[i] = [e for e in json.loads(f.read_text()) if e[1] == "recv"]
+    return out
+
+
+def _auction_msgs_between(trace: list, t0: float, t1: float) -> int:
+    return sum(1 for e in trace if t0 <= e[0] <= t1 and e[2] in AUCTION_MSGS)
+
+
+def _wait_connected(net: Net, coord: subprocess.Popen, n: int, timeout: float = 45.0) -> None:
+    deadline = time.monotonic() + timeout
+    while net.established() < n:
+        assert coord.poll() is None, f"the coordinator ended early: {_tail(coord)}"
+        assert time.monotonic() < deadline, f"the agents did not all connect: {_tail(coord)}"
+        time.sleep(0.02)
+
+
+@pytest.mark.parametrize("lease_ms, expect", [(None, "kept"), (1000, "dropped")],
+                         ids=["default-lease-kept", "1s-lease-dropped"])
+def test_link_cut_mid_auction_still_completes(make_net, tmp_path, lease_ms, expect):
+    """`ip link set vh2 down` in the hub namespace for 3 s while the auction
+    runs, then up.  With Zenoh's default lease (10 s) the session outlives the
+    cut: the auction waits, resumes and the plan is exactly the fault-free one.
+    With a 1 s lease the session drops: robot 2 is declared dead, its area is
+    auctioned among the others, and the plan is still complete."""
+    n = CUT_ROBOTS
+    net = make_net(f"cut{lease_ms or 0}", [f"a{i}" for i in range(n)])
+    out, run, trace = tmp_path / "out", f"netns-cut-{lease_ms or 0}", tmp_path / "trace"
+    lease = ["--lease-ms", str(lease_ms)] if lease_ms else []
+    coord = net.start("hub", _coordinator_argv(run, out, CUT_MAP), tmp_path / "coord.log")
+    agents = [net.start(f"a{i}", _agent_argv(run, i, *lease), tmp_path / f"a{i}.log",
+                        env={"ASTC_TRACE": str(trace)}) for i in range(n)]
+    victim = f"a{CUT_ROBOT}"
+    _wait_connected(net, coord, n)
+    time.sleep(CUT_AFTER_S)
+    assert coord.poll() is None, f"the run ended before the cut: {_tail(coord)}"
+    t_cut = time.monotonic()
+    net.set_link(victim, False)
+    try:
+        time.sleep(CUT_FOR_S)
+    finally:
+        net.set_link(victim, True)
+    t_heal = time.monotonic()
+    plan, codes = _finish(net, coord, agents, out)
+    robots = plan["robots"]
+    survivors = [i for i in range(n) if i != CUT_ROBOT]
+    assert all(robots[i]["alive"] for i in survivors), [r["alive"] for r in robots]
+    assert all(codes[i] == 0 for i in survivors), (codes, [_tail(a) for a in agents])
+    kept = robots[CUT_ROBOT]["alive"]
+    traces = _traces(trace, n)
+    assert sorted(traces) == list(range(n)), \
+        f"ASTC_TRACE files missing (the switch in protocol/zenoh_bus.py?): {sorted(traces)}"
+    mine = traces[CUT_ROBOT]
+    assert _auction_msgs_between(mine, 0.0, t_cut) > 0, "the cut robot took no part before the cut"
+    if expect == "kept":
+        assert kept, "robot 2 was dropped although the cut was shorter than the lease"
+        # the auction was still on when the link came back, and went on with robot 2
+        assert _auction_msgs_between(mine, t_heal, float("inf")) > 0, \
+            "no auction message reached robot 2 after the link came back"
+        _assert_same_robots(robots, _reference(CUT_MAP[1], n, improve=False))
+    else:
+        assert not kept, "robot 2 was kept although the cut outlasted its 1 s lease"
+        assert robots[CUT_ROBOT]["path"] == [] and robots[CUT_ROBOT]["tree"] == []
+        # the others auctioned on without it while its link was down
+        others = sum(_auction_msgs_between(traces[i], t_cut + 1.0, t_heal) for i in survivors)
+        assert others > 0, "no auction ran while robot 2 was cut off"
+        assert codes[CUT_ROBOT] == 0, _tail(agents[CUT_ROBOT])  # it learnt it was dropped
+
+
+# ------------------------------------------ 4. 10% packet loss on one agent's link
+
+LOSS_PERCENT = 10
+LOSS_ROBOT = 0
+
+
+def _nft(ns: str, ruleset: str) -> None:
+    subprocess.run(["ip", "netns", "exec", ns, "nft", "-f", "-"], input=ruleset, text=True,
+                   capture_output=True, check=True, timeout=20)
+
+
+def _nft_dropped(ns: str) -> int:
+    """Packets counted by the drop rules of our table in a namespace."""
+    res = subprocess.run(["ip", "netns", "exec", ns, "nft", "-j", "list", "table", "inet", "astc"],
+                         capture_output=True, text=True, check=True, timeout=20)
+    return sum(expr["counter"]["packets"]
+               for item in json.loads(res.stdout)["nftables"] if "rule" in item
+               for expr in item["rule"]["expr"] if "counter" in expr)
+
+
+def _loss_rules(match: str) -> str:
+    return ("table inet astc {\n"
+            "  chain input {\n"
+            "    type filter hook input priority 0; policy accept;\n"
+            f"    {match} numgen random mod 100 < {LOSS_PERCENT} counter drop\n"
+            "  }\n"
+            "}\n")
+
+
+@pytest.mark.skipif(shutil.which("nft") is None, reason="nftables' `nft` is not installed "
+                    "(apt-get install -y nftables)")
+def test_ten_percent_loss_on_one_link_still_completes(make_net, tmp_path):
+    """nftables drops 10% of the packets on one agent's link, each way, on the
+    input hooks (its own namespace for what comes in, the hub's for what it
+    sends).  TCP resends; the run completes with the fault-free plan."""
+    n = 2
+    net = make_net("loss", [f"a{i}" for i in range(n)])
+    victim = f"a{LOSS_ROBOT}"
+    _nft(net.ns[victim], _loss_rules('iifname "eth0"'))
+    _nft(net.hub, _loss_rules(f"ip saddr {net.addr[victim]}"))
+    out, run = tmp_path / "out", "netns-loss"
+    coord = net.start("hub", _coordinator_argv(run, out, ["--map", "living-room"]),
+                      tmp_path / "coord.log")
+    agents = [net.start(f"a{i}", _agent_argv(run, i), tmp_path / f"a{i}.log") for i in range(n)]
+    dropped = {}
+    plan, codes = _finish(net, coord, agents, out,
+                          then=lambda: dropped.update(agent=_nft_dropped(net.ns[victim]),
+                                                      hub=_nft_dropped(net.hub)))
+    assert dropped["agent"] > 0 and dropped["hub"] > 0, f"nothing was dropped: {dropped}"
+    assert codes == [0] * n, [_tail(a) for a in agents]
+    _assert_same_robots(plan["robots"], _reference("living-room", None, improve=True))
