@@ -53,6 +53,7 @@ class SwarmOptions:
     give_up: float = 120.0              # no progress at all this long: fail, saying who
     progress: bool = False
     key: bytes | None = None            # message key (default: random when spawning agents)
+    on_begin: object = None             # called with {robot: pid} once the auction begins
 
 
 def free_port() -> int:
@@ -231,6 +232,8 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
                 emit(core.tick(now))
                 if t_begin is None and core.phase != "hello":
                     t_begin = time.perf_counter()
+                    if opts.on_begin is not None:
+                        opts.on_begin(dict(core.hello))
                 if t_done is None and core.done_k is not None:
                     t_done = time.perf_counter()
                 progress.update(core)

@@ -865,3 +865,44 @@ async def test_hand_agents_leave_when_the_coordinator_is_killed(tmp_path):
     assert None not in codes.values(), f"agents still running 10 s after the coordinator died: {errs}"
     assert codes == {i: 0 for i in range(n - 1)}, (codes, errs)
     assert leave < 10
+
+
+async def test_half_the_agents_killed_at_random_moments():
+    """SIGKILL of half the agents, one by one at random moments of the run:
+    the survivors still cover everything; the dead are marked."""
+    import random as _random
+
+    gm, starts = setup("random:60x60:0.1:mega:2", 12, 3)
+    rng = _random.Random(7)
+    victims = sorted(rng.sample(range(len(starts)), len(starts) // 2))
+    task = asyncio.ensure_future(plan_over_zenoh(gm, starts, RunConfig(), SwarmOptions(
+        ready_timeout=15)))
+    agents: list[int] = []
+    try:
+        deadline = time.monotonic() + 30
+        while len(agents) < len(starts):
+            assert time.monotonic() < deadline and not task.done(), "no agents appeared"
+            await asyncio.sleep(0.02)
+            table = proc_table()
+            launchers = [p["pid"] for p in table
+                         if p["ppid"] == os.getpid() and "agents.launcher" in p["cmd"]]
+            if launchers:
+                agents = fork_order([p["pid"] for p in table
+                                     if p["ppid"] == launchers[0] and p["state"] != "Z"])
+        for r in victims:
+            await asyncio.sleep(rng.uniform(0.0, 0.4))
+            os.kill(agents[r], signal.SIGKILL)
+        res = await asyncio.wait_for(task, 120)
+    finally:
+        if not task.done():
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
+    chk = check_plan(res.plan)
+    assert chk.ok and chk.metrics["coverage_rate"] == 1.0, chk.problems
+    dead = set(res.stats["dead"])
+    # a victim killed after it reported may still be in the plan; none alive is dead
+    assert dead <= set(victims)
+    for r in res.plan["robots"]:
+        assert r["alive"] == (r["id"] not in dead)
+    left = await asyncio.to_thread(wait_pids_gone, agents, 2.0)
+    assert left == []
