@@ -25,8 +25,6 @@ from __future__ import annotations
 
 import heapq
 
-from typing import NamedTuple
-
 from stc.tree import GraphTables
 
 from .view import OwnershipView
@@ -34,51 +32,58 @@ from .view import OwnershipView
 Transfer = tuple[tuple[int, ...], int, int]  # (piece: vertex first, giver, taker)
 
 
-def _gain_bound(t: GraphTables, owner: list[int], piece: tuple[int, ...], s: int) -> int:
-    """A lower bound on what the piece adds to robot s's cost: its first
-    vertex as a leaf on s, the rest as leaves."""
-    v = piece[0]
-    cv = t.cost[v]
-    first = min(cv[1 << d] for d, u in enumerate(t.nbr[v]) if u >= 0 and owner[u] == s)
-    leaf = t.leaf_min
-    return first + sum(leaf[x] for x in piece[1:])
+class Option:
+    """A piece robot r could hand to robot s, with its estimated effects:
+    vertex ``v`` and what hangs from it (``order[lo:hi]`` ranges of r's
+    depth-first order), made into a tuple only when a chain uses it."""
+
+    __slots__ = ("v", "parts", "order", "size", "gain", "saving", "_piece")
+
+    def __init__(self, v, parts, order, size, gain, saving):
+        self.v, self.parts, self.order = v, parts, order
+        self.size, self.gain, self.saving = size, gain, saving
+        self._piece = None
+
+    @property
+    def piece(self) -> tuple[int, ...]:
+        if self._piece is None:
+            order = self.order
+            self._piece = (self.v, *(x for lo, hi in self.parts for x in order[lo:hi]))
+        return self._piece
 
 
-class Option(NamedTuple):
-    """A piece robot r could hand to robot s, with its estimated effects."""
-    piece: tuple[int, ...]
-    gain: int      # at least what s's cost grows by
-    saving: int    # at least what r's cost drops by
-
-
-def options(view: OwnershipView, r: int) -> dict[int, list[Option]]:
-    """For each robot s next to r, the pieces r could hand to s, smallest
-    first (cached until an award touches r or its neighbours)."""
+def options(view: OwnershipView, r: int, max_piece: int = 64) -> dict[int, list[Option]]:
+    """For each robot s next to r, the pieces (of at most ``max_piece``
+    vertices) r could hand to s, smallest first (cached until an award
+    touches r or its neighbours).  Sizes and leaf-cost sums come from prefix
+    sums over r's depth-first order, so no piece is built to be sorted."""
     hit = view._boundary.get(r)
     if hit is not None:
         return hit[1]
     t, owner, nbr = view.t, view.owner, view.t.nbr
     root = view.roots[r]
-    by: dict[int, list[int]] = {}
+    leaf, cost = t.leaf_min, t.cost
+    cuts, order, prefix = view.cut_info(r, with_prefix=True)
+    out: dict[int, list[Option]] = {}
     for v in sorted(view.members[r]):
         if v == root:
             continue
-        for u in nbr[v]:
-            if u >= 0:
-                s = owner[u]
-                if s >= 0 and s != r:
-                    lst = by.setdefault(s, [])
-                    if not lst or lst[-1] != v:
-                        lst.append(v)
-    leaf = t.leaf_min
-    out: dict[int, list[Option]] = {}
-    for s, vs in by.items():
-        opts = []
-        for v in vs:
-            piece = (v, *view.hanging(r, v))
-            opts.append(Option(piece, _gain_bound(t, owner, piece, s), sum(leaf[x] for x in piece)))
-        opts.sort(key=lambda o: (len(o.piece), o.gain - o.saving, o.piece[0]))
-        out[s] = opts
+        row = nbr[v]
+        facing = {owner[u] for u in row if u >= 0} - {-1, r}
+        if not facing:
+            continue
+        parts = cuts.get(v, ())
+        size = 1 + sum(hi - lo for lo, hi in parts)
+        if size > max_piece:
+            continue
+        rest = sum(prefix[hi] - prefix[lo] for lo, hi in parts)
+        saving = leaf[v] + rest
+        cv = cost[v]
+        for s in facing:
+            first = min(cv[1 << d] for d, u in enumerate(row) if u >= 0 and owner[u] == s)
+            out.setdefault(s, []).append(Option(v, parts, order, size, first + rest, saving))
+    for opts in out.values():
+        opts.sort(key=lambda o: (o.size, o.gain - o.saving, o.v))
     view._boundary[r] = (0, out)
     return out
 
@@ -136,15 +141,14 @@ def find_chains(view: OwnershipView, r0: int, alive: list[bool], *, max_chains: 
             if s in on_path or not alive[s] or (s, r) in done:
                 continue
             for o in opts:
-                if len(o.piece) > max_piece:
+                if o.size > max_piece:
                     break
-                if p_in and (anchors <= set(o.piece) if len(o.piece) > 1
-                             else anchors == {o.piece[0]}):
+                if p_in and (anchors <= set(o.piece) if o.size > 1 else anchors == {o.v}):
                     continue
                 after = cost[r] + g_in - o.saving
                 if opt_in is not None and not (after < top or after <= cost[r]):
                     continue
-                key = moved + len(o.piece)
+                key = moved + o.size
                 old = came.get((s, r))
                 if old is None or key < old[2]:
                     came[(s, r)] = (state, o, key)
@@ -194,7 +198,7 @@ def find_moves(view: OwnershipView, alive: list[bool], *, max_moves: int = 8,
                 continue
             best = None
             for o in opts:
-                if len(o.piece) > max_piece:
+                if o.size > max_piece:
                     break
                 if cost[s] + o.gain >= cost[r]:
                     continue
@@ -202,7 +206,7 @@ def find_moves(view: OwnershipView, alive: list[bool], *, max_moves: int = 8,
                            - (cost[r] - o.saving) ** 2 - (cost[s] + o.gain) ** 2)
                 if benefit <= 0:
                     continue
-                key = (-benefit, len(o.piece), o.piece[0])
+                key = (-benefit, o.size, o.v)
                 if best is None or key < best[0]:
                     best = (key, o.piece)
             if best is not None:

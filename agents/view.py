@@ -193,17 +193,25 @@ class OwnershipView:
         """Rule 2's filter: y is not a cut vertex of its owner's vertex set."""
         return y not in self.cut_info(self.owner[y])[0]
 
-    def cut_info(self, p: int) -> tuple[dict[int, list[tuple[int, int]]], list[int]]:
+    def cut_info(self, p: int, with_prefix: bool = False):
         """Robot p's cut vertices, each with the parts of p's set that hang
         from it (away from p's start), found once per change of p's set by
         Tarjan's depth-first search from p's start: ``(cuts, order)`` where a
         hanging part is ``order[lo:hi]``."""
         hit = self._cuts.get(p)
         if hit is None or hit[0] != self.version[p]:
-            hit = (self.version[p], *cut_vertices(self.members[p], self.t.nbr, self.owner, p,
-                                                   self.roots[p]))
+            hit = [self.version[p], *cut_vertices(self.members[p], self.t.nbr, self.owner, p,
+                                                   self.roots[p]), None]
             self._cuts[p] = hit
-        return hit[1], hit[2]
+        if not with_prefix:
+            return hit[1], hit[2]
+        if hit[3] is None:  # leaf-cost sums along the order, for piece costs
+            leaf, acc, pre = self.t.leaf_min, 0, [0]
+            for x in hit[2]:
+                acc += leaf[x]
+                pre.append(acc)
+            hit[3] = pre
+        return hit[1], hit[2], hit[3]
 
     def hanging(self, p: int, v: int) -> tuple[int, ...]:
         """The vertices of p that would lose their way to p's start without v."""
