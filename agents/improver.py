@@ -108,6 +108,18 @@ def find_chains(view: OwnershipView, r0: int, alive: list[bool], *, max_chains: 
     if miss is not None and all(view.version[r] == v for r, v in miss.items()):
         return []
     top = cost[r0]
+    # First a bulk move, when r0 is far above a neighbour: the biggest piece
+    # after which the neighbour is still no heavier than r0 (one step of
+    # halving the difference) moves a lot at once.
+    bulk = None
+    for s, opts in sorted(options(view, r0).items()):
+        if not alive[s]:
+            continue
+        for o in opts:
+            if o.size > 1 and o.size <= max_piece and cost[s] + o.gain <= top - o.saving:
+                if bulk is None or (o.saving, -s, -o.v) > (bulk[0].saving, -bulk[1], -bulk[0].v):
+                    bulk = (o, s)
+    bulk_chain = [[(bulk[0].piece, r0, bulk[1])]] if bulk is not None else []
     start = (r0, -1)
     # state (robot, giver) -> (previous state, option, vertices moved)
     came: dict[tuple[int, int], tuple[tuple[int, int] | None, Option | None, int]] = {
@@ -154,10 +166,10 @@ def find_chains(view: OwnershipView, r0: int, alive: list[bool], *, max_chains: 
                     came[(s, r)] = (state, o, key)
                     heapq.heappush(heap, (key, s, r))
                 break  # the smallest valid piece from r towards s
-    if not found:
+    if not found and not bulk_chain:
         seen = {r for r, _ in done} | {r for r, _ in came}
         view._no_chain[r0] = {r: view.version[r] for r in seen}
-    chains = []
+    chains = bulk_chain
     for state in found:
         chain = []
         x = state

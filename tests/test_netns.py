@@ -491,11 +491,7 @@ def test_compose_topology_runs_in_namespaces(make_net, tmp_path):
     net.hosts_file(names)
     out = tmp_path / "out"
     router = net.start("hub", _compose_argv(services["router"], out), tmp_path / "router.log")
-    deadline = time.monotonic() + 15.0
-    while not _listening(net) and time.monotonic() < deadline:
-        assert router.poll() is None, f"the router exited: {_tail(router)}"
-        time.sleep(0.05)
-    assert _listening(net), f"the router does not listen on {PORT}: {_tail(router)}"
+    _wait_listening(net, router)
     coord = net.start("coordinator", _compose_argv(services["coordinator"], out),
                       tmp_path / "coord.log")
     agent_hosts = [h for h in hosts if h != "coordinator"]
@@ -512,6 +508,14 @@ def _listening(net: Net) -> bool:
     res = subprocess.run(["ip", "netns", "exec", net.hub, "ss", "-Hltn", f"( sport = :{PORT} )"],
                          capture_output=True, text=True, timeout=20)
     return bool(res.stdout.strip())
+
+
+def _wait_listening(net: Net, router: subprocess.Popen, timeout: float = 15.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not _listening(net):
+        assert router.poll() is None, f"the router exited: {_tail(router)}"
+        assert time.monotonic() < deadline, f"the router does not listen on {PORT}: {_tail(router)}"
+        time.sleep(0.05)
 
 
 def _stop_router(router: subprocess.Popen) -> None:
@@ -590,13 +594,16 @@ def test_link_cut_mid_auction_still_completes(make_net, tmp_path, lease_ms, expe
     assert all(robots[i]["alive"] for i in survivors), [r["alive"] for r in robots]
     assert all(codes[i] == 0 for i in survivors), (codes, [_tail(a) for a in agents])
     kept = robots[CUT_ROBOT]["alive"]
-    traces = _traces(trace, n)
-    assert sorted(traces) == list(range(n)), \
+    traces = _traces(trace, n)  # written at a normal exit: not by a killed agent
+    want = survivors if lingering else list(range(n))
+    assert set(want) <= set(traces), \
         f"ASTC_TRACE files missing (the switch in protocol/zenoh_bus.py?): {sorted(traces)}"
-    mine = traces[CUT_ROBOT]
-    assert _auction_msgs_between(mine, 0.0, t_cut) > 0, "the cut robot took no part before the cut"
+    assert all(_auction_msgs_between(traces[i], 0.0, t_cut) > 0 for i in survivors), \
+        "the auction had not begun when the link was cut"
     if expect == "kept":
         assert kept, "robot 2 was dropped although the cut was shorter than the lease"
+        mine = traces[CUT_ROBOT]
+        assert _auction_msgs_between(mine, 0.0, t_cut) > 0, "robot 2 took no part before the cut"
         # the auction was still on when the link came back, and went on with robot 2
         assert _auction_msgs_between(mine, t_heal, float("inf")) > 0, \
             "no auction message reached robot 2 after the link came back"
@@ -621,23 +628,36 @@ class AgentLingered(Exception):
 LINGER_BOUND_S = 10.0
 
 
-@pytest.mark.xfail(strict=True, raises=AgentLingered, reason=(
-    "agents/process.py: an agent whose session is down when the coordinator leaves misses "
-    "both the Exit and the DELETE of the coordinator's token, and reconnects to nothing (or "
-    "to a router with no coordinator): it waits for idle_timeout (600 s).  Fix: a watchdog "
-    "that asks liveliness().get(coord_alive) when no message came for a few seconds."))
-def test_agent_cut_off_when_the_run_ends_exits(make_net, tmp_path):
+EMBEDDED_HUB_LINGERS = pytest.mark.xfail(strict=True, raises=AgentLingered, reason=(
+    "agents/process.py: when the coordinator's own hub goes away while an agent's session is "
+    "down, the agent (a Zenoh client) retries connecting forever; it hears neither the Exit "
+    "nor the DELETE of the coordinator's token and waits out idle_timeout (600 s).  With an "
+    "external router it reconnects and leaves at once.  Fix: a watchdog that asks "
+    "liveliness().get(coord_alive) after a few seconds without a message, and leaves when "
+    "the coordinator is not there."))
+
+
+@pytest.mark.parametrize("hub", ["router", pytest.param("embedded", marks=EMBEDDED_HUB_LINGERS)])
+def test_agent_cut_off_when_the_run_ends_exits(make_net, tmp_path, hub):
     """Robot 2's link goes down mid-auction and stays down until the run is
     over (1 s lease: it is dropped, the others finish without it).  Once the
-    link is back, its agent must leave within a bounded time."""
+    link is back, its agent must leave within a bounded time.  The hub is
+    docker/router.py (the coordinator connects to it) or the coordinator's own."""
     n = CUT_ROBOTS
-    net = make_net("linger", [f"a{i}" for i in range(n)])
-    out, run = tmp_path / "out", "netns-linger"
-    coord = net.start("hub", _coordinator_argv(run, out, CUT_MAP), tmp_path / "coord.log")
+    net = make_net(f"linger-{hub}", [f"a{i}" for i in range(n)])
+    out, run = tmp_path / "out", f"netns-linger-{hub}"
+    router = None
+    argv = _coordinator_argv(run, out, CUT_MAP)
+    if hub == "router":
+        router = net.start("hub", [PY, str(ROOT / "docker" / "router.py"), "--listen", ENDPOINT],
+                           tmp_path / "router.log")
+        _wait_listening(net, router)
+        argv[argv.index("--listen")] = "--connect"
+    coord = net.start("hub", argv, tmp_path / "coord.log")
     agents = [net.start(f"a{i}", _agent_argv(run, i, "--lease-ms", "1000"),
                         tmp_path / f"a{i}.log") for i in range(n)]
     victim = f"a{CUT_ROBOT}"
-    _wait_connected(net, coord, n)
+    _wait_connected(net, coord, n + (router is not None))
     time.sleep(CUT_AFTER_S)
     assert coord.poll() is None, f"the run ended before the cut: {_tail(coord)}"
     net.set_link(victim, False)
@@ -647,7 +667,8 @@ def test_agent_cut_off_when_the_run_ends_exits(make_net, tmp_path):
         net.set_link(victim, True)
     t_end = time.monotonic()
     lingered = not _reap(agents[CUT_ROBOT], LINGER_BOUND_S)
-    plan, codes = _finish(net, coord, agents, out)
+    plan, codes = _finish(net, coord, agents, out,
+                          then=None if router is None else lambda: _stop_router(router))
     assert plan["robots"][CUT_ROBOT]["alive"] is False
     assert all(codes[i] == 0 for i in range(n) if i != CUT_ROBOT), codes
     if lingered:
