@@ -113,6 +113,7 @@ class Agent:
         self.dropped = False                          # the others declared me dead
         self.regrown = False                          # a RESET is in the log
         self.spec: tuple[int, int, Removal] | None = None  # loss prepared at bid time
+        self.quoted: tuple[tuple[int, ...], Removal] | None = None  # ... at quote time
         self.done = False
         self.report: Report | None = None
         self.stats = {"auctions": 0, "passes": 0, "skipped": 0, "announces": 0, "bids": 0,
@@ -260,9 +261,14 @@ class Agent:
                 cost, d = tree.attach_option(a.vertex)
                 tree.add(a.vertex, d)
         elif a.loser == me and a.winner != me:
-            spec = self.spec
+            spec, quoted = self.spec, self.quoted
             rem = spec[2] if spec and spec[0] == a.k and spec[1] == a.vertex else None
+            if rem is None and quoted and quoted[0] == (a.vertex, *a.more):
+                rem = quoted[1]
+                if any(v not in tree.mask for v in rem.masks):
+                    rem = None  # my tree moved on since the quote
             tree.apply_removal(rem or tree.plan_removal(a.vertex, a.more))
+            self.quoted = None
         self.spec = None
         self.applied = a.k
         said = a.winner_cost if a.winner == me else a.loser_cost
@@ -564,6 +570,7 @@ class Agent:
         rem = tree.plan_removal(gives[0], gives[1:])
         if rem is None:
             return False, -1, -1
+        self.quoted = (gives, rem)  # the same removal, if the chain is carried out
         return True, cost_gain, rem.cost
 
     def _improves(self, imp: _Improvement) -> bool:

@@ -60,10 +60,12 @@ def options(view: OwnershipView, r: int, max_piece: int = 64) -> dict[int, list[
     hit = view._boundary.get(r)
     if hit is not None:
         return hit[1]
+    from .auctioneer import _joined_round
+
     t, owner, nbr = view.t, view.owner, view.t.nbr
     root = view.roots[r]
     leaf, cost = t.leaf_min, t.cost
-    cuts, order, prefix = view.cut_info(r, with_prefix=True)
+    cut = None  # r's cut vertices, found only if a vertex fails the quick ring test
     out: dict[int, list[Option]] = {}
     for v in sorted(view.members[r]):
         if v == root:
@@ -72,11 +74,17 @@ def options(view: OwnershipView, r: int, max_piece: int = 64) -> dict[int, list[
         facing = {owner[u] for u in row if u >= 0} - {-1, r}
         if not facing:
             continue
-        parts = cuts.get(v, ())
-        size = 1 + sum(hi - lo for lo, hi in parts)
-        if size > max_piece:
-            continue
-        rest = sum(prefix[hi] - prefix[lo] for lo, hi in parts)
+        if _joined_round(owner, nbr, row, r):
+            parts, order, size, rest = (), (), 1, 0   # not a cut vertex: it goes alone
+        else:
+            if cut is None:
+                cut = view.cut_info(r, with_prefix=True)
+            cuts, order, prefix = cut
+            parts = cuts.get(v, ())
+            size = 1 + sum(hi - lo for lo, hi in parts)
+            if size > max_piece:
+                continue
+            rest = sum(prefix[hi] - prefix[lo] for lo, hi in parts)
         saving = leaf[v] + rest
         cv = cost[v]
         for s in facing:

@@ -190,8 +190,16 @@ class OwnershipView:
                 asleep[b] = None
 
     def removable(self, y: int) -> bool:
-        """Rule 2's filter: y is not a cut vertex of its owner's vertex set."""
-        return y not in self.cut_info(self.owner[y])[0]
+        """Rule 2's filter: y is not a cut vertex of its owner's vertex set.
+        Mostly the ring round y tells at once; else the owner's cut vertices
+        are found (once per change of its set)."""
+        from .auctioneer import _joined_round
+
+        p = self.owner[y]
+        nbr = self.t.nbr
+        if _joined_round(self.owner, nbr, nbr[y], p):
+            return True
+        return y not in self.cut_info(p)[0]
 
     def cut_info(self, p: int, with_prefix: bool = False):
         """Robot p's cut vertices, each with the parts of p's set that hang

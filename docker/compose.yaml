@@ -5,8 +5,8 @@
 #   docker compose -f docker/compose.yaml up --build
 #
 # The plan lands in the named volume `plan` (see README.md for getting it out).
-# Change the number of robots in three places that must agree: the
-# coordinator's --robots, and one agentI service per robot, I = 0..N-1
+# To change the number of robots, keep two things in step: the coordinator's
+# --robots N, and one agentI service per robot, I = 0..N-1
 # (tests/test_netns.py checks this file).  No top-level `name:`, so that
 # docker-compose 1.x reads the file too: the project is named after this
 # folder (`docker`) unless you pass `-p NAME`.

@@ -14,14 +14,19 @@ over the veth links and the hub, as between machines.  Namespaces are named
 
 The tests:
 
+* docker/compose.yaml and docker/Dockerfile, statically: explicit tcp
+  endpoints, agents 0..N-1 for the coordinator's --robots, every command
+  parsed by the real CLI (and `docker compose config` where a CLI exists);
 * the coordinator's own hub in the hub namespace and 4 agents in 4 namespaces:
   the plan is valid, complete and equal to the in-process plan;
 * the topology of ``docker/compose.yaml`` itself: its services' commands, as
   written there, run in one namespace per service (``docker/router.py`` as the
   hub; service names resolve through ``/etc/netns/<ns>/hosts``);
-* a link cut (``ip link set vh<i> down`` for 3 s, then up) while the auction
-  runs, with Zenoh's default lease (the robot is kept) and with a 1 s lease
-  (the robot is dropped and its area auctioned again);
+* a link cut (``ip link set vh2 down`` for 3 s, then up) while the auction
+  runs: with Zenoh's default lease the robot is kept and the plan is the
+  fault-free one; with a 1 s lease it is dropped and its area auctioned again;
+* an agent cut off until the run is over must still leave in bounded time
+  (strict xfail with the coordinator's own hub: a known bug, see its reason);
 * 10% packet loss on one agent's link, both ways (nftables, input hooks).
 
 Skipped, saying why, when not root or when ``ip netns`` does not work;
@@ -38,7 +43,6 @@ import signal
 import subprocess
 import sys
 import time
-import warnings
 from pathlib import Path
 
 import pytest
@@ -97,9 +101,11 @@ def _delete_namespace(ns: str) -> None:
 
 def _sweep_stale() -> None:
     """Namespaces left by an earlier test run that was killed (its pid is gone)."""
-    res = _ip("netns", "list", check=False)
-    for line in res.stdout.splitlines():
-        name = line.split()[0] if line.split() else ""
+    names = {ln.split()[0] for ln in _ip("netns", "list", check=False).stdout.splitlines()
+             if ln.strip()}
+    etc = Path("/etc/netns")
+    names |= {d.name for d in etc.iterdir()} if etc.is_dir() else set()
+    for name in names:
         m = re.match(r"^astc-(\d+)-", name)
         if m and int(m.group(1)) != os.getpid() and not _pid_alive(int(m.group(1))):
             _delete_namespace(name)
@@ -110,8 +116,8 @@ def _netns_unavailable() -> str | None:
         return "network namespaces are Linux only"
     if os.geteuid() != 0:
         return "not root: creating network namespaces and veth links needs root"
-    if shutil.which("ip") is None:
-        return "iproute2's `ip` is not installed"
+    if shutil.which("ip") is None or shutil.which("ss") is None:
+        return "iproute2 (`ip`, `ss`) is not installed"
     a, b = PREFIX + "probe-a", PREFIX + "probe-b"
     try:
         _ip("netns", "add", a)
@@ -557,23 +563,40 @@ def _wait_connected(net: Net, coord: subprocess.Popen, n: int, timeout: float = 
         time.sleep(0.02)
 
 
-@pytest.mark.parametrize("lease_ms, expect", [(None, "kept"), (1000, "dropped")],
+def _start_run(net: Net, hub: str, run: str, out: Path, map_args: list[str], logs: Path
+               ) -> tuple[subprocess.Popen | None, subprocess.Popen]:
+    """The coordinator in the hub namespace, with its own hub ("embedded") or
+    connected to docker/router.py there ("router").  Returns (router, coordinator)."""
+    argv = _coordinator_argv(run, out, map_args)
+    router = None
+    if hub == "router":
+        router = net.start("hub", [PY, str(ROOT / "docker" / "router.py"), "--listen", ENDPOINT],
+                           logs / "router.log")
+        _wait_listening(net, router)
+        argv[argv.index("--listen")] = "--connect"
+    return router, net.start("hub", argv, logs / "coord.log")
+
+
+@pytest.mark.parametrize("lease_ms, hub, expect", [(None, "embedded", "kept"),
+                                                   (1000, "router", "dropped")],
                          ids=["default-lease-kept", "1s-lease-dropped"])
-def test_link_cut_mid_auction_still_completes(make_net, tmp_path, lease_ms, expect):
+def test_link_cut_mid_auction_still_completes(make_net, tmp_path, lease_ms, hub, expect):
     """`ip link set vh2 down` in the hub namespace for 3 s while the auction
     runs, then up.  With Zenoh's default lease (10 s) the session outlives the
     cut: the auction waits, resumes and the plan is exactly the fault-free one.
     With a 1 s lease the session drops: robot 2 is declared dead, its area is
-    auctioned among the others, and the plan is still complete."""
+    auctioned among the others, the plan is still complete, and robot 2's
+    agent, back on the router, learns it was dropped and leaves.  (The
+    coordinator's own hub there too: see test_agent_cut_off_when_the_run_ends_exits.)"""
     n = CUT_ROBOTS
     net = make_net(f"cut{lease_ms or 0}", [f"a{i}" for i in range(n)])
     out, run, trace = tmp_path / "out", f"netns-cut-{lease_ms or 0}", tmp_path / "trace"
     lease = ["--lease-ms", str(lease_ms)] if lease_ms else []
-    coord = net.start("hub", _coordinator_argv(run, out, CUT_MAP), tmp_path / "coord.log")
+    router, coord = _start_run(net, hub, run, out, CUT_MAP, tmp_path)
     agents = [net.start(f"a{i}", _agent_argv(run, i, *lease), tmp_path / f"a{i}.log",
                         env={"ASTC_TRACE": str(trace)}) for i in range(n)]
     victim = f"a{CUT_ROBOT}"
-    _wait_connected(net, coord, n)
+    _wait_connected(net, coord, n + (router is not None))
     time.sleep(CUT_AFTER_S)
     assert coord.poll() is None, f"the run ended before the cut: {_tail(coord)}"
     t_cut = time.monotonic()
@@ -583,29 +606,22 @@ def test_link_cut_mid_auction_still_completes(make_net, tmp_path, lease_ms, expe
     finally:
         net.set_link(victim, True)
     t_heal = time.monotonic()
-    _wait(coord, RUN_LIMIT, "the coordinator")
-    # A dropped agent whose session comes back only after the coordinator has
-    # left never hears of it (see the xfail test below): that race must not
-    # decide this test, which is about the plan.
-    lingering = expect == "dropped" and not _reap(agents[CUT_ROBOT], 10.0)
-    plan, codes = _finish(net, coord, agents, out)
+    plan, codes = _finish(net, coord, agents, out,
+                          then=None if router is None else lambda: _stop_router(router))
+    assert codes == [0] * n, (codes, [_tail(a) for a in agents])
     robots = plan["robots"]
     survivors = [i for i in range(n) if i != CUT_ROBOT]
     assert all(robots[i]["alive"] for i in survivors), [r["alive"] for r in robots]
-    assert all(codes[i] == 0 for i in survivors), (codes, [_tail(a) for a in agents])
     kept = robots[CUT_ROBOT]["alive"]
-    traces = _traces(trace, n)  # written at a normal exit: not by a killed agent
-    want = survivors if lingering else list(range(n))
-    assert set(want) <= set(traces), \
+    traces = _traces(trace, n)
+    assert sorted(traces) == list(range(n)), \
         f"ASTC_TRACE files missing (the switch in protocol/zenoh_bus.py?): {sorted(traces)}"
-    assert all(_auction_msgs_between(traces[i], 0.0, t_cut) > 0 for i in survivors), \
+    assert all(_auction_msgs_between(traces[i], 0.0, t_cut) > 0 for i in range(n)), \
         "the auction had not begun when the link was cut"
     if expect == "kept":
         assert kept, "robot 2 was dropped although the cut was shorter than the lease"
-        mine = traces[CUT_ROBOT]
-        assert _auction_msgs_between(mine, 0.0, t_cut) > 0, "robot 2 took no part before the cut"
         # the auction was still on when the link came back, and went on with robot 2
-        assert _auction_msgs_between(mine, t_heal, float("inf")) > 0, \
+        assert _auction_msgs_between(traces[CUT_ROBOT], t_heal, float("inf")) > 0, \
             "no auction message reached robot 2 after the link came back"
         _assert_same_robots(robots, _reference(CUT_MAP[1], n, improve=False))
     else:
@@ -614,11 +630,6 @@ def test_link_cut_mid_auction_still_completes(make_net, tmp_path, lease_ms, expe
         # the others auctioned on without it while its link was down
         others = sum(_auction_msgs_between(traces[i], t_cut + 1.0, t_heal) for i in survivors)
         assert others > 0, "no auction ran while robot 2 was cut off"
-        if not lingering:  # its session came back in time and it learnt it was dropped
-            assert codes[CUT_ROBOT] == 0, _tail(agents[CUT_ROBOT])
-        else:
-            warnings.warn("the dropped robot's agent was still running 10 s after the run "
-                          "ended (killed): see test_agent_cut_off_when_the_run_ends_exits")
 
 
 class AgentLingered(Exception):
@@ -646,14 +657,7 @@ def test_agent_cut_off_when_the_run_ends_exits(make_net, tmp_path, hub):
     n = CUT_ROBOTS
     net = make_net(f"linger-{hub}", [f"a{i}" for i in range(n)])
     out, run = tmp_path / "out", f"netns-linger-{hub}"
-    router = None
-    argv = _coordinator_argv(run, out, CUT_MAP)
-    if hub == "router":
-        router = net.start("hub", [PY, str(ROOT / "docker" / "router.py"), "--listen", ENDPOINT],
-                           tmp_path / "router.log")
-        _wait_listening(net, router)
-        argv[argv.index("--listen")] = "--connect"
-    coord = net.start("hub", argv, tmp_path / "coord.log")
+    router, coord = _start_run(net, hub, run, out, CUT_MAP, tmp_path)
     agents = [net.start(f"a{i}", _agent_argv(run, i, "--lease-ms", "1000"),
                         tmp_path / f"a{i}.log") for i in range(n)]
     victim = f"a{CUT_ROBOT}"
