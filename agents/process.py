@@ -32,6 +32,15 @@ from stc.tree import GraphTables
 from .agent import Agent, AgentConfig
 
 HELLO_EVERY_S = 0.5
+QUIET_CHECK_S = 5.0   # after this long without a message, check the coordinator is there
+
+
+def _coordinator_there(session: zenoh.Session, keys: Keys) -> bool:
+    try:
+        return any(r.ok is not None for r in session.liveliness().get(keys.coord_alive,
+                                                                      timeout=2.0))
+    except zenoh.ZError:
+        return False
 
 
 class AgentExit(Exception):
@@ -149,13 +158,22 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
             except asyncio.TimeoutError:
                 if time.monotonic() - last_msg[0] > start_timeout:
                     quit_("no begin from the coordinator")
+        last_check = time.monotonic()
         while not stop.is_set():
             try:
                 await asyncio.wait_for(stop.wait(), 0.25)
             except asyncio.TimeoutError:
-                emit(agent.tick(time.monotonic()))
-                if time.monotonic() - last_msg[0] > idle_timeout:
+                now = time.monotonic()
+                emit(agent.tick(now))
+                if now - last_msg[0] > idle_timeout:
                     quit_(f"no message for {idle_timeout:.0f} s")
+                elif now - last_msg[0] > QUIET_CHECK_S and now - last_check > QUIET_CHECK_S:
+                    # Quiet for a while: is the coordinator still there?  (If it
+                    # was the hub and went while our link was down, no token
+                    # DELETE will ever reach us.)
+                    last_check = now
+                    if not await asyncio.to_thread(_coordinator_there, session, keys):
+                        quit_("the coordinator is gone")
         live.undeclare()
         token.undeclare()
         from protocol import zenoh_bus

@@ -178,11 +178,17 @@ def cmd_run(args) -> int:
         if args.no_spawn and not args.quiet:
             print(f"waiting for {len(starts)} agents: astc-swarm agent --connect ENDPOINT "
                   f"--run {opts.run_id or '<run id>'} --robot I", file=sys.stderr)
+        import zenoh
+
         try:
             res = asyncio.run(plan_over_zenoh(gm, starts, cfg, opts))
         except SwarmError as e:
             print(f"astc-swarm: swarm failed: {e}", file=sys.stderr)
             return 1
+        except zenoh.ZError as e:
+            where = " ".join(args.connect or args.listen or []) or "the embedded hub"
+            raise InputError(f"zenoh: cannot open a session ({where}): "
+                             f"{str(e).splitlines()[0] if str(e) else type(e).__name__}")
     plan = res.plan
     from stc.checker import check_plan
 

@@ -26,7 +26,8 @@ The tests:
   runs: with Zenoh's default lease the robot is kept and the plan is the
   fault-free one; with a 1 s lease it is dropped and its area auctioned again;
 * an agent cut off until the run is over must still leave in bounded time
-  (strict xfail with the coordinator's own hub: a known bug, see its reason);
+  (through a router it reconnects; with the coordinator's own hub gone it checks the
+  coordinator's liveliness after a quiet spell and leaves);
 * 10% packet loss on one agent's link, both ways (nftables, input hooks).
 
 Skipped, saying why, when not root or when ``ip netns`` does not work;
@@ -636,19 +637,10 @@ class AgentLingered(Exception):
     """An agent process outlived its run by more than the bound."""
 
 
-LINGER_BOUND_S = 10.0
+LINGER_BOUND_S = 6.0   # the agent leaves ~0.5-1.5 s after the link is back, through a router
 
 
-EMBEDDED_HUB_LINGERS = pytest.mark.xfail(strict=True, raises=AgentLingered, reason=(
-    "agents/process.py: when the coordinator's own hub goes away while an agent's session is "
-    "down, the agent (a Zenoh client) retries connecting forever; it hears neither the Exit "
-    "nor the DELETE of the coordinator's token and waits out idle_timeout (600 s).  With an "
-    "external router it reconnects and leaves at once.  Fix: a watchdog that asks "
-    "liveliness().get(coord_alive) after a few seconds without a message, and leaves when "
-    "the coordinator is not there."))
-
-
-@pytest.mark.parametrize("hub", ["router", pytest.param("embedded", marks=EMBEDDED_HUB_LINGERS)])
+@pytest.mark.parametrize("hub", ["router", "embedded"])
 def test_agent_cut_off_when_the_run_ends_exits(make_net, tmp_path, hub):
     """Robot 2's link goes down mid-auction and stays down until the run is
     over (1 s lease: it is dropped, the others finish without it).  Once the
