@@ -383,13 +383,15 @@ class Agent:
     def _choose(self, k: int) -> int | None:
         """Algorithm 2: the auction vertex, or None when asleep.
 
-        Past maxIter only Rule 1 auctions are held, so the plan still covers
-        every reachable vertex (the paper sets maxIter large enough for that).
+        The auction stops at maxIter, but only once no robot has an
+        unassigned neighbour: the paper sets maxIter large enough for every
+        vertex to be auctioned, and where it is not, the auction goes on (all
+        rules) until they are, so the plan always covers every reachable cell.
         """
         cands, keep = rule1_candidates(self.tree, self.view, self.t)
         if cands:
             return choose_rule1(cands, self.psu, self.view, list(self.tree.mask), keep)
-        if k >= self.cfg.max_iter:
+        if k >= self.cfg.max_iter and not self.view.growing():
             return None
         return choose_rule2(self.me, self.tree, self.view, self.t, self.root_vertices,
                             self.g.pos, self.alive)

@@ -230,6 +230,10 @@ class OwnershipView:
         return tuple(x for lo, hi in parts for x in order[lo:hi])
 
     # -- sleep without asking ----------------------------------------------
+    def growing(self) -> bool:
+        """Does any robot still have an unassigned neighbour?"""
+        return any(c > 0 for c in self.unassigned_pairs)
+
     def forget_sleep(self) -> None:
         self._asleep = [None] * len(self._asleep)
 
@@ -253,7 +257,7 @@ class OwnershipView:
     def _surely_asleep(self, j: int, k: int, max_iter: int, alive: list[bool]) -> bool:
         if self.unassigned_pairs[j] > 0:
             return False
-        if k >= max_iter:
+        if k >= max_iter and not self.growing():
             return True
         owner, cost, t = self.owner, self.cost, self.t
         mine = cost[j]

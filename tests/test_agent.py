@@ -67,15 +67,16 @@ def test_the_run_ends_with_every_robot_asleep(office, policy):
     assert agents[0].view.unassigned == 0
 
 
-def test_max_iter_bounds_rule2_auctions_but_not_completeness(office):
+def test_max_iter_stops_the_auction_once_every_vertex_is_taken(office):
     gm, starts = office
     plan, agents = run(gm, starts, max_iter=0)
-    auctions = sum(a.stats["auctions"] for a in agents)
     g = agents[0].g
-    # only Rule 1 auctions: one per vertex that was not a start
-    assert auctions == g.size - len(starts)
     owned = set().union(*[set(a.tree.mask) for a in agents])
-    assert len(owned) == g.size
+    assert len(owned) == g.size        # complete although the budget was spent at once
+    log = agents[0].view.log
+    last_new = max(a.k for a in log if a.loser < 0)
+    assert log[-1].k == last_new       # and not one auction more
+    assert any(a.loser >= 0 for a in log)  # Rule 2 went on while vertices were left
 
 
 def test_only_robots_that_can_bid_are_asked():
