@@ -3,10 +3,10 @@
     python benchmarks/swarm.py            # the three README cases
     python benchmarks/swarm.py --quick    # office only
 
-For each case it runs ``astc-swarm run`` as a user would (a fresh process,
-agent start-up included) and reports the end-to-end wall time, then runs it
-once more with every process tracing its sends and receives
-(``ASTC_TRACE``) to measure:
+For each case it runs ``astc-swarm run --paper`` (the paper's auction alone)
+as a user would (a fresh process, agent start-up included) and reports the
+end-to-end wall time, then runs it once more with every process tracing its
+sends and receives (``ASTC_TRACE``) to measure:
 
 * auction round: from the auctioneer's first announcement to the last bid
   it receives (auctions that need no other bidder take no messages at all
@@ -14,6 +14,9 @@ once more with every process tracing its sends and receives
 * hop: one message from ``put`` to the receiver's handler;
 * auction period: the auction phase's wall time divided by the auctions
   (turn hand-over, bidding and all processing).
+
+The last column is the end-to-end wall time of the default ``astc-swarm run``
+(the auction, then the improvement phase).
 """
 from __future__ import annotations
 
@@ -86,7 +89,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for name, args in CASES[:1] if opts.quick else CASES:
             out = Path(tmp) / "plain"
-            wall = run_cli(args, out)
+            wall = run_cli(args + ["--paper"], out)
             plan = json.loads((out / "plan.json").read_text())
             m = plan["metrics"]
             prefix = os.path.join(tmp, "trace")
@@ -94,23 +97,25 @@ def main() -> int:
                 os.remove(f)
             env = dict(os.environ, ASTC_TRACE=prefix)
             traced = Path(tmp) / "traced"
-            run_cli(args, traced, env)
+            run_cli(args + ["--paper"], traced, env)
             tplan = json.loads((traced / "plan.json").read_text())
             assert tplan["robots"] == plan["robots"], "traced run differs"
             a = analyse(prefix)
-            rows.append((name, len(plan["robots"]), m, wall, a))
+            wall_improved = run_cli(args, Path(tmp) / "improved")
+            rows.append((name, len(plan["robots"]), m, wall, a, wall_improved))
             print(f"done: {name}", file=sys.stderr)
     print("| case | robots | auctions | messages | messages/auction | auctions with bidders "
           "| round median (ms) | round p99 (ms) | hop median (ms) | hop p99 (ms) "
-          "| auction period (ms) | wall, end to end (s) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for name, n, m, wall, a in rows:
+          "| auction period (ms) | wall, end to end (s) | wall with the improvement (s) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for name, n, m, wall, a, wall_improved in rows:
         r, h = a["rounds"], a["hops"]
         period = a["auction_s"] * 1e3 / max(1, m["auctions"])
         print(f"| {name} | {n} | {m['auctions']} | {m['messages']} | "
               f"{m['messages'] / max(1, m['auctions']):.2f} | {len(r)} | "
               f"{statistics.median(r) if r else float('nan'):.2f} | {pct(r, 0.99):.2f} | "
-              f"{statistics.median(h):.2f} | {pct(h, 0.99):.2f} | {period:.2f} | {wall:.1f} |")
+              f"{statistics.median(h):.2f} | {pct(h, 0.99):.2f} | {period:.2f} | {wall:.1f} | "
+              f"{wall_improved:.1f} |")
     return 0
 
 
