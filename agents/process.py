@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import zenoh
 
+from protocol.bus import FaultyBus
 from protocol.codec import MAC_BYTES, Limits, mac
 from protocol.keys import Keys
 from protocol.messages import COORD, Begin, Exit, Hello, Report
@@ -128,6 +129,9 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
             raise AgentExit(f"robot {robot} is not in this run ({spec.robots} robots)")
         agent, limits = build_agent(spec, robot, key)
         bus = ZenohBus(session, keys, limits, loop)
+        faults = os.environ.get("ASTC_FAULTS")
+        if faults:  # fault injection (tests): drop, double and delay what we send
+            bus = FaultyBus.from_spec(bus, faults, salt=robot, later=loop.call_later)
         started = asyncio.Event()
         last_msg = [time.monotonic()]
 

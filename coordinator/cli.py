@@ -197,7 +197,7 @@ def cmd_run(args) -> int:
     if args.out is not None:
         written = _write_outputs(plan, args.out, animate=args.animate)
     if not args.quiet:
-        print_summary(plan, res.pockets, Console())
+        print_summary(plan, res.pockets, Console(), res.stats.get("recoveries"))
         if written:
             Console().print("wrote " + ", ".join(str(p) for p in written))
     if not chk.ok:

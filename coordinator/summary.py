@@ -37,9 +37,15 @@ def summary_table(plan: dict) -> Table:
     return t
 
 
-def print_summary(plan: dict, pockets: list[int], console: Console | None = None) -> None:
+def print_summary(plan: dict, pockets: list[int], console: Console | None = None,
+                  recoveries: list | None = None) -> None:
     console = console or Console()
     console.print(summary_table(plan))
+    dead = [r["id"] for r in plan["robots"] if not r["alive"]]
+    if dead:
+        why = "; ".join(w for _, w in recoveries or [])
+        console.print(f"note: robot{'s' if len(dead) > 1 else ''} {', '.join(map(str, dead))} "
+                      f"dropped out{f' ({why})' if why else ''}; the others covered its area")
     if pockets:
         console.print(f"note: {sum(pockets)} free cells in {len(pockets)} area(s) no robot can "
                       f"reach (largest {pockets[0]}); they are not part of the plan")

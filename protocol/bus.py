@@ -90,3 +90,50 @@ class InMemoryBus:
 
 
 __all__ = ["Bus", "InMemoryBus", "connect_agent", "ALL", "COORD"]
+
+
+class FaultyBus:
+    """Wraps any bus and, seeded, drops, duplicates and delays what is sent
+    (delays reorder messages).  ``later(delay, fn)`` schedules a delayed
+    send (``loop.call_later`` on asyncio); without it nothing is delayed.
+
+    Agent processes wrap their Zenoh bus in one when ``ASTC_FAULTS`` is set,
+    e.g. ``loss=0.05,dup=0.1,jitter=0.003,seed=7`` (fault-injection tests).
+    """
+
+    def __init__(self, bus, *, loss: float = 0.0, dup: float = 0.0, jitter: float = 0.0,
+                 seed: int = 0, later=None):
+        import random
+
+        self.bus = bus
+        self.loss, self.dup, self.jitter = loss, dup, jitter
+        self.rng = random.Random(seed)
+        self.later = later
+        self.dropped = self.doubled = 0
+
+    @classmethod
+    def from_spec(cls, bus, spec: str, salt: int = 0, later=None) -> "FaultyBus":
+        kw = dict(item.split("=", 1) for item in spec.split(",") if item.strip())
+        return cls(bus, loss=float(kw.get("loss", 0)), dup=float(kw.get("dup", 0)),
+                   jitter=float(kw.get("jitter", 0)), seed=int(kw.get("seed", 0)) * 7919 + salt,
+                   later=later)
+
+    def attach(self, endpoint: int, deliver: Deliver) -> None:
+        self.bus.attach(endpoint, deliver)
+
+    def __getattr__(self, name):  # counters, close(), ... of the wrapped bus
+        return getattr(self.bus, name)
+
+    def send(self, src: int, dest: int, msg: object, epoch: int = 0) -> None:
+        rng = self.rng
+        if self.loss and rng.random() < self.loss:
+            self.dropped += 1
+            return
+        copies = 2 if self.dup and rng.random() < self.dup else 1
+        self.doubled += copies - 1
+        for _ in range(copies):
+            delay = rng.random() * self.jitter if self.jitter else 0.0
+            if delay and self.later is not None:
+                self.later(delay, lambda: self.bus.send(src, dest, msg, epoch))
+            else:
+                self.bus.send(src, dest, msg, epoch)

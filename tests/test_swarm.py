@@ -906,3 +906,31 @@ async def test_half_the_agents_killed_at_random_moments():
         assert r["alive"] == (r["id"] not in dead)
     left = await asyncio.to_thread(wait_pids_gone, agents, 2.0)
     assert left == []
+
+
+# --------------------------------------------- message faults on the real transport
+
+async def test_duplicated_and_delayed_messages_over_zenoh_change_nothing(monkeypatch):
+    """Every agent wraps its Zenoh bus in a seeded FaultyBus that doubles 20 %
+    of what it sends and delays everything by up to 3 ms (so messages overtake
+    each other): the plan is the fault-free one, with no recovery needed."""
+    gm, starts = setup("office", 6, 3)
+    cfg = RunConfig(improve=True)
+    ref = plan_in_process(gm, starts, cfg).plan
+    monkeypatch.setenv("ASTC_FAULTS", "dup=0.2,jitter=0.003,seed=5")
+    res = await zrun(gm, starts, cfg)
+    assert res.stats["recoveries"] == []
+    assert_same_plan(res.plan, ref)
+
+
+async def test_lost_messages_over_zenoh_still_give_a_complete_plan(monkeypatch):
+    """5 % of every agent's messages are lost: stalls are noticed and the run
+    resumes from the log (a new epoch); the plan is complete, nobody dropped."""
+    gm, starts = setup("living-room", None, 0)
+    monkeypatch.setenv("ASTC_FAULTS", "loss=0.05,seed=3")
+    res = await asyncio.wait_for(plan_over_zenoh(gm, starts, RunConfig(), SwarmOptions(
+        stall_timeout=0.5)), 180)
+    chk = check_plan(res.plan)
+    assert chk.ok and chk.metrics["coverage_rate"] == 1.0, chk.problems
+    assert res.stats["dead"] == []
+    assert res.stats["recoveries"], "with 5 % loss some message should have been lost"
