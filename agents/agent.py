@@ -94,6 +94,8 @@ class Agent:
         self.members = list(range(n))
         self.applied = 0                   # awards this agent has processed
         self.early: dict[int, Award] = {}  # awards received past a gap
+        self.lagging: list[Award] = []     # applied to my tree, not yet to my view
+        self.lazy = False                  # while answering an announcement
         self.held: list[object] = []       # messages waiting for earlier awards
         self.auction: _Auction | None = None
         self.improving: _Improvement | None = None
@@ -127,6 +129,8 @@ class Agent:
         out: Out = []
         if self.dropped:
             return out
+        if isinstance(msg, (Pause, Resume)):
+            self._flush()
         if isinstance(msg, Pause):
             self._on_pause(msg, now, out)
         elif isinstance(msg, Resume):
@@ -143,6 +147,7 @@ class Agent:
         """Time passes: while paused, say so again now and then (a Paused or
         the Resume may have been lost)."""
         out: Out = []
+        self._flush()
         if self.paused and not self.dropped and (self.paused_at is None or
                                                   now - self.paused_at >= PAUSE_REPEAT_S):
             self.paused_at = now
@@ -150,6 +155,20 @@ class Agent:
         return out
 
     def _dispatch(self, msg: object, out: Out) -> None:
+        if isinstance(msg, Announce) and not self.done:
+            # A bid needs my tree only: the awards that do not touch it wait
+            # until the bid is out (idle) or I next read the view.
+            self.lazy = True
+            try:
+                self._learn(msg.tail, out)
+                if msg.k > self.applied:
+                    self.held.append(msg)
+                elif msg.k == self.applied:
+                    self._act(msg, out)
+            finally:
+                self.lazy = False
+            return
+        self._flush()
         if isinstance(msg, (Turn, Grow, Improve)):
             key = (self.epoch, type(msg).__name__, msg.k, getattr(msg, "passes", 0))
             if key in self.acted:
@@ -188,6 +207,8 @@ class Agent:
                 self._take_turn(0, 0, out)
 
     def _act(self, msg: object, out: Out) -> None:
+        if not isinstance(msg, Announce):
+            self._flush()
         if isinstance(msg, (Turn, Grow, Improve)):
             self.acted.add((self.epoch, type(msg).__name__, msg.k, getattr(msg, "passes", 0)))
         if isinstance(msg, Turn):
@@ -225,17 +246,27 @@ class Agent:
                         early.setdefault(b.k, b)
                 break
             if a.winner == me or a.loser == me or a.winner < 0:
+                self._flush()
                 self._apply(a)
+            elif self.lazy:
+                self.lagging.append(a)  # not about my tree: the view can wait
+                self.applied = k
             else:
+                self._flush()
                 if k > len(log):
-                    view.apply(a)  # not about my tree: only the view changes
+                    view.apply(a)
                 self.applied = k
             applied = k
         while applied + 1 in early:
             a = early.pop(applied + 1)
             if a.winner == me or a.loser == me or a.winner < 0:
+                self._flush()
                 self._apply(a)
+            elif self.lazy:
+                self.lagging.append(a)
+                self.applied = a.k
             else:
+                self._flush()
                 view.apply(a)
                 self.applied = a.k
             applied = a.k
@@ -245,6 +276,20 @@ class Agent:
             for m in ready:
                 if m.k == applied:
                     self._act(m, out)
+
+    def _flush(self) -> None:
+        """Bring the view up to my log position.  Awards that do not touch my
+        tree wait in ``lagging``: a bidder answers from its tree alone, and
+        catches its view up afterwards (``idle``) or before it next reads it."""
+        if self.lagging:
+            view = self.view
+            for a in self.lagging:
+                view.apply(a)
+            self.lagging = []
+
+    def idle(self) -> None:
+        """Nothing else to do right now: catch the view up."""
+        self._flush()
 
     def _apply(self, a: Award) -> None:
         """An award that concerns my own tree (I won or lost the vertex)."""
@@ -275,7 +320,13 @@ class Agent:
         if tree.cost != said:
             raise AssertionError(f"robot {me}: cost {tree.cost} but award {a.k} says {said}")
 
+    def _batch(self, k: int) -> Batch:
+        """The batch of awards that ends with award k."""
+        self._flush()
+        return Batch(tuple(self.view.log[k - self.cfg.batch:k]))
+
     def _tail(self) -> tuple[Award, ...]:
+        self._flush()
         b = self.cfg.batch
         return tuple(self.view.log[(self.applied // b) * b:self.applied])
 
@@ -331,6 +382,7 @@ class Agent:
 
     # -- membership changes (fault tolerance) --------------------------------
     def _paused_msg(self) -> Paused:
+        self._flush()
         lo = min(self.pause_since, self.applied)
         return Paused(self.epoch, self.me, self.applied, tuple(self.view.log[lo:self.applied]))
 
@@ -478,7 +530,7 @@ class Agent:
         self._learn((award,), out)
         self.stats["auctions"] += 1
         if award.k % self.cfg.batch == 0:
-            out.append((ALL, Batch(tuple(self.view.log[award.k - self.cfg.batch:award.k]))))
+            out.append((ALL, self._batch(award.k)))
         return award.k
 
     # -- bidding (Algorithm 3) ---------------------------------------------
@@ -620,7 +672,7 @@ class Agent:
         b = self.cfg.batch
         for a in awards:
             if a.k % b == 0:
-                out.append((ALL, Batch(tuple(self.view.log[a.k - b:a.k]))))
+                out.append((ALL, self._batch(a.k)))
         self._hand_improve(k, out)
 
     # -- regrowth (improvement phase, step 1) ---------------------------------
@@ -653,7 +705,7 @@ class Agent:
         self._learn((a,), out)
         b = self.cfg.batch
         if a.k % b == 0:
-            out.append((ALL, Batch(tuple(self.view.log[a.k - b:a.k]))))
+            out.append((ALL, self._batch(a.k)))
         return a.k
 
     def _next_grower(self) -> int | None:
@@ -698,7 +750,7 @@ class Agent:
             self._learn((Award(k, y, self.me, cost, -1, 0),), out)
             self.stats["grown"] = self.stats.get("grown", 0) + 1
             if k % self.cfg.batch == 0:
-                out.append((ALL, Batch(tuple(view.log[k - self.cfg.batch:k]))))
+                out.append((ALL, self._batch(k)))
             if self._next_grower() != self.me:
                 break
         self._hand_grow(k, out)

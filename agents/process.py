@@ -143,6 +143,8 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
             if isinstance(msg, Begin):
                 started.set()
             emit(agent.handle(msg, epoch, time.monotonic()))
+            if agent.lagging:
+                loop.call_soon(agent.idle)  # after what is already queued
 
         def emit(out) -> None:
             for dest, m in out:

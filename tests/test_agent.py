@@ -138,3 +138,32 @@ def test_view_bookkeeping_and_sleep_oracle_are_exact():
     finally:
         agent_mod.Agent._take_turn = orig
     assert checked["turns"] > 100 and checked["said"] > 0
+
+
+def test_a_bidder_answers_before_its_view_catches_up_and_then_catches_up():
+    # Private views, each message through its own delivery: when an
+    # announcement carries awards that do not touch the bidder's tree, the
+    # bid goes out first and the view lags until idle() (or the next read).
+    gm = load_map("random:24x24:0.2:unit:1")
+    starts = random_starts(gm, 5, 1)
+    ref, _ = run(gm, starts, "round-robin", shared=False)
+    g = build_graph(gm.free)
+    agents = make_agents(g, assign_roots(g, starts), auctioneer="round-robin",
+                         max_iter=int(0.375 * gm.free.sum()), shared_view=False)
+    lagged = []
+    for a in agents:
+        real = a.handle
+
+        def handle(msg, epoch=0, now=0.0, _a=a, _real=real):
+            out = _real(msg, epoch, now)
+            if _a.lagging:
+                lagged.append((_a.me, len(_a.view.log), _a.applied))
+                _a.idle()
+                assert not _a.lagging and len(_a.view.log) == _a.applied
+            return out
+        a.handle = handle
+    reps = run_in_memory(agents, InMemoryBus(), max_deliveries=10_000_000)
+    got = {r: (rep.edges, rep.path, rep.cost) for r, rep in sorted(reps.items())}
+    assert got == ref
+    assert lagged, "no bidder ever answered ahead of its view"
+    assert all(log < applied for _, log, applied in lagged)
