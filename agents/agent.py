@@ -235,6 +235,13 @@ class Agent:
         me = self.me
         view = self.view
         log = view.log
+        if awards:
+            # Tails and batches are runs of consecutive awards: skip what I
+            # have without looking at it.
+            i0 = applied + 1 - awards[0].k
+            if (i0 > 0 and awards[-1].k - awards[0].k == len(awards) - 1
+                    and (i0 >= len(awards) or awards[i0 - 1].k == applied)):
+                awards = awards[i0:]
         # The common case: awards in order, right after what I have.
         for i, a in enumerate(awards):
             k = a.k

@@ -6,6 +6,7 @@ from collections import deque
 import numpy as np
 
 from protocol.messages import Award
+from stc.ring import joined_round
 from stc.tree import GraphTables, SpanningTree
 
 from .view import OwnershipView
@@ -84,7 +85,7 @@ def removable(owner: list[int], t: GraphTables, y: int, p: int) -> bool:
     nb = [u for u in ny if u >= 0 and owner[u] == p]
     if len(nb) <= 1:
         return True
-    if _joined_round(owner, nbr, ny, p):
+    if joined_round(owner, t.ring[y], p):
         return True
     k = len(nb)
     group = list(range(k))          # union-find over the searches
@@ -124,30 +125,6 @@ def removable(owner: list[int], t: GraphTables, y: int, p: int) -> bool:
                         groups -= 1
                         if groups == 1:
                             return True
-
-
-def _joined_round(owner, nbr, ny, p: int) -> bool:
-    """Are y's neighbours owned by p all on one arc of p's vertices in the ring
-    side, corner, side, ... around y?"""
-    ring = []
-    for d in range(4):
-        s = ny[d]
-        s2 = ny[(d + 1) % 4]
-        c = nbr[s][(d + 1) % 4] if s >= 0 else -1
-        ring.append(s)
-        ring.append(c if c >= 0 and s2 >= 0 and nbr[c][(d + 2) % 4] == s2 else -1)
-    owned = [r >= 0 and owner[r] == p for r in ring]
-    if all(owned):
-        return True
-    start = owned.index(False)
-    arc, sides = 0, set()
-    for i in range(1, 9):
-        j = (start + i) % 8
-        if not owned[j]:
-            arc += 1
-        elif j % 2 == 0:
-            sides.add(arc)
-    return len(sides) <= 1
 
 
 def rule1_candidates(tree: SpanningTree, view: OwnershipView,
@@ -203,7 +180,9 @@ def choose_rule2(me: int, tree: SpanningTree, view: OwnershipView, t: GraphTable
             if own_pos is None:
                 own_pos = pos[list(tree.mask)]
             Y = pos[group]
-            dist = np.sqrt(((Y[:, None, :] - own_pos[None, :, :]) ** 2).sum(axis=2)).sum(axis=1)
+            dx = Y[:, 0, None] - own_pos[None, :, 0]
+            dy = Y[:, 1, None] - own_pos[None, :, 1]
+            dist = np.sqrt(dx * dx + dy * dy).sum(axis=1)
             order = sorted(range(len(group)), key=lambda i: (dist[i], group[i]))
             group = [group[i] for i in order]
         for y in group:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import heapq
 
+from stc.ring import joined_round
 from stc.tree import GraphTables
 
 from .view import OwnershipView
@@ -60,21 +61,23 @@ def options(view: OwnershipView, r: int, max_piece: int = 64) -> dict[int, list[
     hit = view._boundary.get(r)
     if hit is not None:
         return hit[1]
-    from .auctioneer import _joined_round
-
-    t, owner, nbr = view.t, view.owner, view.t.nbr
+    t, owner, nbr, ring = view.t, view.owner, view.t.nbr, view.t.ring
     root = view.roots[r]
     leaf, cost = t.leaf_min, t.cost
     cut = None  # r's cut vertices, found only if a vertex fails the quick ring test
     out: dict[int, list[Option]] = {}
-    for v in sorted(view.members[r]):
+    # r's vertices that face another robot: next to an assigned vertex of
+    # r's neighbour set
+    inner = {u for y in view.frontier[r] if owner[y] >= 0 for u in nbr[y]
+             if u >= 0 and owner[u] == r}
+    for v in sorted(inner):
         if v == root:
             continue
         row = nbr[v]
         facing = {owner[u] for u in row if u >= 0} - {-1, r}
         if not facing:
             continue
-        if _joined_round(owner, nbr, row, r):
+        if joined_round(owner, ring[v], r):
             parts, order, size, rest = (), (), 1, 0   # not a cut vertex: it goes alone
         else:
             if cut is None:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from protocol.messages import RELEASE, RESET, Award
+from stc.ring import joined_round
 from stc.tree import GraphTables
 
 
@@ -40,6 +41,9 @@ class OwnershipView:
         self.members: list[set[int]] = [set() for _ in range(n)]
         self.unassigned_pairs = [0] * n          # (own vertex, unassigned neighbour) pairs
         self.borders: list[dict[int, int]] = [dict() for _ in range(n)]  # robot -> edge count
+        # each robot's neighbour set V*_{s,i} (Eq. 9): vertex outside its set
+        # -> how many of its vertices touch it
+        self.frontier: list[dict[int, int]] = [dict() for _ in range(n)]
         self.cost: list[int] = list(root_costs)
         # positions (x + iy) of the assigned vertices, in the order assigned
         # (for Eq. 10's sums: see agents.auctioneer.PsuCache)
@@ -91,7 +95,7 @@ class OwnershipView:
         before a regrowth can no longer be restored."""
         self.gone.add(r)
         for v in sorted(self.members[r]):
-            self._unassign(v, r)
+            self._move(v, r, -1)
         self.cost[r] = 0
         self.snapshot = None
         # keep Eq. 10's positions to the assigned vertices only
@@ -100,33 +104,6 @@ class OwnershipView:
         self.assigned_z[:len(assigned)] = pos[assigned, 0] + 1j * pos[assigned, 1]
         self.n_assigned = len(assigned)
         self.forget_sleep()
-
-    def _unassign(self, v: int, old: int) -> None:
-        """The reverse of assigning v to ``old``: pair counts stay exact."""
-        owner = self.owner
-        ua, borders = self.unassigned_pairs, self.borders
-        touched = {old}
-        for u in self.t.nbr[v]:
-            if u < 0:
-                continue
-            o = owner[u]
-            if o >= 0:
-                touched.add(o)
-            if o < 0:
-                ua[old] -= 1
-            elif o != old:
-                _bump(borders, old, o, -1)
-                ua[o] += 1
-            # o == old: an internal pair becomes (old's u, unassigned v)
-            if o == old:
-                ua[old] += 1
-        self.members[old].discard(v)
-        self.version[old] += 1
-        owner[v] = -1
-        self.owner_np[v] = -1
-        self.unassigned += 1
-        for r in touched:
-            self._boundary.pop(r, None)
 
     def _phase(self, what: int) -> None:
         """RESET: keep a copy and release all but the starts; RESTORE: back to the copy."""
@@ -144,29 +121,18 @@ class OwnershipView:
         self.forget_sleep()
 
     def _move(self, v: int, old: int, new: int) -> None:
-        """Vertex v changes hands; keep the pair counts exact."""
+        """Vertex v changes hands (-1: unassigned); keep the pair counts exact."""
         owner = self.owner
-        ua, borders, asleep = self.unassigned_pairs, self.borders, self._asleep
-        touched = {new}
+        borders, asleep = self.borders, self._asleep
+        touched = set()
         for u in self.t.nbr[v]:
             if u < 0:
                 continue
             o = owner[u]
             if o >= 0:
                 touched.add(o)
-            # drop the pair (v of old, u of o) ...
-            if old >= 0:
-                if o < 0:
-                    ua[old] -= 1
-                elif o != old:
-                    _bump(borders, old, o, -1)
-            elif o >= 0:
-                ua[o] -= 1
-            # ... and add (v of new, u of o)
-            if o < 0:
-                ua[new] += 1
-            elif o != new:
-                _bump(borders, new, o, 1)
+            self._pair(v, old, u, o, -1)   # drop the pair (v of old, u of o) ...
+            self._pair(v, new, u, o, 1)    # ... and add (v of new, u of o)
         if old >= 0:
             self.members[old].discard(v)
             self.version[old] += 1
@@ -176,28 +142,45 @@ class OwnershipView:
             x, y = self.t.g.pos[v]
             self.assigned_z[self.n_assigned] = complex(x, y)
             self.n_assigned += 1
-        self.members[new].add(v)
-        self.version[new] += 1
+        if new >= 0:
+            self.members[new].add(v)
+            self.version[new] += 1
+            touched.add(new)
+        else:
+            self.unassigned += 1   # (release: the caller redoes Eq. 10's positions)
         owner[v] = new
         self.owner_np[v] = new
         # Whose sleep could this change?  The two owners, the owners of v's
         # neighbours, and every robot bordering the two owners (their costs
         # and tree shapes changed).
-        for r in list(touched):
+        for r in touched:
             self._boundary.pop(r, None)  # which of its vertices touch whom changed
             asleep[r] = None
             for b in borders[r]:
                 asleep[b] = None
 
+    def _pair(self, a: int, owner_a: int, b: int, owner_b: int, by: int) -> None:
+        """Count (by=1) or uncount (by=-1) the neighbours a and b, owned by
+        owner_a and owner_b (-1: unassigned), in the pair counts."""
+        if owner_a == owner_b:
+            return
+        if owner_a >= 0:
+            _count(self.frontier[owner_a], b, by)
+            if owner_b >= 0:
+                _bump(self.borders, owner_a, owner_b, by)
+            else:
+                self.unassigned_pairs[owner_a] += by
+        if owner_b >= 0:
+            _count(self.frontier[owner_b], a, by)
+            if owner_a < 0:
+                self.unassigned_pairs[owner_b] += by
+
     def removable(self, y: int) -> bool:
         """Rule 2's filter: y is not a cut vertex of its owner's vertex set.
         Mostly the ring round y tells at once; else the owner's cut vertices
         are found (once per change of its set)."""
-        from .auctioneer import _joined_round
-
         p = self.owner[y]
-        nbr = self.t.nbr
-        if _joined_round(self.owner, nbr, nbr[y], p):
+        if joined_round(self.owner, self.t.ring[y], p):
             return True
         return y not in self.cut_info(p)[0]
 
@@ -259,33 +242,30 @@ class OwnershipView:
             return False
         if k >= max_iter and not self.growing():
             return True
-        owner, cost, t = self.owner, self.cost, self.t
+        owner, cost, t, roots = self.owner, self.cost, self.t, self.roots
         mine = cost[j]
-        seen = set()
-        for x in self.members[j]:
-            for y in t.nbr[x]:
-                if y < 0 or y in seen:
-                    continue
-                p = owner[y]
-                if p == j:
-                    continue
-                seen.add(y)
-                if not alive[p] or y == self.roots[p]:
-                    continue
-                cy = t.cost[y]
-                lb = min(cy[1 << d] for d, u in enumerate(t.nbr[y]) if u >= 0 and owner[u] == j)
-                if cost[p] > mine + lb and self.removable(y):
-                    return False
+        for y in self.frontier[j]:   # all assigned here (no unassigned pairs)
+            p = owner[y]
+            if p < 0 or cost[p] <= mine or not alive[p] or y == roots[p]:
+                continue
+            cy = t.cost[y]
+            lb = min(cy[1 << d] for d, u in enumerate(t.nbr[y]) if u >= 0 and owner[u] == j)
+            if cost[p] > mine + lb and self.removable(y):
+                return False
         return True
 
 
+def _count(counts: dict[int, int], key: int, by: int) -> None:
+    c = counts.get(key, 0) + by
+    if c:
+        counts[key] = c
+    else:
+        del counts[key]
+
+
 def _bump(borders: list[dict[int, int]], a: int, b: int, by: int) -> None:
-    for x, y in ((a, b), (b, a)):
-        c = borders[x].get(y, 0) + by
-        if c:
-            borders[x][y] = c
-        else:
-            del borders[x][y]
+    _count(borders[a], b, by)
+    _count(borders[b], a, by)
 
 
 def cut_vertices(members: set[int], nbr, owner: list[int], p: int, root: int | None = None

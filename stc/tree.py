@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 from .cost import cost_table
 from .graph import OPP, StcGraph
+from .ring import ring_of
 
 
 class GraphTables:
@@ -25,6 +26,8 @@ class GraphTables:
         self.changed: list[bool] = [bool(k >= 2) for k in g.kind.tolist()]
         # the cheapest a vertex can cost (as a leaf): what removing it saves at least
         self.leaf_min: list[int] = [min(row[1 << d] for d in range(4)) for row in self.cost]
+        # the eight vertices round each vertex (stc.ring)
+        self.ring: list[tuple[int, ...]] = [ring_of(self.nbr, ny) for ny in self.nbr]
 
 
 @dataclass(frozen=True)

@@ -131,7 +131,7 @@ def test_bids_follow_algorithm_3():
 
 def test_removable_agrees_with_a_full_connectivity_search():
     """The quick ring test may only ever answer what a full search would."""
-    from agents.auctioneer import _joined_round
+    from stc.ring import joined_round
     from helpers import components
     from stc.graph import build_graph
     from stc.tree import GraphTables
@@ -157,7 +157,7 @@ def test_removable_agrees_with_a_full_connectivity_search():
                         stack.append(u)
             truth = all(u in seen for u in nb)
             assert removable(owner, t, y, p) == truth
-            if len(nb) > 1 and _joined_round(owner, t.nbr, t.nbr[y], p):
+            if len(nb) > 1 and joined_round(owner, t.ring[y], p):
                 quick += 1
                 assert truth
     assert quick > 100
