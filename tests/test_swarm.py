@@ -140,6 +140,24 @@ def fork_order(pids: list[int]) -> list[int]:
     return s
 
 
+async def forked_agents(task: asyncio.Future, n: int, timeout: float = 30) -> list[int]:
+    """The live agents forked by this process's launcher, in fork order, once
+    there are n of them; fails if they are not all up within timeout seconds
+    or the run (task) ends first."""
+    agents: list[int] = []
+    deadline = time.monotonic() + timeout
+    while len(agents) < n:
+        assert time.monotonic() < deadline and not task.done(), "no agents appeared"
+        await asyncio.sleep(0.02)
+        table = proc_table()
+        launchers = [p["pid"] for p in table
+                     if p["ppid"] == os.getpid() and "agents.launcher" in p["cmd"]]
+        if launchers:
+            agents = fork_order([p["pid"] for p in table
+                                 if p["ppid"] == launchers[0] and p["state"] != "Z"])
+    return agents
+
+
 def launcher_agents(sid: int) -> tuple[int | None, list[int]]:
     """The launcher of a CLI session, and its live children (the agents)."""
     table = proc_table()
@@ -676,16 +694,7 @@ async def test_agent_paused_past_its_lease_is_dropped_and_ignored():
         lease_ms=1000, ready_timeout=15)))
     agents: list[int] = []
     try:
-        deadline = time.monotonic() + 30
-        while len(agents) < len(starts):
-            assert time.monotonic() < deadline and not task.done(), "no agents appeared"
-            await asyncio.sleep(0.02)
-            table = proc_table()
-            launchers = [p["pid"] for p in table
-                         if p["ppid"] == os.getpid() and "agents.launcher" in p["cmd"]]
-            if launchers:
-                agents = fork_order([p["pid"] for p in table
-                                     if p["ppid"] == launchers[0] and p["state"] != "Z"])
+        agents = await forked_agents(task, len(starts))
         await asyncio.sleep(1.0)
         assert not task.done(), "the run ended before an agent could be stopped"
         os.kill(agents[victim_robot], signal.SIGSTOP)
@@ -879,16 +888,7 @@ async def test_half_the_agents_killed_at_random_moments():
         ready_timeout=15)))
     agents: list[int] = []
     try:
-        deadline = time.monotonic() + 30
-        while len(agents) < len(starts):
-            assert time.monotonic() < deadline and not task.done(), "no agents appeared"
-            await asyncio.sleep(0.02)
-            table = proc_table()
-            launchers = [p["pid"] for p in table
-                         if p["ppid"] == os.getpid() and "agents.launcher" in p["cmd"]]
-            if launchers:
-                agents = fork_order([p["pid"] for p in table
-                                     if p["ppid"] == launchers[0] and p["state"] != "Z"])
+        agents = await forked_agents(task, len(starts))
         for r in victims:
             await asyncio.sleep(rng.uniform(0.0, 0.4))
             os.kill(agents[r], signal.SIGKILL)
