@@ -48,6 +48,13 @@ async def zrun(gm, starts, cfg: RunConfig | None = None, opts: SwarmOptions | No
         plan_over_zenoh(gm, starts, cfg or RunConfig(), opts or SwarmOptions()), RUN_TIMEOUT)
 
 
+async def cancel(task: asyncio.Future) -> None:
+    """Cancel a run that is still going, and wait until it has stopped."""
+    if not task.done():
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+
+
 def assert_same_plan(zplan: dict, iplan: dict) -> None:
     """The Zenoh plan equals the in-process one: trees, paths, costs, metrics
     (but for the message count and the run time) and config (but the transport)."""
@@ -451,9 +458,7 @@ async def run_with_publisher(gm, starts, cfg, run_id: str, target_run: str,
         await asyncio.wait_for(pub.run(task), RUN_TIMEOUT)
         res = await task
     finally:
-        if not task.done():
-            task.cancel()
-            await asyncio.gather(task, return_exceptions=True)
+        await cancel(task)
     return res, pub
 
 
@@ -704,9 +709,7 @@ async def test_agent_paused_past_its_lease_is_dropped_and_ignored():
         res = await asyncio.wait_for(task, 90)
         elapsed = time.monotonic() - t_stop
     finally:
-        if not task.done():
-            task.cancel()
-            await asyncio.gather(task, return_exceptions=True)
+        await cancel(task)
         for pid in agents:
             try:
                 os.kill(pid, signal.SIGCONT)
@@ -792,9 +795,7 @@ async def test_agents_started_by_hand(tmp_path):
         res = await task
         codes = await reap(procs, 15.0)
     finally:
-        if not task.done():
-            task.cancel()
-            await asyncio.gather(task, return_exceptions=True)
+        await cancel(task)
         await reap(procs, 0.0)
     errs = {i: (tmp_path / f"agent{i}.err").read_text() for i in range(n)}
     assert codes == {i: 0 for i in range(n)}, (codes, errs)
@@ -824,9 +825,7 @@ async def test_missing_agent_is_left_out_within_bounded_time(tmp_path):
         elapsed = time.monotonic() - t0
         codes = await reap(procs, 10.0)
     finally:
-        if not task.done():
-            task.cancel()
-            await asyncio.gather(task, return_exceptions=True)
+        await cancel(task)
         await reap(procs, 0.0)
     assert res.stats["dead"] == [missing]
     assert res.plan["robots"][missing]["alive"] is False
@@ -894,9 +893,7 @@ async def test_half_the_agents_killed_at_random_moments():
             os.kill(agents[r], signal.SIGKILL)
         res = await asyncio.wait_for(task, 120)
     finally:
-        if not task.done():
-            task.cancel()
-            await asyncio.gather(task, return_exceptions=True)
+        await cancel(task)
     chk = check_plan(res.plan)
     assert chk.ok and chk.metrics["coverage_rate"] == 1.0, chk.problems
     dead = set(res.stats["dead"])
