@@ -1000,6 +1000,18 @@ def _figure(w: float, h: float):
     return fig
 
 
+def _axes(w: float, h: float):
+    """A figure of w x h inches with one set of axes."""
+    fig = _figure(w, h)
+    return fig, fig.add_subplot(1, 1, 1)
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(str(path), format="png")
+    return path
+
+
 def _short(spec: str) -> str:
     return spec.replace("random:", "")
 
@@ -1024,17 +1036,16 @@ def write_plots(out: Path, records: list[dict], fig7: list[dict], fig8: list[dic
 
 
 def _by_map_mode(points: list[dict]):
+    """{(map, mode): {robots: [points]}}, and the maps in order of appearance."""
     acc = defaultdict(lambda: defaultdict(list))
     for r in points:
         acc[(r["map"], r["mode"])][r["robots"]].append(r)
-    return acc
+    return acc, list(dict.fromkeys(r["map"] for r in points))
 
 
 def _plot_fig7(path: Path, fig7: list[dict]) -> Path:
-    fig = _figure(7, 4.5)
-    ax = fig.add_subplot(1, 1, 1)
-    acc = _by_map_mode(fig7)
-    maps = list(dict.fromkeys(r["map"] for r in fig7))
+    fig, ax = _axes(7, 4.5)
+    acc, maps = _by_map_mode(fig7)
     for (m, mode), per in acc.items():
         ns = sorted(per)
         ys = [_mean(x["bias_ratio"] for x in per[n]) for n in ns]
@@ -1048,16 +1059,12 @@ def _plot_fig7(path: Path, fig7: list[dict]) -> Path:
     ax.set_xticks(sorted({r["robots"] for r in fig7}))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(str(path), format="png")
-    return path
+    return _save(fig, path)
 
 
 def _plot_makespan(path: Path, fig7: list[dict]) -> Path:
-    fig = _figure(7, 4.5)
-    ax = fig.add_subplot(1, 1, 1)
-    acc = _by_map_mode(fig7)
-    maps = list(dict.fromkeys(r["map"] for r in fig7))
+    fig, ax = _axes(7, 4.5)
+    acc, maps = _by_map_mode(fig7)
     lb_drawn: set[str] = set()
     for (m, mode), per in acc.items():
         ns = sorted(per)
@@ -1078,9 +1085,7 @@ def _plot_makespan(path: Path, fig7: list[dict]) -> Path:
     handles, labels = ax.get_legend_handles_labels()
     uniq = dict(zip(labels, handles))
     ax.legend(uniq.values(), uniq.keys(), fontsize=8)
-    fig.tight_layout()
-    fig.savefig(str(path), format="png")
-    return path
+    return _save(fig, path)
 
 
 def _plot_fig8(path: Path, fig8: list[dict]) -> Path:
@@ -1116,14 +1121,11 @@ def _plot_fig8(path: Path, fig8: list[dict]) -> Path:
                 ax.set_ylabel(f"({chr(97 + i)}) {_short(m)}\nmakespan (cells)", fontsize=8)
     fig.suptitle("Fig. 8: makespan over random decision orders (box: all orders; "
                  "star: the sequential order)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(str(path), format="png")
-    return path
+    return _save(fig, path)
 
 
 def _plot_runtime(path: Path, recs: list[dict]) -> Path:
-    fig = _figure(7, 4.5)
-    ax = fig.add_subplot(1, 1, 1)
+    fig, ax = _axes(7, 4.5)
     for mode in MODES:
         for sec, mk in (("table3", None), ("real", "^")):
             rs = [r for r in recs if r["mode"] == mode and r["section"] == sec]
@@ -1144,15 +1146,12 @@ def _plot_runtime(path: Path, recs: list[dict]) -> Path:
     ax.set_title("Runtime against map size")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(str(path), format="png")
-    return path
+    return _save(fig, path)
 
 
 def _plot_table3(path: Path, t3: list[dict]) -> Path:
     groups = list(dict.fromkeys(s["group"] for s in t3))
-    fig = _figure(max(6.0, 0.6 * len(groups) + 2), 4.5)
-    ax = fig.add_subplot(1, 1, 1)
+    fig, ax = _axes(max(6.0, 0.6 * len(groups) + 2), 4.5)
     x = np.arange(len(groups))
     modes = [m for m in MODES if any(s["mode"] == m for s in t3)]
     width = 0.8 / (len(modes) + 1)
@@ -1181,9 +1180,7 @@ def _plot_table3(path: Path, t3: list[dict]) -> Path:
     ax.set_title("Table 3: makespan / LB per class")
     ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(str(path), format="png")
-    return path
+    return _save(fig, path)
 
 
 # -- the command -----------------------------------------------------------------
