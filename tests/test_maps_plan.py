@@ -4,7 +4,6 @@ areas are reported as pockets, not required and not an error."""
 from __future__ import annotations
 
 import math
-from collections import deque
 
 import numpy as np
 import pytest
@@ -32,21 +31,23 @@ needs_benchmarks = pytest.mark.skipif(not BENCHMARKS.is_dir(),
 
 
 def flood(free: np.ndarray, starts) -> np.ndarray:
-    """Free cells 4-connected to a start, computed here (not by stc.metrics)."""
-    rows, cols = free.shape
-    seen = np.zeros_like(free, dtype=bool)
-    q = deque()
+    """Free cells 4-connected to a start, computed here by another method than
+    stc.metrics' queue walk: the mask of the free starts, grown by one cell up,
+    down, left and right and cut back to the free cells, until it stops growing."""
+    seed = np.zeros(free.shape, dtype=bool)
     for s in starts:
-        if free[s] and not seen[s]:
-            seen[s] = True
-            q.append(s)
-    while q:
-        r, c = q.popleft()
-        for y in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
-            if 0 <= y[0] < rows and 0 <= y[1] < cols and free[y] and not seen[y]:
-                seen[y] = True
-                q.append(y)
-    return seen
+        seed[s] = True
+    reach = seed & free
+    while True:
+        grown = reach.copy()
+        grown[1:, :] |= reach[:-1, :]
+        grown[:-1, :] |= reach[1:, :]
+        grown[:, 1:] |= reach[:, :-1]
+        grown[:, :-1] |= reach[:, 1:]
+        grown &= free
+        if np.array_equal(grown, reach):
+            return reach
+        reach = grown
 
 
 def assert_complete_and_valid(gm: GridMap, starts, res) -> np.ndarray:
