@@ -1,6 +1,8 @@
 """Small builders shared by the tests."""
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from stc.graph import build_graph
@@ -76,3 +78,14 @@ def build_state(text: str, trees: dict[int, list[tuple[int, int]]]):
         view.cost[r] = tr.cost
         out[r] = tr
     return g, t, out, view, vid
+
+
+def pid_alive(pid: int) -> bool:
+    """Whether a process with this pid exists (a zombie counts), ours or not."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

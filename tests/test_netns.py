@@ -54,6 +54,7 @@ from coordinator.plan import RunConfig
 from coordinator.planner import plan_in_process
 from stc.checker import check_plan
 from stc.maps import load_map, random_starts
+from helpers import pid_alive
 
 ROOT = Path(__file__).resolve().parent.parent
 COMPOSE = ROOT / "docker" / "compose.yaml"
@@ -73,16 +74,6 @@ def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess:
     if check and res.returncode != 0:
         raise RuntimeError(f"ip {' '.join(args)}: {res.stderr.strip() or res.returncode}")
     return res
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def _kill_namespace_processes(ns: str) -> None:
@@ -108,7 +99,7 @@ def _sweep_stale() -> None:
     names |= {d.name for d in etc.iterdir()} if etc.is_dir() else set()
     for name in names:
         m = re.match(r"^astc-(\d+)-", name)
-        if m and int(m.group(1)) != os.getpid() and not _pid_alive(int(m.group(1))):
+        if m and int(m.group(1)) != os.getpid() and not pid_alive(int(m.group(1))):
             _delete_namespace(name)
 
 

@@ -29,6 +29,7 @@ from protocol.messages import COORD, PROTOCOL_VERSION, Begin, Done, Exit, Hello
 from protocol.zenoh_bus import zenoh_config
 from stc.checker import check_plan
 from stc.maps import load_map, random_starts
+from helpers import pid_alive
 
 ROOT = Path(__file__).resolve().parent.parent
 PY = sys.executable
@@ -75,16 +76,6 @@ def assert_same_plan(zplan: dict, iplan: dict) -> None:
     assert {k: v for k, v in zplan["config"].items() if k != "transport"} == \
         {k: v for k, v in iplan["config"].items() if k != "transport"}
     assert zplan["config"]["transport"] == "zenoh"
-
-
-def pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def wait_pids_gone(pids, timeout: float) -> list[int]:
