@@ -77,25 +77,26 @@ def _reap(children: dict[int, int]) -> None:
             _say({"robot": robot, "exit": os.waitstatus_to_exitcode(status)})
 
 
+def _reap_until(children: dict[int, int], deadline: float) -> None:
+    """Reap children as they exit until none is left or the deadline passes."""
+    while children and time.monotonic() < deadline:
+        _reap(children)
+        time.sleep(0.02)
+
+
+def _signal_all(children: dict[int, int], sig: int) -> None:
+    for pid in list(children):
+        try:
+            os.kill(pid, sig)
+        except ProcessLookupError:
+            pass
+
+
 def _stop(children: dict[int, int], grace: float) -> None:
-    deadline = time.monotonic() + grace
-    while children and time.monotonic() < deadline:
-        _reap(children)
-        time.sleep(0.02)
-    for pid in list(children):
-        try:
-            os.kill(pid, signal.SIGTERM)
-        except ProcessLookupError:
-            pass
-    deadline = time.monotonic() + 1.0
-    while children and time.monotonic() < deadline:
-        _reap(children)
-        time.sleep(0.02)
-    for pid in list(children):
-        try:
-            os.kill(pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
+    _reap_until(children, time.monotonic() + grace)
+    _signal_all(children, signal.SIGTERM)
+    _reap_until(children, time.monotonic() + 1.0)
+    _signal_all(children, signal.SIGKILL)
     while children:
         try:
             pid, status = os.waitpid(-1, 0)
