@@ -36,6 +36,21 @@ def components(g) -> list[set[int]]:
     return out
 
 
+def reach_cells(free: np.ndarray, starts) -> set[tuple[int, int]]:
+    """Free cells 4-connected to any of the free starts (computed here, not by
+    stc.metrics)."""
+    rows, cols = free.shape
+    seen = {tuple(s) for s in starts if free[tuple(s)]}
+    stack = list(seen)
+    while stack:
+        a, b = stack.pop()
+        for y in ((a - 1, b), (a, b + 1), (a + 1, b), (a, b - 1)):
+            if 0 <= y[0] < rows and 0 <= y[1] < cols and free[y] and y not in seen:
+                seen.add(y)
+                stack.append(y)
+    return seen
+
+
 def cell_components(free: np.ndarray) -> list[set[tuple[int, int]]]:
     rows, cols = free.shape
     seen, out = set(), []
@@ -43,13 +58,7 @@ def cell_components(free: np.ndarray) -> list[set[tuple[int, int]]]:
         for c in range(cols):
             if not free[r, c] or (r, c) in seen:
                 continue
-            comp, stack = {(r, c)}, [(r, c)]
-            while stack:
-                a, b = stack.pop()
-                for y in ((a - 1, b), (a, b + 1), (a + 1, b), (a, b - 1)):
-                    if 0 <= y[0] < rows and 0 <= y[1] < cols and free[y] and y not in comp:
-                        comp.add(y)
-                        stack.append(y)
+            comp = reach_cells(free, [(r, c)])
             seen |= comp
             out.append(comp)
     return out

@@ -7,7 +7,6 @@ starts) or small hand-made plans whose every step is known.
 from __future__ import annotations
 
 import copy
-from collections import deque
 
 import numpy as np
 import pytest
@@ -18,6 +17,7 @@ from stc.checker import check_plan
 from stc.graph import build_graph
 from stc.grid import GridMap
 from stc.maps import load_map
+from helpers import reach_cells
 
 TOL = 1e-6
 METRIC_KEYS = ("makespan", "lower_bound", "coverage_rate", "repeated_coverage", "bias_ratio")
@@ -29,25 +29,11 @@ def free_of(plan: dict) -> np.ndarray:
     return np.array([[ch == "." for ch in row] for row in plan["map"]["grid"]], dtype=bool)
 
 
-def flood(free: np.ndarray, starts) -> set[tuple[int, int]]:
-    """Free cells 4-connected to any start (computed here, not by stc.metrics)."""
-    rows, cols = free.shape
-    seen = {tuple(s) for s in starts if free[tuple(s)]}
-    q = deque(seen)
-    while q:
-        r, c = q.popleft()
-        for y in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
-            if 0 <= y[0] < rows and 0 <= y[1] < cols and free[y] and y not in seen:
-                seen.add(y)
-                q.append(y)
-    return seen
-
-
 def own_metrics(plan: dict) -> dict[str, float]:
     """The section 4 metrics from the paths, written out independently."""
     alive = [r for r in plan["robots"] if r["alive"]]
     paths = [[tuple(x) for x in r["path"]] for r in alive]
-    reach = flood(free_of(plan), [r["start"] for r in alive])
+    reach = reach_cells(free_of(plan), [r["start"] for r in alive])
     lengths = [len(p) for p in paths]
     makespan = max(lengths)
     covered = {x for p in paths for x in p}

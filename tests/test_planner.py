@@ -22,6 +22,7 @@ from stc.errors import InputError
 from stc.graph import build_graph
 from stc.grid import GridMap
 from stc.roots import assign_roots
+from helpers import reach_cells
 
 POLICIES = ("round-robin", "min-cost")
 METRIC_KEYS = ("makespan", "lower_bound", "coverage_rate", "repeated_coverage", "bias_ratio")
@@ -100,19 +101,6 @@ def plan_or_skip(free: np.ndarray, starts: list[Cell], policy: str):
 
 # -- independent derivations --------------------------------------------------------
 
-def flood_cells(free: np.ndarray, starts) -> set[Cell]:
-    rows, cols = free.shape
-    seen = {tuple(s) for s in starts}
-    q = deque(seen)
-    while q:
-        r, c = q.popleft()
-        for y in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
-            if 0 <= y[0] < rows and 0 <= y[1] < cols and free[y] and y not in seen:
-                seen.add(y)
-                q.append(y)
-    return seen
-
-
 def flood_vertices(g, sources) -> set[int]:
     seen = set(sources)
     q = deque(seen)
@@ -164,7 +152,7 @@ def assert_plan_properties(free: np.ndarray, starts: list[Cell], res) -> dict:
         assert abs(chk.metrics[key] - plan["metrics"][key]) <= 1e-6, key
 
     # coverage, worked out here: every reachable cell, no obstacle, no jump
-    reach = flood_cells(free, starts)
+    reach = reach_cells(free, starts)
     covered = set()
     for rob in robots:
         path = [tuple(x) for x in rob["path"]]
@@ -396,7 +384,7 @@ def test_lemma2_with_grid_border_cells_is_unattainable():
     total = len(res.plan["robots"][0]["path"])
     assert total >= 2 * (x - 1)
     assert total > x + border_cells(rows, cols)          # the literal reading fails
-    reach = flood_cells(free, [(18, 1)])
+    reach = reach_cells(free, [(18, 1)])
     assert total <= x + free_boundary_cells(free, reach)  # the free-area reading holds
 
 
