@@ -18,19 +18,26 @@ def graph(text: str):
     return build_graph(grid(text))
 
 
+def reach_vertices(g, sources) -> set[int]:
+    """The vertices of g connected to any of sources (sources included)."""
+    seen = set(sources)
+    stack = list(seen)
+    while stack:
+        x = stack.pop()
+        for u in g.nbr[x]:
+            u = int(u)
+            if u >= 0 and u not in seen:
+                seen.add(u)
+                stack.append(u)
+    return seen
+
+
 def components(g) -> list[set[int]]:
     seen, out = set(), []
     for s in range(g.size):
         if s in seen:
             continue
-        comp, stack = {s}, [s]
-        while stack:
-            x = stack.pop()
-            for u in g.nbr[x]:
-                u = int(u)
-                if u >= 0 and u not in comp:
-                    comp.add(u)
-                    stack.append(u)
+        comp = reach_vertices(g, [s])
         seen |= comp
         out.append(comp)
     return out

@@ -8,8 +8,6 @@ not only through ``stc.checker``.
 """
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, note, settings
@@ -22,7 +20,7 @@ from stc.errors import InputError
 from stc.graph import build_graph
 from stc.grid import GridMap
 from stc.roots import assign_roots
-from helpers import reach_cells
+from helpers import reach_cells, reach_vertices
 
 POLICIES = ("round-robin", "min-cost")
 METRIC_KEYS = ("makespan", "lower_bound", "coverage_rate", "repeated_coverage", "bias_ratio")
@@ -101,19 +99,6 @@ def plan_or_skip(free: np.ndarray, starts: list[Cell], policy: str):
 
 # -- independent derivations --------------------------------------------------------
 
-def flood_vertices(g, sources) -> set[int]:
-    seen = set(sources)
-    q = deque(seen)
-    while q:
-        v = q.popleft()
-        for u in g.nbr[v]:
-            u = int(u)
-            if u >= 0 and u not in seen:
-                seen.add(u)
-                q.append(u)
-    return seen
-
-
 def border_cells(rows: int, cols: int) -> int:
     """Cells (free or not) in the grid's first/last row or column."""
     return rows * cols - max(0, rows - 2) * max(0, cols - 2)
@@ -191,7 +176,7 @@ def assert_plan_properties(free: np.ndarray, starts: list[Cell], res) -> dict:
     union = set().union(*trees)
     assert sum(len(t) for t in trees) == len(union), "trees overlap"
     start_vertices = [int(g.vertex_of_cell[s]) for s in starts]
-    assert union == flood_vertices(g, start_vertices)
+    assert union == reach_vertices(g, start_vertices)
 
     # each start vertex is in a tree; a robot whose start vertex is not in its own
     # tree shares that vertex with the robot whose tree holds it, and walks a lead-in
