@@ -123,16 +123,31 @@ def _excursion(plan: dict, rid: int, target_ok) -> tuple[int, list[int]]:
     raise AssertionError("no suitable neighbour on the path")
 
 
-def test_step_onto_obstacle_is_caught(plan):
+def _onto_obstacle(plan: dict):
     free = free_of(plan)
 
     def blocked(y, rows, cols):
         return 0 <= y[0] < rows and 0 <= y[1] < cols and not free[y[0], y[1]]
 
-    t, cell = _excursion(plan, 0, blocked)
+    return blocked
+
+
+def _off_the_map(plan: dict):
+    def off(y, rows, cols):
+        return not (0 <= y[0] < rows and 0 <= y[1] < cols)
+
+    return off
+
+
+@pytest.mark.parametrize("rid, target, word", [
+    pytest.param(0, _onto_obstacle, "obstacle", id="obstacle"),
+    pytest.param(1, _off_the_map, "off the map", id="off-the-map"),
+])
+def test_step_onto_obstacle_or_off_the_map_is_caught(plan, rid, target, word):
+    t, cell = _excursion(plan, rid, target(plan))
     res = check_plan(plan)
     assert not res.ok
-    assert has(res.problems, "robot 0", f"step {t}", f"{cell}", "obstacle"), res.problems
+    assert has(res.problems, f"robot {rid}", f"step {t}", f"{cell}", word), res.problems
     # the detour is made of 4-neighbour moves: it must not be reported as a jump
     assert not has(res.problems, "jump"), res.problems
 
@@ -145,17 +160,6 @@ def test_obstacle_in_the_grid_under_a_path_is_caught(plan):
     plan["map"]["grid"][r] = row[:c] + "#" + row[c + 1:]
     res = check_plan(plan)
     assert has(res.problems, "robot 1", f"step {t}", f"{[r, c]}", "obstacle"), res.problems
-
-
-def test_step_off_the_map_is_caught(plan):
-    def off(y, rows, cols):
-        return not (0 <= y[0] < rows and 0 <= y[1] < cols)
-
-    t, cell = _excursion(plan, 1, off)
-    res = check_plan(plan)
-    assert not res.ok
-    assert has(res.problems, "robot 1", f"step {t}", f"{cell}", "off the map"), res.problems
-    assert not has(res.problems, "jump"), res.problems
 
 
 def test_missed_cells_are_caught(plan):
