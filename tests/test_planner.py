@@ -219,24 +219,28 @@ def assert_plan_properties(free: np.ndarray, starts: list[Cell], res) -> dict:
     return {"g": g, "trees": trees, "leads": leads, "reach": reach, "total": total}
 
 
+def plan_drawn_starts(data, free: np.ndarray, policy: str):
+    """Starts in distinct mega cells drawn on free, planned with policy, and
+    every property of assert_plan_properties checked; returns (res, facts)."""
+    starts = data.draw(starts_for(free, distinct_megas=True))
+    res = plan_or_skip(free, starts, policy)
+    return res, assert_plan_properties(free, starts, res)
+
+
 # -- properties ------------------------------------------------------------------------
 
 @settings(max_examples=200, **SETTINGS)
 @given(data=st.data(), policy=st.sampled_from(POLICIES))
 def test_unit_cell_maps(data, policy):
     free = data.draw(unit_maps())
-    starts = data.draw(starts_for(free, distinct_megas=True))
-    res = plan_or_skip(free, starts, policy)
-    assert_plan_properties(free, starts, res)
+    plan_drawn_starts(data, free, policy)
 
 
 @settings(max_examples=150, **SETTINGS)
 @given(data=st.data(), policy=st.sampled_from(POLICIES))
 def test_mega_cell_maps(data, policy):
     free = data.draw(mega_maps())
-    starts = data.draw(starts_for(free, distinct_megas=True))
-    res = plan_or_skip(free, starts, policy)
-    facts = assert_plan_properties(free, starts, res)
+    _, facts = plan_drawn_starts(data, free, policy)
     # Lemma 2 read literally (y = cells on the grid's border) holds here: repeats
     # only come from the partial mega cells an odd size leaves along the border
     # and from lead-ins.
@@ -250,9 +254,7 @@ def test_whole_mega_cells_give_no_repeats(data, policy):
     free = data.draw(mega_maps(even=True))
     q = free.reshape(free.shape[0] // 2, 2, free.shape[1] // 2, 2).sum(axis=(1, 3))
     assert set(np.unique(q)) <= {0, 4}
-    starts = data.draw(starts_for(free, distinct_megas=True))
-    res = plan_or_skip(free, starts, policy)
-    facts = assert_plan_properties(free, starts, res)
+    res, facts = plan_drawn_starts(data, free, policy)
     for rob, verts, lead in zip(res.plan["robots"], facts["trees"], facts["leads"]):
         path = [tuple(x) for x in rob["path"]]
         assert lead == 0
