@@ -8,8 +8,6 @@ not only through ``stc.checker``.
 """
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, note, settings
@@ -22,6 +20,7 @@ from stc.errors import InputError
 from stc.graph import build_graph
 from stc.grid import GridMap
 from stc.roots import assign_roots
+from helpers import reach_cells, reach_vertices
 
 POLICIES = ("round-robin", "min-cost")
 METRIC_KEYS = ("makespan", "lower_bound", "coverage_rate", "repeated_coverage", "bias_ratio")
@@ -100,32 +99,6 @@ def plan_or_skip(free: np.ndarray, starts: list[Cell], policy: str):
 
 # -- independent derivations --------------------------------------------------------
 
-def flood_cells(free: np.ndarray, starts) -> set[Cell]:
-    rows, cols = free.shape
-    seen = {tuple(s) for s in starts}
-    q = deque(seen)
-    while q:
-        r, c = q.popleft()
-        for y in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
-            if 0 <= y[0] < rows and 0 <= y[1] < cols and free[y] and y not in seen:
-                seen.add(y)
-                q.append(y)
-    return seen
-
-
-def flood_vertices(g, sources) -> set[int]:
-    seen = set(sources)
-    q = deque(seen)
-    while q:
-        v = q.popleft()
-        for u in g.nbr[v]:
-            u = int(u)
-            if u >= 0 and u not in seen:
-                seen.add(u)
-                q.append(u)
-    return seen
-
-
 def border_cells(rows: int, cols: int) -> int:
     """Cells (free or not) in the grid's first/last row or column."""
     return rows * cols - max(0, rows - 2) * max(0, cols - 2)
@@ -164,7 +137,7 @@ def assert_plan_properties(free: np.ndarray, starts: list[Cell], res) -> dict:
         assert abs(chk.metrics[key] - plan["metrics"][key]) <= 1e-6, key
 
     # coverage, worked out here: every reachable cell, no obstacle, no jump
-    reach = flood_cells(free, starts)
+    reach = reach_cells(free, starts)
     covered = set()
     for rob in robots:
         path = [tuple(x) for x in rob["path"]]
@@ -203,7 +176,7 @@ def assert_plan_properties(free: np.ndarray, starts: list[Cell], res) -> dict:
     union = set().union(*trees)
     assert sum(len(t) for t in trees) == len(union), "trees overlap"
     start_vertices = [int(g.vertex_of_cell[s]) for s in starts]
-    assert union == flood_vertices(g, start_vertices)
+    assert union == reach_vertices(g, start_vertices)
 
     # each start vertex is in a tree; a robot whose start vertex is not in its own
     # tree shares that vertex with the robot whose tree holds it, and walks a lead-in
@@ -246,24 +219,28 @@ def assert_plan_properties(free: np.ndarray, starts: list[Cell], res) -> dict:
     return {"g": g, "trees": trees, "leads": leads, "reach": reach, "total": total}
 
 
+def plan_drawn_starts(data, free: np.ndarray, policy: str):
+    """Starts in distinct mega cells drawn on free, planned with policy, and
+    every property of assert_plan_properties checked; returns (res, facts)."""
+    starts = data.draw(starts_for(free, distinct_megas=True))
+    res = plan_or_skip(free, starts, policy)
+    return res, assert_plan_properties(free, starts, res)
+
+
 # -- properties ------------------------------------------------------------------------
 
 @settings(max_examples=200, **SETTINGS)
 @given(data=st.data(), policy=st.sampled_from(POLICIES))
 def test_unit_cell_maps(data, policy):
     free = data.draw(unit_maps())
-    starts = data.draw(starts_for(free, distinct_megas=True))
-    res = plan_or_skip(free, starts, policy)
-    assert_plan_properties(free, starts, res)
+    plan_drawn_starts(data, free, policy)
 
 
 @settings(max_examples=150, **SETTINGS)
 @given(data=st.data(), policy=st.sampled_from(POLICIES))
 def test_mega_cell_maps(data, policy):
     free = data.draw(mega_maps())
-    starts = data.draw(starts_for(free, distinct_megas=True))
-    res = plan_or_skip(free, starts, policy)
-    facts = assert_plan_properties(free, starts, res)
+    _, facts = plan_drawn_starts(data, free, policy)
     # Lemma 2 read literally (y = cells on the grid's border) holds here: repeats
     # only come from the partial mega cells an odd size leaves along the border
     # and from lead-ins.
@@ -277,9 +254,7 @@ def test_whole_mega_cells_give_no_repeats(data, policy):
     free = data.draw(mega_maps(even=True))
     q = free.reshape(free.shape[0] // 2, 2, free.shape[1] // 2, 2).sum(axis=(1, 3))
     assert set(np.unique(q)) <= {0, 4}
-    starts = data.draw(starts_for(free, distinct_megas=True))
-    res = plan_or_skip(free, starts, policy)
-    facts = assert_plan_properties(free, starts, res)
+    res, facts = plan_drawn_starts(data, free, policy)
     for rob, verts, lead in zip(res.plan["robots"], facts["trees"], facts["leads"]):
         path = [tuple(x) for x in rob["path"]]
         assert lead == 0
@@ -396,7 +371,7 @@ def test_lemma2_with_grid_border_cells_is_unattainable():
     total = len(res.plan["robots"][0]["path"])
     assert total >= 2 * (x - 1)
     assert total > x + border_cells(rows, cols)          # the literal reading fails
-    reach = flood_cells(free, [(18, 1)])
+    reach = reach_cells(free, [(18, 1)])
     assert total <= x + free_boundary_cells(free, reach)  # the free-area reading holds
 
 

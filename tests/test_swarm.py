@@ -29,6 +29,7 @@ from protocol.messages import COORD, PROTOCOL_VERSION, Begin, Done, Exit, Hello
 from protocol.zenoh_bus import zenoh_config
 from stc.checker import check_plan
 from stc.maps import load_map, random_starts
+from helpers import pid_alive
 
 ROOT = Path(__file__).resolve().parent.parent
 PY = sys.executable
@@ -46,6 +47,13 @@ def setup(spec: str, n: int | None = None, seed: int = 0):
 async def zrun(gm, starts, cfg: RunConfig | None = None, opts: SwarmOptions | None = None):
     return await asyncio.wait_for(
         plan_over_zenoh(gm, starts, cfg or RunConfig(), opts or SwarmOptions()), RUN_TIMEOUT)
+
+
+async def cancel(task: asyncio.Future) -> None:
+    """Cancel a run that is still going, and wait until it has stopped."""
+    if not task.done():
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
 
 
 def assert_same_plan(zplan: dict, iplan: dict) -> None:
@@ -68,16 +76,6 @@ def assert_same_plan(zplan: dict, iplan: dict) -> None:
     assert {k: v for k, v in zplan["config"].items() if k != "transport"} == \
         {k: v for k, v in iplan["config"].items() if k != "transport"}
     assert zplan["config"]["transport"] == "zenoh"
-
-
-def pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def wait_pids_gone(pids, timeout: float) -> list[int]:
@@ -138,6 +136,24 @@ def fork_order(pids: list[int]) -> list[int]:
     if s and s[-1] - s[0] > pid_max // 2:
         s = sorted(pids, key=lambda p: p + pid_max if p < pid_max // 2 else p)
     return s
+
+
+async def forked_agents(task: asyncio.Future, n: int, timeout: float = 30) -> list[int]:
+    """The live agents forked by this process's launcher, in fork order, once
+    there are n of them; fails if they are not all up within timeout seconds
+    or the run (task) ends first."""
+    agents: list[int] = []
+    deadline = time.monotonic() + timeout
+    while len(agents) < n:
+        assert time.monotonic() < deadline and not task.done(), "no agents appeared"
+        await asyncio.sleep(0.02)
+        table = proc_table()
+        launchers = [p["pid"] for p in table
+                     if p["ppid"] == os.getpid() and "agents.launcher" in p["cmd"]]
+        if launchers:
+            agents = fork_order([p["pid"] for p in table
+                                 if p["ppid"] == launchers[0] and p["state"] != "Z"])
+    return agents
 
 
 def launcher_agents(sid: int) -> tuple[int | None, list[int]]:
@@ -433,9 +449,7 @@ async def run_with_publisher(gm, starts, cfg, run_id: str, target_run: str,
         await asyncio.wait_for(pub.run(task), RUN_TIMEOUT)
         res = await task
     finally:
-        if not task.done():
-            task.cancel()
-            await asyncio.gather(task, return_exceptions=True)
+        await cancel(task)
     return res, pub
 
 
@@ -676,16 +690,7 @@ async def test_agent_paused_past_its_lease_is_dropped_and_ignored():
         lease_ms=1000, ready_timeout=15)))
     agents: list[int] = []
     try:
-        deadline = time.monotonic() + 30
-        while len(agents) < len(starts):
-            assert time.monotonic() < deadline and not task.done(), "no agents appeared"
-            await asyncio.sleep(0.02)
-            table = proc_table()
-            launchers = [p["pid"] for p in table
-                         if p["ppid"] == os.getpid() and "agents.launcher" in p["cmd"]]
-            if launchers:
-                agents = fork_order([p["pid"] for p in table
-                                     if p["ppid"] == launchers[0] and p["state"] != "Z"])
+        agents = await forked_agents(task, len(starts))
         await asyncio.sleep(1.0)
         assert not task.done(), "the run ended before an agent could be stopped"
         os.kill(agents[victim_robot], signal.SIGSTOP)
@@ -695,9 +700,7 @@ async def test_agent_paused_past_its_lease_is_dropped_and_ignored():
         res = await asyncio.wait_for(task, 90)
         elapsed = time.monotonic() - t_stop
     finally:
-        if not task.done():
-            task.cancel()
-            await asyncio.gather(task, return_exceptions=True)
+        await cancel(task)
         for pid in agents:
             try:
                 os.kill(pid, signal.SIGCONT)
@@ -783,9 +786,7 @@ async def test_agents_started_by_hand(tmp_path):
         res = await task
         codes = await reap(procs, 15.0)
     finally:
-        if not task.done():
-            task.cancel()
-            await asyncio.gather(task, return_exceptions=True)
+        await cancel(task)
         await reap(procs, 0.0)
     errs = {i: (tmp_path / f"agent{i}.err").read_text() for i in range(n)}
     assert codes == {i: 0 for i in range(n)}, (codes, errs)
@@ -815,9 +816,7 @@ async def test_missing_agent_is_left_out_within_bounded_time(tmp_path):
         elapsed = time.monotonic() - t0
         codes = await reap(procs, 10.0)
     finally:
-        if not task.done():
-            task.cancel()
-            await asyncio.gather(task, return_exceptions=True)
+        await cancel(task)
         await reap(procs, 0.0)
     assert res.stats["dead"] == [missing]
     assert res.plan["robots"][missing]["alive"] is False
@@ -879,24 +878,13 @@ async def test_half_the_agents_killed_at_random_moments():
         ready_timeout=15)))
     agents: list[int] = []
     try:
-        deadline = time.monotonic() + 30
-        while len(agents) < len(starts):
-            assert time.monotonic() < deadline and not task.done(), "no agents appeared"
-            await asyncio.sleep(0.02)
-            table = proc_table()
-            launchers = [p["pid"] for p in table
-                         if p["ppid"] == os.getpid() and "agents.launcher" in p["cmd"]]
-            if launchers:
-                agents = fork_order([p["pid"] for p in table
-                                     if p["ppid"] == launchers[0] and p["state"] != "Z"])
+        agents = await forked_agents(task, len(starts))
         for r in victims:
             await asyncio.sleep(rng.uniform(0.0, 0.4))
             os.kill(agents[r], signal.SIGKILL)
         res = await asyncio.wait_for(task, 120)
     finally:
-        if not task.done():
-            task.cancel()
-            await asyncio.gather(task, return_exceptions=True)
+        await cancel(task)
     chk = check_plan(res.plan)
     assert chk.ok and chk.metrics["coverage_rate"] == 1.0, chk.problems
     dead = set(res.stats["dead"])
