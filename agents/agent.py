@@ -19,6 +19,7 @@ destination is a robot id, ``ALL`` or ``COORD``.
 """
 from __future__ import annotations
 
+import heapq
 from dataclasses import dataclass, field
 
 from protocol.messages import (ALL, COORD, RELEASE, RESET, RESTORE, Announce, Award, Batch, Begin,
@@ -102,6 +103,7 @@ class Agent:
         self.attempts = 0
         self.saved_tree: SpanningTree | None = None  # my tree before the regrowth
         self.geo: Geodesic | None = None             # regrowth: distances from my start
+        self.grow_heap: list | None = None           # regrowth: my frontier, nearest first
         self.restored = False
         self.measured: dict[int, Measured] | None = None  # the holder's tally
         # membership (fault tolerance): the epoch, and what a pause holds back
@@ -603,7 +605,9 @@ class Agent:
                     out.append((r, Quote(imp.k, self.me, imp.attempt, gains, gives, tail)))
                 return
             if imp.sources:
-                imp.chains = find_chains(self.view, imp.sources.pop(0), self.alive)
+                # the other robots at the top cost, searched from at once
+                imp.chains = find_chains(self.view, imp.sources, self.alive)
+                imp.sources = []
                 imp.next = 0
                 continue
             if imp.moves:
@@ -687,6 +691,7 @@ class Agent:
         """RESET: keep my tree, start again from my start vertex; RESTORE:
         back; RELEASE: robot ``a.vertex`` has left, its vertices are free."""
         if a.winner == RELEASE:
+            self.grow_heap = None   # its vertices are free again: look at my frontier anew
             r = a.vertex
             self.alive[r] = False
             if r in self.members:
@@ -701,6 +706,7 @@ class Agent:
             self.saved_tree = self.tree.copy()
             self.tree = SpanningTree(self.t, self.root_vertices[self.me])
             self.geo = Geodesic(self.t, self.tree.root)
+            self.grow_heap = None
         else:
             self.tree = self.saved_tree.copy()
             self.restored = True
@@ -741,20 +747,26 @@ class Agent:
         (``Geodesic``: round areas, as the cells of a geodesic Voronoi
         partition), then the lowest vertex."""
         t, view, tree = self.t, self.view, self.tree
-        owner, geo = view.owner, self.geo
+        owner, geo, nbr = view.owner, self.geo, t.nbr
+        heap = self.grow_heap
+        if heap is None:
+            # my frontier only grows while I regrow, so one heap of it, with
+            # vertices others took skipped as they come up, keeps the order
+            heap = [(t.changed[y], geo(y), y) for y in tree.frontier if owner[y] < 0]
+            heapq.heapify(heap)
+            self.grow_heap = heap
         while True:
-            best = None
-            for y in tree.frontier:
-                if owner[y] < 0:
-                    key = (t.changed[y], geo(y), y)
-                    if best is None or key < best:
-                        best = key
-            if best is None:
+            while heap and owner[heap[0][2]] >= 0:
+                heapq.heappop(heap)
+            if not heap:
                 break
-            y = best[2]
+            y = heapq.heappop(heap)[2]
             cost, _ = tree.attach_option(y)
             k += 1
             self._learn((Award(k, y, self.me, cost, -1, 0),), out)
+            for u in nbr[y]:
+                if u >= 0 and owner[u] < 0 and tree.frontier.get(u) == 1:
+                    heapq.heappush(heap, (t.changed[u], geo(u), u))  # new to my frontier
             self.stats["grown"] = self.stats.get("grown", 0) + 1
             if k % self.cfg.batch == 0:
                 out.append((ALL, self._batch(k)))

@@ -63,11 +63,11 @@ class PsuCache:
             # as complex numbers, |a - y| is one vectorised hypot
             zpos = view.assigned_z[:view.n_assigned]
             own_z = self.zpos[own]
-            for key in new:
-                y = self.zpos[key]
-                total = np.abs(zpos - y).sum()
-                mine = np.abs(own_z - y).sum()
-                self.vals[key] = float(total - mine)
+            ys = self.zpos[new][:, None]
+            total = np.abs(zpos[None, :] - ys).sum(axis=1)
+            mine = np.abs(own_z[None, :] - ys).sum(axis=1)
+            for key, a, b in zip(new, total.tolist(), mine.tolist()):
+                self.vals[key] = a - b
         return [self.vals[c] for c in cands]
 
 

@@ -24,6 +24,7 @@ at the max), so the phase ends.
 from __future__ import annotations
 
 import heapq
+from collections import deque
 
 from stc.ring import joined_round
 from stc.tree import GraphTables
@@ -99,9 +100,10 @@ def options(view: OwnershipView, r: int, max_piece: int = 64) -> dict[int, list[
     return out
 
 
-def find_chains(view: OwnershipView, r0: int, alive: list[bool], *, max_chains: int = 4,
-                max_piece: int = 64) -> list[list[Transfer]]:
-    """Candidate chains from r0, fewest vertices moved first, from the view.
+def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool], *,
+                max_chains: int = 4, max_piece: int = 64) -> list[list[Transfer]]:
+    """Candidate chains from r0 (or from any of several robots at the top
+    cost, searched at once), fewest vertices moved first, from the view.
 
     Each hand-over is a piece: a boundary vertex of the giver, with whatever
     of the giver's set hangs from it (nothing, unless it is a cut vertex).
@@ -113,30 +115,29 @@ def find_chains(view: OwnershipView, r0: int, alive: list[bool], *, max_chains: 
     can take its piece and stay below.
     """
     t, owner, cost = view.t, view.owner, view.cost
+    sources = [sources] if isinstance(sources, int) else sorted(sources)
+    r0 = sources[0]
+    key = tuple(sources)
     # A search that found nothing finds nothing again until a robot it went
     # through changes.
-    miss = view._no_chain.get(r0)
+    miss = view._no_chain.get(key)
     if miss is not None and all(view.version[r] == v for r, v in miss.items()):
         return []
     top = cost[r0]
-    # First a bulk move, when r0 is far above a neighbour: the biggest piece
-    # after which the neighbour is still no heavier than r0 (one step of
-    # halving the difference) moves a lot at once.
-    bulk = None
-    for s, opts in sorted(options(view, r0).items()):
-        if not alive[s]:
-            continue
-        for o in opts:
-            if o.size > 1 and o.size <= max_piece and cost[s] + o.gain <= top - o.saving:
-                if bulk is None or (o.saving, -s, -o.v) > (bulk[0].saving, -bulk[1], -bulk[0].v):
-                    bulk = (o, s)
-    bulk_chain = [[(bulk[0].piece, r0, bulk[1])]] if bulk is not None else []
-    start = (r0, -1)
+    # First a bulk move, when r0 is far above a neighbour: a layer of r0's
+    # area along the border with its lightest neighbour, about half the
+    # difference (one step of diffusion), moves a lot at once.
+    bulk_chain = []
+    low = min((s for s in options(view, r0) if alive[s]), key=lambda s: (cost[s], s), default=None)
+    if low is not None and (top - cost[low]) * 4 > top:
+        piece = peel(view, r0, low, (top - cost[low]) // 2, max_piece)
+        if len(piece) > 1:
+            bulk_chain = [[(piece, r0, low)]]
     # state (robot, giver) -> (previous state, option, vertices moved)
     came: dict[tuple[int, int], tuple[tuple[int, int] | None, Option | None, int]] = {
-        start: (None, None, 0)}
+        (r, -1): (None, None, 0) for r in sources}
     done: set[tuple[int, int]] = set()
-    heap = [(0, r0, -1)]
+    heap = [(0, r, -1) for r in sources]
     found: list[tuple[int, int]] = []
     while heap and len(found) < max_chains:
         moved, r, via = heapq.heappop(heap)
@@ -166,7 +167,7 @@ def find_chains(view: OwnershipView, r0: int, alive: list[bool], *, max_chains: 
             for o in opts:
                 if o.size > max_piece:
                     break
-                if p_in and (anchors <= set(o.piece) if o.size > 1 else anchors == {o.v}):
+                if p_in and _blocked(o, anchors):
                     continue
                 after = cost[r] + g_in - o.saving
                 if opt_in is not None and not (after < top or after <= cost[r]):
@@ -179,7 +180,7 @@ def find_chains(view: OwnershipView, r0: int, alive: list[bool], *, max_chains: 
                 break  # the smallest valid piece from r towards s
     if not found and not bulk_chain:
         seen = {r for r, _ in done} | {r for r, _ in came}
-        view._no_chain[r0] = {r: view.version[r] for r in seen}
+        view._no_chain[key] = {r: view.version[r] for r in seen}
     chains = bulk_chain
     for state in found:
         chain = []
@@ -190,6 +191,41 @@ def find_chains(view: OwnershipView, r0: int, alive: list[bool], *, max_chains: 
             x = prev
         chains.append(chain[::-1])
     return chains
+
+
+def _blocked(o: Option, anchors: set[int]) -> bool:
+    """Would giving ``o`` cut off the piece held at ``anchors``?"""
+    return len(anchors) <= o.size and (anchors <= set(o.piece) if o.size > 1 else o.v in anchors)
+
+
+def peel(view: OwnershipView, r: int, s: int, budget: int, max_piece: int) -> tuple[int, ...]:
+    """A piece of r's area for its neighbour s: r's vertices in breadth-first
+    layers from the border with s, while their leaf costs stay within
+    ``budget``.  Each one taken must pass the ring test with those before it
+    counted as s's, so r stays connected (and s too: each touches s's side)."""
+    t, owner = view.t, view.owner
+    nbr, ring, leaf = t.nbr, t.ring, t.leaf_min
+    root = view.roots[r]
+    seeds = sorted(y for y in view.frontier[s] if owner[y] == r)
+    queue, queued = deque(seeds), set(seeds)
+    taken: list[int] = []
+    spent = 0
+    try:
+        while queue and len(taken) < max_piece:
+            x = queue.popleft()
+            if x == root or spent + leaf[x] > budget or not joined_round(owner, ring[x], r):
+                continue
+            owner[x] = s  # for the next ring tests only: put back below
+            taken.append(x)
+            spent += leaf[x]
+            for u in nbr[x]:
+                if u >= 0 and owner[u] == r and u not in queued:
+                    queued.add(u)
+                    queue.append(u)
+    finally:
+        for x in taken:
+            owner[x] = r
+    return tuple(taken)
 
 
 def roles(chain: list[Transfer]) -> dict[int, tuple[tuple[int, ...], tuple[int, ...]]]:
