@@ -55,8 +55,8 @@ class Option:
 
 
 def options(view: OwnershipView, r: int, max_piece: int = 64) -> dict[int, list[Option]]:
-    """For each robot s next to r, the pieces (of at most ``max_piece``
-    vertices) r could hand to s, smallest first (cached until an award
+    """For each robot s next to r (in order), the pieces (of at most
+    ``max_piece`` vertices) r could hand to s, smallest first (cached until an award
     touches r or its neighbours).  Sizes and leaf-cost sums come from prefix
     sums over r's depth-first order, so no piece is built to be sorted."""
     hit = view._boundary.get(r)
@@ -75,8 +75,18 @@ def options(view: OwnershipView, r: int, max_piece: int = 64) -> dict[int, list[
         if v == root:
             continue
         row = nbr[v]
-        facing = {owner[u] for u in row if u >= 0} - {-1, r}
-        if not facing:
+        cv = cost[v]
+        # each robot v faces -> v's cheapest leaf cost hanging from it
+        first: dict[int, int] = {}
+        for d in range(4):
+            u = row[d]
+            if u >= 0:
+                o = owner[u]
+                if o >= 0 and o != r:
+                    c = cv[1 << d]
+                    if c < first.get(o, c + 1):
+                        first[o] = c
+        if not first:
             continue
         if joined_round(owner, ring[v], r):
             parts, order, size, rest = (), (), 1, 0   # not a cut vertex: it goes alone
@@ -90,12 +100,11 @@ def options(view: OwnershipView, r: int, max_piece: int = 64) -> dict[int, list[
                 continue
             rest = sum(prefix[hi] - prefix[lo] for lo, hi in parts)
         saving = leaf[v] + rest
-        cv = cost[v]
-        for s in facing:
-            first = min(cv[1 << d] for d, u in enumerate(row) if u >= 0 and owner[u] == s)
-            out.setdefault(s, []).append(Option(v, parts, order, size, first + rest, saving))
+        for s, c in first.items():
+            out.setdefault(s, []).append(Option(v, parts, order, size, c + rest, saving))
     for opts in out.values():
         opts.sort(key=lambda o: (o.size, o.gain - o.saving, o.v))
+    out = {s: out[s] for s in sorted(out)}   # robots in order: searches depend on it
     view._boundary[r] = (0, out)
     return out
 
@@ -117,10 +126,10 @@ def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool]
     t, owner, cost = view.t, view.owner, view.cost
     sources = [sources] if isinstance(sources, int) else sorted(sources)
     r0 = sources[0]
-    key = tuple(sources)
+    cache_key = tuple(sources)
     # A search that found nothing finds nothing again until a robot it went
     # through changes.
-    miss = view._no_chain.get(key)
+    miss = view._no_chain.get(cache_key)
     if miss is not None and all(view.version[r] == v for r, v in miss.items()):
         return []
     top = cost[r0]
@@ -137,10 +146,14 @@ def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool]
     came: dict[tuple[int, int], tuple[tuple[int, int] | None, Option | None, int]] = {
         (r, -1): (None, None, 0) for r in sources}
     done: set[tuple[int, int]] = set()
-    heap = [(0, r, -1) for r in sources]
+    # A*: a hand-over moves one vertex at least, so the robot hops to the
+    # nearest robot light enough to end a chain bound what is still to move.
+    hops = _hops_to_light(view, top, alive)
+    heap = [(hops[r], 0, r, -1) for r in sources if r in hops]
+    heapq.heapify(heap)
     found: list[tuple[int, int]] = []
     while heap and len(found) < max_chains:
-        moved, r, via = heapq.heappop(heap)
+        _, moved, r, via = heapq.heappop(heap)
         state = (r, via)
         if state in done:
             continue
@@ -161,9 +174,12 @@ def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool]
         # where the gained piece holds on to r's set: what r gives next must
         # leave it one of these
         anchors = {u for x in p_in for u in t.nbr[x] if u >= 0 and owner[u] == r}
-        for s, opts in sorted(options(view, r).items()):
+        for s, opts in options(view, r).items():
             if s in on_path or not alive[s] or (s, r) in done:
                 continue
+            h = hops.get(s)
+            if h is None:
+                continue   # no robot light enough beyond s
             for o in opts:
                 if o.size > max_piece:
                     break
@@ -172,15 +188,15 @@ def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool]
                 after = cost[r] + g_in - o.saving
                 if opt_in is not None and not (after < top or after <= cost[r]):
                     continue
-                key = moved + o.size
+                g = moved + o.size
                 old = came.get((s, r))
-                if old is None or key < old[2]:
-                    came[(s, r)] = (state, o, key)
-                    heapq.heappush(heap, (key, s, r))
+                if old is None or g < old[2]:
+                    came[(s, r)] = (state, o, g)
+                    heapq.heappush(heap, (g + h, g, s, r))
                 break  # the smallest valid piece from r towards s
     if not found and not bulk_chain:
         seen = {r for r, _ in done} | {r for r, _ in came}
-        view._no_chain[key] = {r: view.version[r] for r in seen}
+        view._no_chain[cache_key] = {r: view.version[r] for r in seen}
     chains = bulk_chain
     for state in found:
         chain = []
@@ -191,6 +207,23 @@ def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool]
             x = prev
         chains.append(chain[::-1])
     return chains
+
+
+def _hops_to_light(view: OwnershipView, top: int, alive: list[bool]) -> dict[int, int]:
+    """Robot -> fewest robot-to-robot steps (along shared borders) to a live
+    robot that could take one more vertex and stay below ``top``."""
+    cost, borders = view.cost, view.borders
+    least = view.t.min_leaf
+    hops = {r: 0 for r in range(len(cost)) if alive[r] and cost[r] + least < top}
+    queue = deque(hops)
+    while queue:
+        r = queue.popleft()
+        d = hops[r] + 1
+        for s in borders[r]:
+            if s not in hops and alive[s]:
+                hops[s] = d
+                queue.append(s)
+    return hops
 
 
 def _blocked(o: Option, anchors: set[int]) -> bool:

@@ -26,6 +26,7 @@ class GraphTables:
         self.changed: list[bool] = [bool(k >= 2) for k in g.kind.tolist()]
         # the cheapest a vertex can cost (as a leaf): what removing it saves at least
         self.leaf_min: list[int] = [min(row[1 << d] for d in range(4)) for row in self.cost]
+        self.min_leaf = min(self.leaf_min, default=0)
         # the eight vertices round each vertex (stc.ring)
         self.ring: list[tuple[int, ...]] = [ring_of(self.nbr, ny) for ny in self.nbr]
 
