@@ -212,7 +212,11 @@ class Agent:
         if not isinstance(msg, Announce):
             self._flush()
         if isinstance(msg, (Turn, Grow, Improve)):
-            self.acted.add((self.epoch, type(msg).__name__, msg.k, getattr(msg, "passes", 0)))
+            key = (self.epoch, type(msg).__name__, msg.k, getattr(msg, "passes", 0))
+            if key in self.acted:
+                self.stats["duplicates"] += 1   # a copy that was held with the first
+                return
+            self.acted.add(key)
         if isinstance(msg, Turn):
             self._take_turn(msg.k, msg.passes, out)
         elif isinstance(msg, Announce):
@@ -283,7 +287,8 @@ class Agent:
             ready = [m for m in self.held if m.k <= applied]
             self.held = [m for m in self.held if m.k > applied]
             for m in ready:
-                if m.k == applied:
+                # (an earlier one may have moved the log on: then m is stale)
+                if m.k == self.applied:
                     self._act(m, out)
 
     def _flush(self) -> None:

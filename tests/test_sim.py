@@ -169,6 +169,19 @@ def test_simulated_faults_keep_every_invariant(scenario):
     assert not (res.dead & set(res.reports))
 
 
+def test_a_duplicate_held_with_its_original_is_acted_on_once():
+    """Found by the scenario search: with duplication a Grow turn and its copy
+    can both wait for the same earlier awards; once those arrive only the
+    first may act (the copy would grow from a stale log position)."""
+    f = Faults(loss=0.0, dup=0.1, latency=0.0005, jitter=0.002,
+               kills=[(0.027673770023446342, 2), (0.10432117944561539, 1)], lease=1.0)
+    gm, starts, g, res, inv, agents = simulate("random:14x14:0.15:unit:3", 5, 217, f,
+                                               improve=True, policy="min-cost")
+    assert_complete(gm, starts, g, res)
+    inv.full_tree_check()
+    assert sum(a.stats["duplicates"] for a in agents) > 0
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_same_seed_same_result(seed):
     f = Faults(loss=0.05, dup=0.05, jitter=0.002, kills=[(0.05, 1)])
