@@ -104,6 +104,7 @@ class Agent:
         self.saved_tree: SpanningTree | None = None  # my tree before the regrowth
         self.geo: Geodesic | None = None             # regrowth: distances from my start
         self.grow_heap: list | None = None           # regrowth: my frontier, nearest first
+        self.floor: int | None = None                # the lowest the top cost can go
         self.restored = False
         self.measured: dict[int, Measured] | None = None  # the holder's tally
         # membership (fault tolerance): the epoch, and what a pause holds back
@@ -575,9 +576,21 @@ class Agent:
         else:
             out.append((r0, Improve(k, self._tail())))
 
+    def _top_floor(self) -> int:
+        """No plan's top cost is below the average of the vertices' cheapest
+        (leaf) costs: no vertex costs less in any tree (Fig. 3)."""
+        if self.floor is None:
+            leaf = self.t.leaf_min
+            total = sum(leaf[v] for v, o in enumerate(self.view.owner) if o >= 0)
+            self.floor = -(-total // len(self.members))
+        return self.floor
+
     def _improve_turn(self, k: int, out: Out) -> None:
         if self.stats["transfers"] >= self.cfg.max_transfers:
             self._done(k, out)
+            return
+        if self.view.cost[self.me] <= self._top_floor():
+            self._improvement_over(k, out)   # the top cannot come down any further
             return
         # Chains from me first, then from the other robots at my (the top)
         # cost: relieving any of them lowers the count at the top.
@@ -697,6 +710,7 @@ class Agent:
         back; RELEASE: robot ``a.vertex`` has left, its vertices are free."""
         if a.winner == RELEASE:
             self.grow_heap = None   # its vertices are free again: look at my frontier anew
+            self.floor = None
             r = a.vertex
             self.alive[r] = False
             if r in self.members:

@@ -54,14 +54,21 @@ class Option:
         return self._piece
 
 
-def options(view: OwnershipView, r: int, max_piece: int = 64) -> dict[int, list[Option]]:
+def options(view: OwnershipView, r: int, max_piece: int = 64, full: bool = True
+            ) -> dict[int, list[Option]]:
     """For each robot s next to r (in order), the pieces (of at most
     ``max_piece`` vertices) r could hand to s, smallest first (cached until an award
     touches r or its neighbours).  Sizes and leaf-cost sums come from prefix
-    sums over r's depth-first order, so no piece is built to be sorted."""
+    sums over r's depth-first order, so no piece is built to be sorted.
+
+    ``full=False`` gives only the vertices that pass the ring test (single
+    vertices r can surely give up): they need no search of r's set."""
     hit = view._boundary.get(r)
-    if hit is not None:
-        return hit[1]
+    if hit is None:
+        hit = view._boundary[r] = {}
+    got = hit.get(full)
+    if got is not None:
+        return got
     t, owner, nbr, ring = view.t, view.owner, view.t.nbr, view.t.ring
     root = view.roots[r]
     leaf, cost = t.leaf_min, t.cost
@@ -90,6 +97,8 @@ def options(view: OwnershipView, r: int, max_piece: int = 64) -> dict[int, list[
             continue
         if joined_round(owner, ring[v], r):
             parts, order, size, rest = (), (), 1, 0   # not a cut vertex: it goes alone
+        elif not full:
+            continue
         else:
             if cut is None:
                 cut = view.cut_info(r, with_prefix=True)
@@ -105,7 +114,7 @@ def options(view: OwnershipView, r: int, max_piece: int = 64) -> dict[int, list[
     for opts in out.values():
         opts.sort(key=lambda o: (o.size, o.gain - o.saving, o.v))
     out = {s: out[s] for s in sorted(out)}   # robots in order: searches depend on it
-    view._boundary[r] = (0, out)
+    hit[full] = out
     return out
 
 
@@ -137,7 +146,7 @@ def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool]
     # area along the border with its lightest neighbour, about half the
     # difference (one step of diffusion), moves a lot at once.
     bulk_chain = []
-    low = min((s for s in options(view, r0) if alive[s]), key=lambda s: (cost[s], s), default=None)
+    low = min((s for s in view.borders[r0] if alive[s]), key=lambda s: (cost[s], s), default=None)
     if low is not None and (top - cost[low]) * 4 > top:
         piece = peel(view, r0, low, (top - cost[low]) // 2, max_piece)
         if len(piece) > 1:
@@ -174,26 +183,42 @@ def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool]
         # where the gained piece holds on to r's set: what r gives next must
         # leave it one of these
         anchors = {u for x in p_in for u in t.nbr[x] if u >= 0 and owner[u] == r}
-        for s, opts in options(view, r).items():
+        # The smallest valid piece from r towards each neighbour s: first
+        # among the vertices r surely can give up alone, then among all.
+        quick, every = options(view, r, max_piece, full=False), None
+        for s in sorted(view.borders[r]):
             if s in on_path or not alive[s] or (s, r) in done:
                 continue
             h = hops.get(s)
             if h is None:
                 continue   # no robot light enough beyond s
-            for o in opts:
-                if o.size > max_piece:
+            base = cost[r] + g_in
+            pick = None
+            for tier in (0, 1):
+                if tier:
+                    if every is None:
+                        every = options(view, r, max_piece)
+                    opts = every.get(s, ())
+                else:
+                    opts = quick.get(s, ())
+                for o in opts:
+                    if o.size > max_piece:
+                        break
+                    if p_in and _blocked(o, anchors):
+                        continue
+                    after = base - o.saving
+                    if opt_in is not None and not (after < top or after <= cost[r]):
+                        continue
+                    pick = o
                     break
-                if p_in and _blocked(o, anchors):
-                    continue
-                after = cost[r] + g_in - o.saving
-                if opt_in is not None and not (after < top or after <= cost[r]):
-                    continue
-                g = moved + o.size
+                if pick is not None:
+                    break
+            if pick is not None:
+                g = moved + pick.size
                 old = came.get((s, r))
                 if old is None or g < old[2]:
-                    came[(s, r)] = (state, o, g)
+                    came[(s, r)] = (state, pick, g)
                     heapq.heappush(heap, (g + h, g, s, r))
-                break  # the smallest valid piece from r towards s
     if not found and not bulk_chain:
         seen = {r for r, _ in done} | {r for r, _ in came}
         view._no_chain[cache_key] = {r: view.version[r] for r in seen}

@@ -53,7 +53,7 @@ class OwnershipView:
         self._asleep: list[bool | None] = [None] * n
         self.version = [0] * n        # bumped whenever a robot's vertex set changes
         self._cuts: dict[int, tuple[int, set[int]]] = {}
-        self._boundary: dict[int, tuple[int, dict[int, list[int]]]] = {}
+        self._boundary: dict[int, dict] = {}   # improver.options, by robot
         self._no_chain: dict[int, dict[int, int]] = {}   # improver: searches that failed
         for robot, v in enumerate(roots):
             if robot in self.gone:
