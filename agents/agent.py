@@ -20,6 +20,7 @@ destination is a robot id, ``ALL`` or ``COORD``.
 from __future__ import annotations
 
 import heapq
+from bisect import bisect_right
 from dataclasses import dataclass, field
 
 from protocol.messages import (ALL, COORD, RELEASE, RESET, RESTORE, Announce, Award, Batch, Begin,
@@ -249,6 +250,17 @@ class Agent:
             if (i0 > 0 and awards[-1].k - awards[0].k == len(awards) - 1
                     and (i0 >= len(awards) or awards[i0 - 1].k == applied)):
                 awards = awards[i0:]
+            # Sharing a view that has them all already (in one process):
+            # when none concerns my tree, only my log position moves.
+            if (awards and not early and awards[0].k == applied + 1
+                    and awards[-1].k <= len(log)
+                    and awards[-1].k - awards[0].k == len(awards) - 1):
+                last = awards[-1].k
+                mine, special = view.touching[me], view.specials
+                i, j = bisect_right(mine, applied), bisect_right(special, applied)
+                if (i == len(mine) or mine[i] > last) and (j == len(special) or special[j] > last):
+                    self.applied = applied = last
+                    awards = ()
         # The common case: awards in order, right after what I have.
         for i, a in enumerate(awards):
             k = a.k
@@ -740,10 +752,11 @@ class Agent:
             out.append((ALL, self._batch(a.k)))
         return a.k
 
-    def _next_grower(self) -> int | None:
-        """The cheapest robot that still has an unassigned neighbour."""
+    def _next_grower(self, but: int = -1) -> int | None:
+        """The cheapest robot (other than ``but``) that still has an
+        unassigned neighbour."""
         view = self.view
-        growing = [r for r in self.members if view.unassigned_pairs[r] > 0]
+        growing = [r for r in self.members if view.unassigned_pairs[r] > 0 and r != but]
         if not growing:
             return None
         return min(growing, key=lambda r: (view.cost[r], r))
@@ -774,6 +787,8 @@ class Agent:
             heap = [(t.changed[y], geo(y), y) for y in tree.frontier if owner[y] < 0]
             heapq.heapify(heap)
             self.grow_heap = heap
+        r = self._next_grower(but=self.me)
+        rival = None if r is None else (view.cost[r], r)
         while True:
             while heap and owner[heap[0][2]] >= 0:
                 heapq.heappop(heap)
@@ -789,14 +804,23 @@ class Agent:
             self.stats["grown"] = self.stats.get("grown", 0) + 1
             if k % self.cfg.batch == 0:
                 out.append((ALL, self._batch(k)))
-            if self._next_grower() != self.me:
+            # Still the cheapest grower?  The others' costs stay put while I
+            # grow and they can only stop growing, so the rival found last
+            # time is looked for again only once I pass its cost.
+            if view.unassigned_pairs[self.me] == 0:
                 break
+            if rival is not None and (view.cost[self.me], self.me) > rival:
+                r = self._next_grower(but=self.me)
+                rival = None if r is None else (view.cost[r], r)
+                if rival is not None and (view.cost[self.me], self.me) > rival:
+                    break
         self._hand_grow(k, out)
 
     # -- termination --------------------------------------------------------
     def _end(self, k: int, out: Out) -> None:
         """Every robot is asleep: the paper's auction is over."""
-        if self.cfg.improve:
+        cost = self.view.cost
+        if self.cfg.improve and max(cost[r] for r in self.members) > self._top_floor():
             # Improvement, step 1: regrow compact, balanced areas from the
             # starts (the paper's plan is kept to fall back on).
             k = self._log_special(k, RESET, out)

@@ -28,6 +28,11 @@ class OwnershipView:
         self.log: list[Award] = []
         self.snapshot: tuple[list[int], list[int]] | None = None  # (owner, cost) at RESET
         self.gone: set[int] = set()    # robots that left (released)
+        # award numbers by robot (as winner or loser), and of the special
+        # entries: lets an agent sharing this view skip the awards that do
+        # not concern it without looking at each (agents.agent._learn)
+        self.touching: list[list[int]] = [[] for _ in roots]
+        self.specials: list[int] = []
         self._init()
 
     def _init(self) -> None:
@@ -71,14 +76,17 @@ class OwnershipView:
             return  # already applied (shared view, or a duplicate)
         if a.k != len(self.log) + 1:
             raise ValueError(f"award {a.k} applied out of order (view at {len(self.log)})")
-        if a.winner == RELEASE:
-            self.release(a.vertex)
-            self.log.append(a)
-            return
         if a.winner < 0:
-            self._phase(a.winner)
+            if a.winner == RELEASE:
+                self.release(a.vertex)
+            else:
+                self._phase(a.winner)
             self.log.append(a)
+            self.specials.append(a.k)
             return
+        self.touching[a.winner].append(a.k)
+        if a.loser >= 0 and a.loser != a.winner:
+            self.touching[a.loser].append(a.k)
         prev = self.owner[a.vertex]
         if prev != a.winner:
             self._move(a.vertex, prev, a.winner)
