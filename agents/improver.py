@@ -78,36 +78,45 @@ def options(view: OwnershipView, r: int, max_piece: int = 64, full: bool = True
     # r's neighbour set
     inner = {u for y in view.frontier[r] if owner[y] >= 0 for u in nbr[y]
              if u >= 0 and owner[u] == r}
+    vx = view._vx   # per vertex, kept until v or its ring changes hands
     for v in sorted(inner):
         if v == root:
             continue
-        row = nbr[v]
-        cv = cost[v]
-        # each robot v faces -> v's cheapest leaf cost hanging from it
-        first: dict[int, int] = {}
-        for d in range(4):
-            u = row[d]
-            if u >= 0:
-                o = owner[u]
-                if o >= 0 and o != r:
-                    c = cv[1 << d]
-                    if c < first.get(o, c + 1):
-                        first[o] = c
+        e = vx.get(v)
+        if e is None:
+            row = nbr[v]
+            cv = cost[v]
+            # each robot v faces -> v's cheapest leaf cost hanging from it
+            first: dict[int, int] = {}
+            for d in range(4):
+                u = row[d]
+                if u >= 0:
+                    o = owner[u]
+                    if o >= 0 and o != r:
+                        c = cv[1 << d]
+                        if c < first.get(o, c + 1):
+                            first[o] = c
+            alone = None
+            if first and joined_round(owner, ring[v], r):  # not a cut vertex: it goes alone
+                alone = [(s, Option(v, (), (), 1, c, leaf[v])) for s, c in first.items()]
+            e = vx[v] = (first, alone)
+        first, alone = e
         if not first:
             continue
-        if joined_round(owner, ring[v], r):
-            parts, order, size, rest = (), (), 1, 0   # not a cut vertex: it goes alone
-        elif not full:
+        if alone is not None:
+            for s, o in alone:
+                out.setdefault(s, []).append(o)
             continue
-        else:
-            if cut is None:
-                cut = view.cut_info(r, with_prefix=True)
-            cuts, order, prefix = cut
-            parts = cuts.get(v, ())
-            size = 1 + sum(hi - lo for lo, hi in parts)
-            if size > max_piece:
-                continue
-            rest = sum(prefix[hi] - prefix[lo] for lo, hi in parts)
+        if not full:
+            continue
+        if cut is None:
+            cut = view.cut_info(r, with_prefix=True)
+        cuts, order, prefix = cut
+        parts = cuts.get(v, ())
+        size = 1 + sum(hi - lo for lo, hi in parts)
+        if size > max_piece:
+            continue
+        rest = sum(prefix[hi] - prefix[lo] for lo, hi in parts)
         saving = leaf[v] + rest
         for s, c in first.items():
             out.setdefault(s, []).append(Option(v, parts, order, size, c + rest, saving))

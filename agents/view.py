@@ -59,6 +59,7 @@ class OwnershipView:
         self.version = [0] * n        # bumped whenever a robot's vertex set changes
         self._cuts: dict[int, tuple[int, set[int]]] = {}
         self._boundary: dict[int, dict] = {}   # improver.options, by robot
+        self._vx: dict[int, tuple] = {}   # improver.options, by vertex (see _move)
         self._no_chain: dict[int, dict[int, int]] = {}   # improver: searches that failed
         for robot, v in enumerate(roots):
             if robot in self.gone:
@@ -158,6 +159,14 @@ class OwnershipView:
             self.unassigned += 1   # (release: the caller redoes Eq. 10's positions)
         owner[v] = new
         self.owner_np[v] = new
+        # what improver.options knows of a vertex depends on who owns it and
+        # the ring round it (a symmetric relation): forget it for v and its ring
+        vx = self._vx
+        if vx:
+            vx.pop(v, None)
+            for w in self.t.ring[v]:
+                if w >= 0:
+                    vx.pop(w, None)
         # Whose sleep could this change?  The two owners, the owners of v's
         # neighbours, and every robot bordering the two owners (their costs
         # and tree shapes changed).
