@@ -222,6 +222,8 @@ def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool]
                     break
                 if pick is not None:
                     break
+            if pick is None and p_in:
+                pick = _carry(quick.get(s, ()), opt_in, anchors, max_piece)
             if pick is not None:
                 g = moved + pick.size
                 old = came.get((s, r))
@@ -258,6 +260,23 @@ def _hops_to_light(view: OwnershipView, top: int, alive: list[bool]) -> dict[int
                 hops[s] = d
                 queue.append(s)
     return hops
+
+
+def _carry(opts: list[Option], opt_in: Option, anchors: set[int], max_piece: int
+           ) -> Option | None:
+    """When every single vertex r could pass on holds the piece it gains,
+    r can pass that piece on with it: r ends one vertex lighter, and the
+    next robot takes both (they touch: the piece hangs from the vertex)."""
+    p_in = opt_in.piece
+    for o in opts:
+        if o.size + len(p_in) > max_piece:
+            break
+        if _blocked(o, anchors):
+            both = Option(o.v, (), (), o.size + len(p_in), o.gain + opt_in.saving,
+                          o.saving + opt_in.gain)
+            both._piece = (*o.piece, *p_in)
+            return both
+    return None
 
 
 def _blocked(o: Option, anchors: set[int]) -> bool:

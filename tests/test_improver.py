@@ -1,0 +1,144 @@
+"""The improvement phase's pieces and chains (agents.improver), checked on the
+ownership the regrowth leaves: every hand-over a search proposes must
+keep both areas connected and every start in its own area, whatever the
+piece (a single vertex, one with what hangs from it, a bulk layer, or a
+gained piece carried on)."""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+
+from helpers import grid
+
+from agents.improver import find_chains, find_moves, peel
+from agents.view import OwnershipView
+from coordinator.inprocess import make_agents, run_in_memory
+from stc.graph import build_graph
+from stc.maps import load_map, random_starts
+from stc.roots import assign_roots
+from stc.tree import GraphTables
+
+CASES = [("random:40x40:0:mega:3", 12, 1), ("random:40x40:0.15:mega:4", 9, 2),
+         ("random:30x30:0.1:unit:5", 6, 3), ("office", 8, 4), ("random:64x64:0:mega:6", 20, 5)]
+
+
+def regrown_state(spec: str, n: int, seed: int):
+    """The areas right after the regrowth (the paper's auction, RESET, the
+    balanced regrowth), before any transfer: unbalanced enough for chains."""
+    gm = load_map(spec)
+    g = build_graph(gm.free)
+    agents = make_agents(g, assign_roots(g, random_starts(gm, n, seed)),
+                         auctioneer="round-robin", max_iter=10 ** 9, improve=True)
+    for a in agents:
+        a.cfg = replace(a.cfg, max_transfers=0)
+    run_in_memory(agents)
+    return agents[0].view
+
+
+def connected(view, vertices: set[int]) -> bool:
+    if not vertices:
+        return True
+    nbr = view.t.nbr
+    start = next(iter(vertices))
+    seen, stack = {start}, [start]
+    while stack:
+        x = stack.pop()
+        for u in nbr[x]:
+            if u in vertices and u not in seen:
+                seen.add(u)
+                stack.append(u)
+    return seen == vertices
+
+
+def carry_out(view, chain) -> dict[int, set[int]]:
+    """Apply a chain to a copy of the areas, checking every hand-over."""
+    area = {r: set(m) for r, m in enumerate(view.members)}
+    nbr = view.t.nbr
+    for piece, giver, taker in chain:
+        assert len(set(piece)) == len(piece)
+        assert set(piece) <= area[giver], "the giver must own the piece when it hands it over"
+        assert view.roots[giver] not in piece
+        assert any(u in area[taker] for u in nbr[piece[0]] if u >= 0), \
+            "the piece's first vertex must touch the taker"
+        area[giver] -= set(piece)
+        area[taker] |= set(piece)
+        assert connected(view, area[giver]) and connected(view, area[taker])
+    return area
+
+
+@pytest.mark.parametrize("spec,n,seed", CASES)
+def test_every_proposed_chain_keeps_the_areas_connected(spec, n, seed):
+    view = regrown_state(spec, n, seed)
+    alive = [True] * n
+    cost = view.cost
+    checked = 0
+    for r0 in sorted(range(n), key=lambda r: (-cost[r], r))[:4]:
+        tops = [r for r in range(n) if cost[r] == cost[r0]]
+        for sources in (r0, tops):
+            for chain in find_chains(view, sources, alive):
+                assert chain[0][1] in ([r0] if isinstance(sources, int) else tops)
+                carry_out(view, chain)
+                checked += 1
+    for move in find_moves(view, alive):
+        carry_out(view, move)
+        checked += 1
+    assert checked > 0
+
+
+@pytest.mark.parametrize("spec,n,seed", CASES)
+def test_a_peeled_layer_keeps_the_giver_whole(spec, n, seed):
+    view = regrown_state(spec, n, seed)
+    leaf = view.t.leaf_min
+    took = 0
+    for r in range(n):
+        for s in sorted(view.borders[r]):
+            budget = 6 * max(leaf)
+            piece = peel(view, r, s, budget, 64)
+            if not piece:
+                continue
+            assert sum(leaf[x] for x in piece) <= budget
+            assert set(piece) <= view.members[r] and view.roots[r] not in piece
+            carry_out(view, [(piece, r, s)])
+            took += len(piece)
+    # the view is left as it was (peel counts its layer as s's only while it looks)
+    assert all(view.owner[v] == r for r in range(n) for v in view.members[r])
+    assert took > 0
+
+
+def test_a_robot_whose_only_way_on_holds_the_gained_piece_carries_it_on():
+    """A (top) can only hand a vertex to B, and B holds it by the one vertex
+    B could give to C (B's other vertices face nobody): B passes both on,
+    and C, light, takes them.  Mega cells (one vertex each), # blocked; the
+    starts are A's top cell, B's leftmost, C's only one:
+
+        # B B #
+        A # B #
+        A A B C
+        A A # #
+    """
+    layout = ["# B B #", "A # B #", "A A B C", "A A # #"]
+    cells = ["".join(("#" if ch == "#" else ".") * 2 for ch in row.split())
+             for row in layout for _ in range(2)]
+    free = grid("\n".join(cells))
+    g = build_graph(free)
+    v = {(r, c): int(g.vertex_of_cell[2 * r, 2 * c]) for r in range(4) for c in range(4)
+         if g.vertex_of_cell[2 * r, 2 * c] >= 0}
+    area = {name: [rc for rc in v if layout[rc[0]].split()[rc[1]] == name] for name in "ABC"}
+    roots = [v[(1, 0)], v[(0, 1)], v[(2, 3)]]
+    t = GraphTables(g)
+    view = OwnershipView(t, roots, [t.cost[x][0] for x in roots])
+    for robot, name in enumerate("ABC"):
+        for rc in area[name]:
+            if v[rc] != roots[robot]:
+                view._move(v[rc], -1, robot)
+        view.cost[robot] = sum(t.leaf_min[v[rc]] for rc in area[name])
+    assert view.cost == [20, 16, 4]
+    chains = find_chains(view, 0, [True] * 3)
+    assert chains, "a chain exists only by carrying the piece on"
+    chain = chains[0]
+    assert [(g_, t_) for _, g_, t_ in chain] == [(0, 1), (1, 2)]
+    assert chain[0][0] == (v[(2, 1)],)
+    assert set(chain[1][0]) == {v[(2, 2)], v[(2, 1)]}
+    final = carry_out(view, chain)
+    assert final[1] == {v[(0, 1)], v[(0, 2)], v[(1, 2)]}
