@@ -296,37 +296,38 @@ def cut_vertices(members: set[int], nbr, owner: list[int], p: int, root: int | N
     the root, every child subtree past the first."""
     if root is None:
         root = min(members)
+    # Vertices by discovery index: a depth-first subtree is the run of the
+    # order from its top's index to where the order stood when it finished.
     disc = {root: 0}
-    low = {root: 0}
-    size = {root: 1}
+    low = [0]
     order = [root]
     cuts: dict[int, list[tuple[int, int]]] = {}
     children_of_root = []
-    stack = [(root, -1, iter(nbr[root]))]
+    stack = [(0, -1, iter(nbr[root]))]   # (index, parent's index, neighbours left)
     while stack:
-        v, parent, it = stack[-1]
+        i, pi, it = stack[-1]
         for u in it:
             if u < 0 or owner[u] != p:
                 continue
-            if u not in disc:
-                disc[u] = low[u] = len(order)
-                size[u] = 1
+            j = disc.get(u)
+            if j is None:
+                j = disc[u] = len(order)
+                low.append(j)
                 order.append(u)
-                if v == root:
-                    children_of_root.append(u)
-                stack.append((u, v, iter(nbr[u])))
+                if i == 0:
+                    children_of_root.append(j)
+                stack.append((j, i, iter(nbr[u])))
                 break
-            if u != parent and disc[u] < low[v]:
-                low[v] = disc[u]
+            if j != pi and j < low[i]:
+                low[i] = j
         else:
             stack.pop()
-            if stack:
-                w = stack[-1][0]
-                size[w] += size[v]
-                if low[v] < low[w]:
-                    low[w] = low[v]
-                if w != root and low[v] >= disc[w]:
-                    cuts.setdefault(w, []).append((disc[v], disc[v] + size[v]))
+            if pi >= 0:
+                if low[i] < low[pi]:
+                    low[pi] = low[i]
+                if pi != 0 and low[i] >= pi:
+                    cuts.setdefault(order[pi], []).append((i, len(order)))
     if len(children_of_root) > 1:
-        cuts[root] = [(disc[c], disc[c] + size[c]) for c in children_of_root[1:]]
+        ends = children_of_root[1:] + [len(order)]
+        cuts[root] = [(c, e) for c, e in zip(children_of_root, ends)][1:]
     return cuts, order
