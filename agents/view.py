@@ -221,14 +221,6 @@ class OwnershipView:
             hit[3] = pre
         return hit[1], hit[2], hit[3]
 
-    def hanging(self, p: int, v: int) -> tuple[int, ...]:
-        """The vertices of p that would lose their way to p's start without v."""
-        cuts, order = self.cut_info(p)
-        parts = cuts.get(v)
-        if not parts:
-            return ()
-        return tuple(x for lo, hi in parts for x in order[lo:hi])
-
     # -- sleep without asking ----------------------------------------------
     def growing(self) -> bool:
         """Does any robot still have an unassigned neighbour?"""
