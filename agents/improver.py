@@ -41,10 +41,10 @@ class Option:
 
     __slots__ = ("v", "parts", "order", "size", "gain", "saving", "_piece")
 
-    def __init__(self, v, parts, order, size, gain, saving):
+    def __init__(self, v, parts, order, size, gain, saving, piece=None):
         self.v, self.parts, self.order = v, parts, order
         self.size, self.gain, self.saving = size, gain, saving
-        self._piece = None
+        self._piece = piece
 
     @property
     def piece(self) -> tuple[int, ...]:
@@ -194,6 +194,19 @@ def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool]
         anchors = {u for x in p_in for u in t.nbr[x] if u >= 0 and owner[u] == r}
         # The smallest valid piece from r towards each neighbour s: first
         # among the vertices r surely can give up alone, then among all.
+        base = cost[r] + g_in
+
+        def first_valid(opts: list[Option]) -> Option | None:
+            for o in opts:
+                if o.size > max_piece:
+                    break
+                if p_in and _blocked(o, anchors):
+                    continue
+                after = base - o.saving
+                if opt_in is None or after < top or after <= cost[r]:
+                    return o
+            return None
+
         quick, every = options(view, r, max_piece, full=False), None
         for s in sorted(view.borders[r]):
             if s in on_path or not alive[s] or (s, r) in done:
@@ -201,27 +214,11 @@ def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool]
             h = hops.get(s)
             if h is None:
                 continue   # no robot light enough beyond s
-            base = cost[r] + g_in
-            pick = None
-            for tier in (0, 1):
-                if tier:
-                    if every is None:
-                        every = options(view, r, max_piece)
-                    opts = every.get(s, ())
-                else:
-                    opts = quick.get(s, ())
-                for o in opts:
-                    if o.size > max_piece:
-                        break
-                    if p_in and _blocked(o, anchors):
-                        continue
-                    after = base - o.saving
-                    if opt_in is not None and not (after < top or after <= cost[r]):
-                        continue
-                    pick = o
-                    break
-                if pick is not None:
-                    break
+            pick = first_valid(quick.get(s, ()))
+            if pick is None:
+                if every is None:
+                    every = options(view, r, max_piece)
+                pick = first_valid(every.get(s, ()))
             if pick is None and p_in:
                 pick = _carry(quick.get(s, ()), opt_in, anchors, max_piece)
             if pick is not None:
@@ -272,10 +269,8 @@ def _carry(opts: list[Option], opt_in: Option, anchors: set[int], max_piece: int
         if o.size + len(p_in) > max_piece:
             break
         if _blocked(o, anchors):
-            both = Option(o.v, (), (), o.size + len(p_in), o.gain + opt_in.saving,
-                          o.saving + opt_in.gain)
-            both._piece = (*o.piece, *p_in)
-            return both
+            return Option(o.v, (), (), o.size + len(p_in), o.gain + opt_in.saving,
+                          o.saving + opt_in.gain, piece=(*o.piece, *p_in))
     return None
 
 
