@@ -271,30 +271,11 @@ class Agent:
                     if b.k > applied:
                         early.setdefault(b.k, b)
                 break
-            if a.winner == me or a.loser == me or a.winner < 0:
-                self._flush()
-                self._apply(a)
-            elif self.lazy:
-                self.lagging.append(a)  # not about my tree: the view can wait
-                self.applied = k
-            else:
-                self._flush()
-                if k > len(log):
-                    view.apply(a)
-                self.applied = k
+            self._take(a)
             applied = k
         while applied + 1 in early:
             a = early.pop(applied + 1)
-            if a.winner == me or a.loser == me or a.winner < 0:
-                self._flush()
-                self._apply(a)
-            elif self.lazy:
-                self.lagging.append(a)
-                self.applied = a.k
-            else:
-                self._flush()
-                view.apply(a)
-                self.applied = a.k
+            self._take(a)
             applied = a.k
         if self.held:
             ready = [m for m in self.held if m.k <= applied]
@@ -303,6 +284,19 @@ class Agent:
                 # (an earlier one may have moved the log on: then m is stale)
                 if m.k == self.applied:
                     self._act(m, out)
+
+    def _take(self, a: Award) -> None:
+        """The next award in my log."""
+        if a.winner == self.me or a.loser == self.me or a.winner < 0:
+            self._flush()
+            self._apply(a)
+        elif self.lazy:
+            self.lagging.append(a)  # not about my tree: the view can wait
+            self.applied = a.k
+        else:
+            self._flush()
+            self.view.apply(a)      # (a no-op when a shared view has it already)
+            self.applied = a.k
 
     def _flush(self) -> None:
         """Bring the view up to my log position.  Awards that do not touch my
