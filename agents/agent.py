@@ -749,11 +749,10 @@ class Agent:
     def _next_grower(self, but: int = -1) -> int | None:
         """The cheapest robot (other than ``but``) that still has an
         unassigned neighbour."""
-        view = self.view
-        growing = [r for r in self.members if view.unassigned_pairs[r] > 0 and r != but]
-        if not growing:
-            return None
-        return min(growing, key=lambda r: (view.cost[r], r))
+        pairs, cost = self.view.unassigned_pairs, self.view.cost
+        best = min(((cost[r], r) for r in self.members if pairs[r] > 0 and r != but),
+                   default=None)
+        return None if best is None else best[1]
 
     def _hand_grow(self, k: int, out: Out) -> None:
         nxt = self._next_grower()

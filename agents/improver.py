@@ -128,18 +128,21 @@ def options(view: OwnershipView, r: int, max_piece: int = 64, full: bool = True
 
 
 def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool], *,
-                max_chains: int = 4, max_piece: int = 64) -> list[list[Transfer]]:
+                max_chains: int = 1, max_piece: int = 64, width: int = 3) -> list[list[Transfer]]:
     """Candidate chains from r0 (or from any of several robots at the top
     cost, searched at once), fewest vertices moved first, from the view.
 
     Each hand-over is a piece: a boundary vertex of the giver, with whatever
-    of the giver's set hangs from it (nothing, unless it is a cut vertex).
-    The search is Dijkstra's over hand-overs (robot, giver), a hand-over
-    costing the vertices it moves, so a robot can be passed through with
-    whichever incoming piece lets it pass one on.  It only continues through
-    a robot whose estimated cost, after gaining a piece and giving the next,
-    stays below the top (or does not grow), and a chain ends at a robot that
-    can take its piece and stay below.
+    of the giver's set hangs from it (nothing, unless it is a cut vertex, or
+    unless the piece the giver gains joins the sides of that cut vertex).
+    The search is A* over hand-overs (robot, giver), a hand-over costing the
+    vertices it moves, so a robot can be passed through with whichever
+    incoming piece lets it pass one on.  It only continues through a robot
+    whose estimated cost, after gaining a piece and giving the next, stays
+    below the top (or does not grow), and a chain ends at a robot that can
+    take its piece and stay below.  The first search takes the smallest
+    valid piece per neighbour; if it finds nothing, a second one tells
+    hand-overs apart by the vertex handed over and tries ``width`` of them.
     """
     t, owner, cost = view.t, view.owner, view.cost
     sources = [sources] if isinstance(sources, int) else sorted(sources)
@@ -160,19 +163,47 @@ def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool]
         piece = peel(view, r0, low, (top - cost[low]) // 2, max_piece)
         if len(piece) > 1:
             bulk_chain = [[(piece, r0, low)]]
-    # state (robot, giver) -> (previous state, option, vertices moved)
-    came: dict[tuple[int, int], tuple[tuple[int, int] | None, Option | None, int]] = {
-        (r, -1): (None, None, 0) for r in sources}
-    done: set[tuple[int, int]] = set()
     # A*: a hand-over moves one vertex at least, so the robot hops to the
     # nearest robot light enough to end a chain bound what is still to move.
     hops = _hops_to_light(view, top, alive)
-    heap = [(hops[r], 0, r, -1) for r in sources if r in hops]
+    # One piece per neighbour first; only if that finds nothing, a few
+    # (which vertex a robot gains decides what it can pass on).
+    for w in (1, width):
+        found, came, done = _search(view, sources, alive, top, hops, max_chains, max_piece, w)
+        if found or w >= width:
+            break
+    if not found and not bulk_chain:
+        seen = {x[0] for x in done} | {x[0] for x in came}
+        view._no_chain[cache_key] = {r: view.version[r] for r in seen}
+    chains = bulk_chain
+    for state in found:
+        chain = []
+        x = state
+        while came[x][0] is not None:
+            prev, o, _ = came[x]
+            chain.append((o.piece, x[1], x[0]))
+            x = prev
+        chains.append(chain[::-1])
+    return chains
+
+
+def _search(view: OwnershipView, sources: list[int], alive: list[bool], top: int,
+            hops: dict[int, int], max_chains: int, max_piece: int, width: int):
+    """find_chains' A* over hand-overs, taking up to ``width`` of the
+    smallest valid single vertices from each robot towards each neighbour."""
+    t, owner, cost = view.t, view.owner, view.cost
+    # state (robot, giver, first vertex gained) -> (previous state, option,
+    # vertices moved).  The vertex is part of the state: which one r gains
+    # decides what r can pass on (anchors, ring tests with it counted).
+    came: dict[tuple[int, int, int], tuple[tuple | None, Option | None, int]] = {
+        (r, -1, -1): (None, None, 0) for r in sources}
+    done: set[tuple[int, int, int]] = set()
+    heap = [(hops[r], 0, r, -1, -1) for r in sources if r in hops]
     heapq.heapify(heap)
-    found: list[tuple[int, int]] = []
+    found: list[tuple[int, int, int]] = []
     while heap and len(found) < max_chains:
-        _, moved, r, via = heapq.heappop(heap)
-        state = (r, via)
+        _, moved, r, via, vin = heapq.heappop(heap)
+        state = (r, via, vin)
         if state in done:
             continue
         done.add(state)
@@ -192,11 +223,13 @@ def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool]
         # where the gained piece holds on to r's set: what r gives next must
         # leave it one of these
         anchors = {u for x in p_in for u in t.nbr[x] if u >= 0 and owner[u] == r}
-        # The smallest valid piece from r towards each neighbour s: first
-        # among the vertices r surely can give up alone, then among all.
+        # The smallest valid pieces from r towards each neighbour s: first
+        # among the vertices r surely can give up alone (a few of them), then
+        # the vertices the gained piece frees, then among all.
         base = cost[r] + g_in
 
-        def first_valid(opts: list[Option]) -> Option | None:
+        def valid(opts: list[Option], want: int) -> list[Option]:
+            got = []
             for o in opts:
                 if o.size > max_piece:
                     break
@@ -204,42 +237,40 @@ def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool]
                     continue
                 after = base - o.saving
                 if opt_in is None or after < top or after <= cost[r]:
-                    return o
-            return None
+                    got.append(o)
+                    if len(got) == want:
+                        break
+            return got
 
         quick, every = options(view, r, max_piece, full=False), None
         for s in sorted(view.borders[r]):
-            if s in on_path or not alive[s] or (s, r) in done:
+            if s in on_path or not alive[s] or (width == 1 and (s, r, -1) in done):
                 continue
             h = hops.get(s)
             if h is None:
                 continue   # no robot light enough beyond s
-            pick = first_valid(quick.get(s, ()))
-            if pick is None:
+            picks = valid(quick.get(s, ()), width)
+            if not picks:
                 if every is None:
                     every = options(view, r, max_piece)
-                pick = first_valid(every.get(s, ()))
-            if pick is None and p_in:
-                pick = _carry(quick.get(s, ()), opt_in, anchors, max_piece)
-            if pick is not None:
+                opts = every.get(s, ())
+                pick = _with_gain(view, r, s, opts, p_in, anchors, base, top) if p_in else None
+                if pick is None:
+                    picks = valid(opts, 1)
+                    if not picks and p_in:
+                        pick = _carry(quick.get(s, ()), opt_in, anchors, max_piece)
+                if pick is not None:
+                    picks = [pick]
+            for pick in picks:
+                key = (s, r, pick.v if width > 1 else -1)  # width 1: one state per hand-over
+                if key in done:
+                    continue
                 g = moved + pick.size
-                old = came.get((s, r))
+                old = came.get(key)
                 if old is None or g < old[2]:
-                    came[(s, r)] = (state, pick, g)
-                    heapq.heappush(heap, (g + h, g, s, r))
-    if not found and not bulk_chain:
-        seen = {r for r, _ in done} | {r for r, _ in came}
-        view._no_chain[cache_key] = {r: view.version[r] for r in seen}
-    chains = bulk_chain
-    for state in found:
-        chain = []
-        x = state
-        while came[x][0] is not None:
-            prev, o, _ = came[x]
-            chain.append((o.piece, x[1], x[0]))
-            x = prev
-        chains.append(chain[::-1])
-    return chains
+                    came[key] = (state, pick, g)
+                    heapq.heappush(heap, (g + h, g, *key))
+    return found, came, done
 
 
 def _hops_to_light(view: OwnershipView, top: int, alive: list[bool]) -> dict[int, int]:
@@ -257,6 +288,33 @@ def _hops_to_light(view: OwnershipView, top: int, alive: list[bool]) -> dict[int
                 hops[s] = d
                 queue.append(s)
     return hops
+
+
+def _with_gain(view: OwnershipView, r: int, s: int, opts: list[Option], p_in: tuple[int, ...],
+               anchors: set[int], base: int, top: int) -> Option | None:
+    """A vertex that is a cut vertex of r's set now may not be once r holds
+    the piece it gains: the piece (connected) joins whatever it touches, so
+    v goes alone when the piece touches every part hanging from v and the
+    rest of r's set as well."""
+    if len(anchors) < 2:
+        return None   # it must touch a hanging part and the rest
+    leaf, cost = view.t.leaf_min, view.cost[r]
+    pos = None
+    for o in opts:
+        if o.size == 1 or len(o.parts) >= len(anchors) or o.v in p_in:
+            continue
+        after = base - leaf[o.v]
+        if after >= top and after > cost:
+            continue
+        if pos is None:
+            pos = view.discovery(r)
+        idx = [pos[u] for u in anchors if u != o.v]
+        if all(any(lo <= i < hi for i in idx) for lo, hi in o.parts) and any(
+                not any(lo <= i < hi for lo, hi in o.parts) for i in idx):
+            row, cv, owner = view.t.nbr[o.v], view.t.cost[o.v], view.owner
+            gain = min(cv[1 << d] for d in range(4) if row[d] >= 0 and owner[row[d]] == s)
+            return Option(o.v, (), (), 1, gain, leaf[o.v])
+    return None
 
 
 def _carry(opts: list[Option], opt_in: Option, anchors: set[int], max_piece: int

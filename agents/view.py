@@ -209,7 +209,7 @@ class OwnershipView:
         hit = self._cuts.get(p)
         if hit is None or hit[0] != self.version[p]:
             hit = [self.version[p], *cut_vertices(self.members[p], self.t.nbr, self.owner, p,
-                                                   self.roots[p]), None]
+                                                   self.roots[p]), None, None]
             self._cuts[p] = hit
         if not with_prefix:
             return hit[1], hit[2]
@@ -220,6 +220,15 @@ class OwnershipView:
                 pre.append(acc)
             hit[3] = pre
         return hit[1], hit[2], hit[3]
+
+    def discovery(self, p: int) -> dict[int, int]:
+        """Vertex -> its index in ``cut_info(p)``'s order (a hanging part is
+        a range of these)."""
+        self.cut_info(p)
+        hit = self._cuts[p]
+        if hit[4] is None:
+            hit[4] = {x: i for i, x in enumerate(hit[2])}
+        return hit[4]
 
     # -- sleep without asking ----------------------------------------------
     def growing(self) -> bool:

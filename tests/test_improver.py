@@ -106,6 +106,29 @@ def test_a_peeled_layer_keeps_the_giver_whole(spec, n, seed):
     assert took > 0
 
 
+def drawn_view(layout: list[str], starts: list[tuple[int, int]]):
+    """A view of areas drawn mega cell by mega cell (letters: robots A, B,
+    ...; #: blocked), robot i starting in the cell ``starts[i]``.  Returns
+    the view and the vertex of each cell."""
+    cells = ["".join(("#" if ch == "#" else ".") * 2 for ch in row.split())
+             for row in layout for _ in range(2)]
+    g = build_graph(grid("\n".join(cells)))
+    rows, cols = len(layout), len(layout[0].split())
+    v = {(r, c): int(g.vertex_of_cell[2 * r, 2 * c]) for r in range(rows) for c in range(cols)
+         if g.vertex_of_cell[2 * r, 2 * c] >= 0}
+    roots = [v[rc] for rc in starts]
+    t = GraphTables(g)
+    view = OwnershipView(t, roots, [t.cost[x][0] for x in roots])
+    for robot in range(len(starts)):
+        name = chr(ord("A") + robot)
+        mine = [rc for rc in v if layout[rc[0]].split()[rc[1]] == name]
+        for rc in mine:
+            if v[rc] != roots[robot]:
+                view._move(v[rc], -1, robot)
+        view.cost[robot] = sum(t.leaf_min[v[rc]] for rc in mine)
+    return view, v
+
+
 def test_a_robot_whose_only_way_on_holds_the_gained_piece_carries_it_on():
     """A (top) can only hand a vertex to B, and B holds it by the one vertex
     B could give to C (B's other vertices face nobody): B passes both on,
@@ -118,21 +141,7 @@ def test_a_robot_whose_only_way_on_holds_the_gained_piece_carries_it_on():
         A A # #
     """
     layout = ["# B B #", "A # B #", "A A B C", "A A # #"]
-    cells = ["".join(("#" if ch == "#" else ".") * 2 for ch in row.split())
-             for row in layout for _ in range(2)]
-    free = grid("\n".join(cells))
-    g = build_graph(free)
-    v = {(r, c): int(g.vertex_of_cell[2 * r, 2 * c]) for r in range(4) for c in range(4)
-         if g.vertex_of_cell[2 * r, 2 * c] >= 0}
-    area = {name: [rc for rc in v if layout[rc[0]].split()[rc[1]] == name] for name in "ABC"}
-    roots = [v[(1, 0)], v[(0, 1)], v[(2, 3)]]
-    t = GraphTables(g)
-    view = OwnershipView(t, roots, [t.cost[x][0] for x in roots])
-    for robot, name in enumerate("ABC"):
-        for rc in area[name]:
-            if v[rc] != roots[robot]:
-                view._move(v[rc], -1, robot)
-        view.cost[robot] = sum(t.leaf_min[v[rc]] for rc in area[name])
+    view, v = drawn_view(layout, [(1, 0), (0, 1), (2, 3)])
     assert view.cost == [20, 16, 4]
     chains = find_chains(view, 0, [True] * 3)
     assert chains, "a chain exists only by carrying the piece on"
@@ -142,3 +151,30 @@ def test_a_robot_whose_only_way_on_holds_the_gained_piece_carries_it_on():
     assert set(chain[1][0]) == {v[(2, 2)], v[(2, 1)]}
     final = carry_out(view, chain)
     assert final[1] == {v[(0, 1)], v[(0, 2)], v[(1, 2)]}
+
+
+@pytest.mark.parametrize("layout,starts,gained,given", [
+    (["B B C", "A B #", "A A #"], [(2, 0), (0, 0), (0, 2)], (1, 0), (0, 1)),
+    # upside down: A's other vertex next to B comes first in vertex order
+    # and leads nowhere, so the search must also try the next one
+    (["# A A", "# B A", "C B B"], [(0, 2), (2, 2), (2, 0)], (1, 2), (2, 1)),
+])
+def test_a_gained_vertex_can_free_a_cut_vertex_to_pass_on(layout, starts, gained, given):
+    """B's only vertex facing C is a cut vertex of B's area (it holds B's
+    middle cell), but not once B gains A's vertex between B's start and that
+    cell: the search counts the gained vertex, and only that one of A's two
+    vertices next to B lets the chain through.  First layout (starts: A's
+    bottom-left, B's top-left, C's only cell):
+
+        B B C
+        A B #
+        A A #
+    """
+    view, v = drawn_view(layout, starts)
+    assert view.cost == [12, 12, 4]
+    chains = find_chains(view, 0, [True] * 3)
+    assert chains, "B can pass its cut vertex on only with A's vertex counted"
+    chain = chains[0]
+    assert chain == [((v[gained],), 0, 1), ((v[given],), 1, 2)]
+    final = carry_out(view, chain)
+    assert v[gained] in final[1] and v[given] in final[2]
