@@ -66,6 +66,8 @@ class _Improvement:
     k: int
     chains: list[list[Transfer]]
     sources: list[int] = field(default_factory=list)  # more top robots to start chains from
+    more: int | list[int] | None = None  # the last search's sources, if it may find more chains
+    tried: list[list[Transfer]] = field(default_factory=list)
     moves: bool = False        # trying pairwise moves (no chain helped)
     next: int = 0
     attempt: int = 0
@@ -75,6 +77,7 @@ class _Improvement:
 
 
 Out = list[tuple[int, object]]
+MORE_CHAINS = 4   # chains to look for once the first one found was turned down
 
 
 class Agent:
@@ -602,7 +605,8 @@ class Agent:
         # cost: relieving any of them lowers the count at the top.
         cost = self.view.cost
         others = [r for r in self.members if r != self.me and cost[r] == cost[self.me]]
-        self.improving = _Improvement(k, find_chains(self.view, self.me, self.alive), others)
+        self.improving = _Improvement(k, find_chains(self.view, self.me, self.alive), others,
+                                      more=self.me)
         self._try_next_chain(out)
 
     def _try_next_chain(self, out: Out) -> None:
@@ -614,6 +618,7 @@ class Agent:
                 self.attempts += 1
                 imp.attempt = self.attempts
                 self.stats["chains_tried"] += 1
+                imp.tried.append(chain)
                 rl = roles(chain)
                 imp.quotes = {}
                 if self.me in rl:
@@ -628,9 +633,19 @@ class Agent:
                     gains, gives = rl[r]
                     out.append((r, Quote(imp.k, self.me, imp.attempt, gains, gives, tail)))
                 return
+            if imp.more is not None:
+                # The search stops at its first chain (which nearly always
+                # goes through); when the quotes turned it down, a few more.
+                imp.chains = [c for c in find_chains(self.view, imp.more, self.alive,
+                                                     max_chains=MORE_CHAINS)
+                              if c not in imp.tried]
+                imp.more = None
+                imp.next = 0
+                continue
             if imp.sources:
                 # the other robots at the top cost, searched from at once
                 imp.chains = find_chains(self.view, imp.sources, self.alive)
+                imp.more = imp.sources
                 imp.sources = []
                 imp.next = 0
                 continue

@@ -202,7 +202,8 @@ def _search(view: OwnershipView, sources: list[int], alive: list[bool], top: int
     heapq.heapify(heap)
     found: list[tuple[int, int, int]] = []
     while heap and len(found) < max_chains:
-        _, moved, r, via, vin = heapq.heappop(heap)
+        _, neg, r, via, vin = heapq.heappop(heap)
+        moved = -neg
         state = (r, via, vin)
         if state in done:
             continue
@@ -269,7 +270,7 @@ def _search(view: OwnershipView, sources: list[int], alive: list[bool], top: int
                 old = came.get(key)
                 if old is None or g < old[2]:
                     came[key] = (state, pick, g)
-                    heapq.heappush(heap, (g + h, g, *key))
+                    heapq.heappush(heap, (g + h, -g, *key))
     return found, came, done
 
 
