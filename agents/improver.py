@@ -270,6 +270,7 @@ def _search(view: OwnershipView, sources: list[int], alive: list[bool], top: int
                 old = came.get(key)
                 if old is None or g < old[2]:
                     came[key] = (state, pick, g)
+                    # among equal estimates the deeper state first: far fewer states
                     heapq.heappush(heap, (g + h, -g, *key))
     return found, came, done
 
