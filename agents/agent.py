@@ -68,6 +68,7 @@ class _Improvement:
     sources: list[int] = field(default_factory=list)  # more top robots to start chains from
     more: int | list[int] | None = None  # the last search's sources, if it may find more chains
     tried: list[list[Transfer]] = field(default_factory=list)
+    late: bool = False         # the chains come from the search for more
     moves: bool = False        # trying pairwise moves (no chain helped)
     next: int = 0
     attempt: int = 0
@@ -126,7 +127,7 @@ class Agent:
         self.done = False
         self.report: Report | None = None
         self.stats = {"auctions": 0, "passes": 0, "skipped": 0, "announces": 0, "bids": 0,
-                      "transfers": 0, "chains_tried": 0, "stale": 0, "duplicates": 0}
+                      "transfers": 0, "chains_tried": 0, "late_chains": 0, "stale": 0, "duplicates": 0}
 
     # -- entry point --------------------------------------------------------
     def handle(self, msg: object, epoch: int = 0, now: float = 0.0) -> Out:
@@ -640,12 +641,14 @@ class Agent:
                                                      max_chains=MORE_CHAINS)
                               if c not in imp.tried]
                 imp.more = None
+                imp.late = True
                 imp.next = 0
                 continue
             if imp.sources:
                 # the other robots at the top cost, searched from at once
                 imp.chains = find_chains(self.view, imp.sources, self.alive)
                 imp.more = imp.sources
+                imp.late = False
                 imp.sources = []
                 imp.next = 0
                 continue
@@ -719,6 +722,7 @@ class Agent:
         self.improving = None
         self._learn(tuple(awards), out)
         self.stats["transfers"] += len(awards)
+        self.stats["late_chains"] += imp.late
         b = self.cfg.batch
         for a in awards:
             if a.k % b == 0:

@@ -178,3 +178,18 @@ def test_a_gained_vertex_can_free_a_cut_vertex_to_pass_on(layout, starts, gained
     assert chain == [((v[gained],), 0, 1), ((v[given],), 1, 2)]
     final = carry_out(view, chain)
     assert v[gained] in final[1] and v[given] in final[2]
+
+
+def test_a_turned_down_chain_makes_the_search_look_for_more():
+    """On partially blocked cells the view's estimates can be off, so the
+    robots on the first chain found may turn it down; the search then looks
+    for a few more, some of which are carried out (office, 8 robots, starts
+    seed 4, where that happens), and the areas still cover the map once."""
+    gm = load_map("office")
+    g = build_graph(gm.free)
+    agents = make_agents(g, assign_roots(g, random_starts(gm, 8, 4)),
+                         auctioneer="round-robin", max_iter=10 ** 9, improve=True)
+    reports = run_in_memory(agents)
+    assert sum(a.stats["late_chains"] for a in agents) > 0
+    covered = [v for r in reports.values() for v in r.vertices]
+    assert len(covered) == len(set(covered)) == g.size
