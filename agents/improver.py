@@ -71,7 +71,7 @@ def options(view: OwnershipView, r: int, max_piece: int = 64, full: bool = True
         return got
     t, owner, nbr, ring = view.t, view.owner, view.t.nbr, view.t.ring
     root = view.roots[r]
-    leaf, cost = t.leaf_min, t.cost
+    leaf = t.leaf_min
     cut = None  # r's cut vertices, found only if a vertex fails the quick ring test
     out: dict[int, list[Option]] = {}
     # r's vertices that face another robot: next to an assigned vertex of
@@ -84,18 +84,7 @@ def options(view: OwnershipView, r: int, max_piece: int = 64, full: bool = True
             continue
         e = vx.get(v)
         if e is None:
-            row = nbr[v]
-            cv = cost[v]
-            # each robot v faces -> v's cheapest leaf cost hanging from it
-            first: dict[int, int] = {}
-            for d in range(4):
-                u = row[d]
-                if u >= 0:
-                    o = owner[u]
-                    if o >= 0 and o != r:
-                        c = cv[1 << d]
-                        if c < first.get(o, c + 1):
-                            first[o] = c
+            first = _facing(t, owner, v, r)
             alone = None
             if first and joined_round(owner, ring[v], r):  # not a cut vertex: it goes alone
                 alone = [(s, Option(v, (), (), 1, c, leaf[v])) for s, c in first.items()]
@@ -125,6 +114,22 @@ def options(view: OwnershipView, r: int, max_piece: int = 64, full: bool = True
     out = {s: out[s] for s in sorted(out)}   # robots in order: searches depend on it
     hit[full] = out
     return out
+
+
+def _facing(t: GraphTables, owner: list[int], v: int, r: int) -> dict[int, int]:
+    """Each robot other than r that v (r's) faces -> v's cheapest leaf cost
+    hanging from that robot's side."""
+    row, cv = t.nbr[v], t.cost[v]
+    first: dict[int, int] = {}
+    for d in range(4):
+        u = row[d]
+        if u >= 0:
+            o = owner[u]
+            if o >= 0 and o != r:
+                c = cv[1 << d]
+                if c < first.get(o, c + 1):
+                    first[o] = c
+    return first
 
 
 def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool], *,
@@ -303,7 +308,7 @@ def _with_gain(view: OwnershipView, r: int, s: int, opts: list[Option], p_in: tu
     leaf, cost = view.t.leaf_min, view.cost[r]
     pos = None
     for o in opts:
-        if o.size == 1 or len(o.parts) >= len(anchors) or o.v in p_in:
+        if o.size == 1 or len(o.parts) >= len(anchors):
             continue
         after = base - leaf[o.v]
         if after >= top and after > cost:
@@ -313,9 +318,7 @@ def _with_gain(view: OwnershipView, r: int, s: int, opts: list[Option], p_in: tu
         idx = [pos[u] for u in anchors if u != o.v]
         if all(any(lo <= i < hi for i in idx) for lo, hi in o.parts) and any(
                 not any(lo <= i < hi for lo, hi in o.parts) for i in idx):
-            row, cv, owner = view.t.nbr[o.v], view.t.cost[o.v], view.owner
-            gain = min(cv[1 << d] for d in range(4) if row[d] >= 0 and owner[row[d]] == s)
-            return Option(o.v, (), (), 1, gain, leaf[o.v])
+            return Option(o.v, (), (), 1, _facing(view.t, view.owner, o.v, r)[s], leaf[o.v])
     return None
 
 
