@@ -24,7 +24,7 @@ from bisect import bisect_right
 from dataclasses import dataclass, field
 
 from protocol.messages import (ALL, COORD, RELEASE, RESET, RESTORE, Announce, Award, Batch, Begin,
-                               Bid, Done, Grow, Improve, Measure, Measured, Pause, Paused, Quote,
+                               Bid, Done, Grow, Measure, Measured, Pause, Paused, Quote,
                                QuoteReply, Report, Resume, Turn)
 from stc.graph import StcGraph
 from stc.roots import Root
@@ -32,7 +32,7 @@ from stc.trajectory import coverage_path
 from stc.tree import GraphTables, Removal, SpanningTree
 
 from .auctioneer import PsuCache, choose_rule1, choose_rule2, rule1_candidates
-from .improver import Geodesic, Transfer, find_chains, find_moves, roles
+from .improver import Geodesic, Transfer, find_chains, find_moves, plain_quote, roles
 from .view import OwnershipView
 
 PAUSE_REPEAT_S = 0.5  # a paused agent repeats its Paused this often
@@ -107,9 +107,12 @@ class Agent:
         self.improving: _Improvement | None = None
         self.attempts = 0
         self.saved_tree: SpanningTree | None = None  # my tree before the regrowth
-        self.geo: Geodesic | None = None             # regrowth: distances from my start
-        self.grow_heap: list | None = None           # regrowth: my frontier, nearest first
+        # regrowth, for each tree I grow: distances from its start, its frontier nearest first
+        self.geos: dict[int, Geodesic] = {}
+        self.grow_heaps: dict[int, list] = {}
         self.floor: int | None = None                # the lowest the top cost can go
+        self.in_improve_turn = False                 # (see _hand_improve)
+        self.turn_again: int | None = None           # where the next search starts from
         self.restored = False
         self.measured: dict[int, Measured] | None = None  # the holder's tally
         # membership (fault tolerance): the epoch, and what a pause holds back
@@ -123,11 +126,10 @@ class Agent:
         self.dropped = False                          # the others declared me dead
         self.regrown = False                          # a RESET is in the log
         self.spec: tuple[int, int, Removal] | None = None  # loss prepared at bid time
-        self.quoted: tuple[tuple[int, ...], Removal] | None = None  # ... at quote time
         self.done = False
         self.report: Report | None = None
         self.stats = {"auctions": 0, "passes": 0, "skipped": 0, "announces": 0, "bids": 0,
-                      "transfers": 0, "chains_tried": 0, "late_chains": 0, "stale": 0, "duplicates": 0}
+                      "grown": 0, "transfers": 0, "chains_tried": 0, "late_chains": 0, "stale": 0, "duplicates": 0}
 
     # -- entry point --------------------------------------------------------
     def handle(self, msg: object, epoch: int = 0, now: float = 0.0) -> Out:
@@ -177,7 +179,7 @@ class Agent:
                 self.lazy = False
             return
         self._flush()
-        if isinstance(msg, (Turn, Grow, Improve)):
+        if isinstance(msg, (Turn, Grow)):
             key = (self.epoch, type(msg).__name__, msg.k, getattr(msg, "passes", 0))
             if key in self.acted:
                 self.stats["duplicates"] += 1
@@ -192,7 +194,7 @@ class Agent:
             self._on_measured(msg, out)
         elif isinstance(msg, Batch):
             self._learn(msg.awards, out)
-        elif isinstance(msg, (Turn, Announce, Done, Improve, Quote, Grow, Measure)):
+        elif isinstance(msg, (Turn, Announce, Done, Quote, Grow, Measure)):
             self._learn(msg.tail, out)
             if msg.k > self.applied:
                 self.held.append(msg)
@@ -217,7 +219,7 @@ class Agent:
     def _act(self, msg: object, out: Out) -> None:
         if not isinstance(msg, Announce):
             self._flush()
-        if isinstance(msg, (Turn, Grow, Improve)):
+        if isinstance(msg, (Turn, Grow)):
             key = (self.epoch, type(msg).__name__, msg.k, getattr(msg, "passes", 0))
             if key in self.acted:
                 self.stats["duplicates"] += 1   # a copy that was held with the first
@@ -230,10 +232,8 @@ class Agent:
             self.stats["bids"] += 1
         elif isinstance(msg, Done):
             self._finish(out)
-        elif isinstance(msg, Improve):
-            self._improve_turn(msg.k, out)
         elif isinstance(msg, Grow):
-            self._grow_turn(msg.k, out)
+            self._hand_grow(msg.k, out)
         elif isinstance(msg, Measure):
             out.append((msg.holder, self._measure(msg.k)))
         elif isinstance(msg, Quote):
@@ -331,14 +331,11 @@ class Agent:
                 cost, d = tree.attach_option(a.vertex)
                 tree.add(a.vertex, d)
         elif a.loser == me and a.winner != me:
-            spec, quoted = self.spec, self.quoted
+            spec = self.spec
             rem = spec[2] if spec and spec[0] == a.k and spec[1] == a.vertex else None
-            if rem is None and quoted and quoted[0] == (a.vertex, *a.more):
-                rem = quoted[1]
-                if any(v not in tree.mask for v in rem.masks):
-                    rem = None  # my tree moved on since the quote
+            # (a transfer's removal is planned again: the same as quoted,
+            # plan_removal being a function of the tree and the piece)
             tree.apply_removal(rem or tree.plan_removal(a.vertex, a.more))
-            self.quoted = None
         self.spec = None
         self.applied = a.k
         said = a.winner_cost if a.winner == me else a.loser_cost
@@ -580,11 +577,22 @@ class Agent:
         return max(self.members, key=lambda r: (cost[r], -r))
 
     def _hand_improve(self, k: int, out: Out) -> None:
-        r0 = self._most_loaded()
-        if r0 == self.me:
-            self._improve_turn(k, out)
-        else:
-            out.append((r0, Improve(k, self._tail())))
+        """The next chain, searched by me: a search needs the view alone,
+        which I hold (the turn stays here; the robots on a chain whose cost
+        the view cannot tell are asked for quotes).  A chain quoted from the
+        view alone is carried out at once and leads to the next search: a
+        loop, not a recursion."""
+        if self.in_improve_turn:
+            self.turn_again = k
+            return
+        self.in_improve_turn = True
+        try:
+            while k is not None:
+                self.turn_again = None
+                self._improve_turn(k, out)
+                k = self.turn_again
+        finally:
+            self.in_improve_turn = False
 
     def _top_floor(self) -> int:
         """No plan's top cost is below the average of the vertices' cheapest
@@ -599,15 +607,15 @@ class Agent:
         if self.stats["transfers"] >= self.cfg.max_transfers:
             self._done(k, out)
             return
-        if self.view.cost[self.me] <= self._top_floor():
+        r0 = self._most_loaded()
+        cost = self.view.cost
+        if cost[r0] <= self._top_floor():
             self._improvement_over(k, out)   # the top cannot come down any further
             return
-        # Chains from me first, then from the other robots at my (the top)
-        # cost: relieving any of them lowers the count at the top.
-        cost = self.view.cost
-        others = [r for r in self.members if r != self.me and cost[r] == cost[self.me]]
-        self.improving = _Improvement(k, find_chains(self.view, self.me, self.alive), others,
-                                      more=self.me)
+        # Chains from the most loaded robot first, then from the other robots
+        # at its (the top) cost: relieving any of them lowers the count at the top.
+        others = [r for r in self.members if r != r0 and cost[r] == cost[r0]]
+        self.improving = _Improvement(k, find_chains(self.view, r0, self.alive), others, more=r0)
         self._try_next_chain(out)
 
     def _try_next_chain(self, out: Out) -> None:
@@ -621,14 +629,23 @@ class Agent:
                 self.stats["chains_tried"] += 1
                 imp.tried.append(chain)
                 rl = roles(chain)
+                # My quote from my tree; where the view can tell a robot's
+                # exact cost (plain vertices only), from the view; the other
+                # robots on the chain are asked.
                 imp.quotes = {}
-                if self.me in rl:
-                    mine = self._quote(*rl[self.me])
-                    if not mine[0]:
-                        continue
-                    imp.quotes[self.me] = QuoteReply(imp.k, self.me, imp.attempt, *mine)
+                for r, (gains, gives) in rl.items():
+                    q = (self._quote(gains, gives) if r == self.me else
+                         plain_quote(self.view, r, gains, gives))
+                    if q is not None:
+                        imp.quotes[r] = QuoteReply(imp.k, r, imp.attempt, *q)
+                if not all(q.ok for q in imp.quotes.values()):
+                    continue
                 imp.chain = chain
-                imp.waiting = {r for r in rl if r != self.me}
+                imp.waiting = {r for r in rl if r not in imp.quotes}
+                if not imp.waiting:
+                    if self._carry_out(imp, out):
+                        return
+                    continue
                 tail = self._tail()
                 for r in sorted(imp.waiting):
                     gains, gives = rl[r]
@@ -677,7 +694,6 @@ class Agent:
         rem = tree.plan_removal(gives[0], gives[1:])
         if rem is None:
             return False, -1, -1
-        self.quoted = (gives, rem)  # the same removal, if the chain is carried out
         return True, cost_gain, rem.cost
 
     def _improves(self, imp: _Improvement) -> bool:
@@ -708,11 +724,14 @@ class Agent:
         imp.quotes[q.robot] = q
         if imp.waiting:
             return
-        # Accept when I get below the top cost and nobody else ends above it,
-        # nor climbs to it: (max cost, robots at the max) strictly drops.
-        if not self._improves(imp):
+        if not self._carry_out(imp, out):
             self._try_next_chain(out)  # not an improvement: the next candidate
-            return
+
+    def _carry_out(self, imp: _Improvement, out: Out) -> bool:
+        """Every quote is in: log the chain's transfers and hand the phase's
+        turn on, if the chain improves the plan (else False)."""
+        if not self._improves(imp):
+            return False
         awards = []
         k = imp.k
         for piece, giver, taker in imp.chain:
@@ -728,13 +747,14 @@ class Agent:
             if a.k % b == 0:
                 out.append((ALL, self._batch(a.k)))
         self._hand_improve(k, out)
+        return True
 
     # -- regrowth (improvement phase, step 1) ---------------------------------
     def _phase(self, a: Award) -> None:
         """RESET: keep my tree, start again from my start vertex; RESTORE:
         back; RELEASE: robot ``a.vertex`` has left, its vertices are free."""
         if a.winner == RELEASE:
-            self.grow_heap = None   # its vertices are free again: look at my frontier anew
+            self.grow_heaps = {}    # its vertices are free again: look at the frontiers anew
             self.floor = None
             r = a.vertex
             self.alive[r] = False
@@ -749,8 +769,7 @@ class Agent:
             self.regrown = True
             self.saved_tree = self.tree.copy()
             self.tree = SpanningTree(self.t, self.root_vertices[self.me])
-            self.geo = Geodesic(self.t, self.tree.root)
-            self.grow_heap = None
+            self.geos, self.grow_heaps = {}, {}
         else:
             self.tree = self.saved_tree.copy()
             self.restored = True
@@ -765,68 +784,68 @@ class Agent:
             out.append((ALL, self._batch(a.k)))
         return a.k
 
-    def _next_grower(self, but: int = -1) -> int | None:
-        """The cheapest robot (other than ``but``) that still has an
-        unassigned neighbour."""
+    def _next_grower(self) -> int | None:
+        """The cheapest robot that still has an unassigned neighbour."""
         pairs, cost = self.view.unassigned_pairs, self.view.cost
-        best = min(((cost[r], r) for r in self.members if pairs[r] > 0 and r != but),
-                   default=None)
+        best = min(((cost[r], r) for r in self.members if pairs[r] > 0), default=None)
         return None if best is None else best[1]
 
     def _hand_grow(self, k: int, out: Out) -> None:
-        nxt = self._next_grower()
+        """The regrowth by turns (after a death): I grow while I am the
+        cheapest grower, then hand the turn to the next."""
+        k, nxt = self._regrow(k, {self.me: self.tree}, out)
         if nxt is None:
             self._hand_improve(k, out)   # step 2: chains of transfers
-        elif nxt == self.me:
-            self._grow_turn(k, out)
         else:
             out.append((nxt, Grow(k, self._tail())))
 
-    def _grow_turn(self, k: int, out: Out) -> None:
-        """Take my best unassigned neighbour while I am the cheapest grower.
+    def _regrow(self, k: int, trees: dict[int, SpanningTree], out: Out) -> tuple[int, int | None]:
+        """Grow the trees I hold while the cheapest grower is one of them;
+        return the log position and the cheapest grower I do not hold (None:
+        nobody has an unassigned neighbour left).
 
         The regrowth is balanced (the cheapest robot grows) and compact:
         unchanged-cost vertices before changed-cost ones (Rule 1's
-        preference), then the vertex nearest my start along the map
+        preference), then the vertex nearest the robot's start along the map
         (``Geodesic``: round areas, as the cells of a geodesic Voronoi
-        partition), then the lowest vertex."""
-        t, view, tree = self.t, self.view, self.tree
-        owner, geo, nbr = view.owner, self.geo, t.nbr
-        heap = self.grow_heap
-        if heap is None:
-            # my frontier only grows while I regrow, so one heap of it, with
-            # vertices others took skipped as they come up, keeps the order
-            heap = [(t.changed[y], geo(y), y) for y in tree.frontier if owner[y] < 0]
-            heapq.heapify(heap)
-            self.grow_heap = heap
-        r = self._next_grower(but=self.me)
-        rival = None if r is None else (view.cost[r], r)
+        partition), then the lowest vertex.  Which vertex a robot takes
+        depends on its tree, the map and the log only, so whoever holds the
+        tree grows it the same way: its owner, or the holder of all of them.
+        """
+        t, view, me = self.t, self.view, self.me
+        owner, nbr, changed = view.owner, t.nbr, t.changed
+        heaps = self.grow_heaps
         while True:
+            r = self._next_grower()
+            if r is None or r not in trees:
+                return k, r
+            tree = trees[r]
+            heap = heaps.get(r)
+            if heap is None:
+                # a frontier only grows during the regrowth, so one heap of
+                # it, with vertices others took skipped as they come up,
+                # keeps the order
+                geo = self.geos.get(r) or self.geos.setdefault(r, Geodesic(t, tree.root))
+                heap = [(changed[y], geo(y), y) for y in tree.frontier if owner[y] < 0]
+                heapq.heapify(heap)
+                heaps[r] = heap
             while heap and owner[heap[0][2]] >= 0:
                 heapq.heappop(heap)
             if not heap:
-                break
+                raise AssertionError(f"robot {r} has an unassigned neighbour but no frontier")
             y = heapq.heappop(heap)[2]
-            cost, _ = tree.attach_option(y)
+            cost, d = tree.attach_option(y)
             k += 1
-            self._learn((Award(k, y, self.me, cost, -1, 0),), out)
+            self._learn((Award(k, y, r, cost, -1, 0),), out)  # (adds y to my own tree)
+            if r != me:
+                tree.add(y, d)
+            geo = self.geos[r]
             for u in nbr[y]:
                 if u >= 0 and owner[u] < 0 and tree.frontier.get(u) == 1:
-                    heapq.heappush(heap, (t.changed[u], geo(u), u))  # new to my frontier
-            self.stats["grown"] = self.stats.get("grown", 0) + 1
+                    heapq.heappush(heap, (changed[u], geo(u), u))  # new to the frontier
+            self.stats["grown"] += 1
             if k % self.cfg.batch == 0:
                 out.append((ALL, self._batch(k)))
-            # Still the cheapest grower?  The others' costs stay put while I
-            # grow and they can only stop growing, so the rival found last
-            # time is looked for again only once I pass its cost.
-            if view.unassigned_pairs[self.me] == 0:
-                break
-            if rival is not None and (view.cost[self.me], self.me) > rival:
-                r = self._next_grower(but=self.me)
-                rival = None if r is None else (view.cost[r], r)
-                if rival is not None and (view.cost[self.me], self.me) > rival:
-                    break
-        self._hand_grow(k, out)
 
     # -- termination --------------------------------------------------------
     def _end(self, k: int, out: Out) -> None:
@@ -834,9 +853,17 @@ class Agent:
         cost = self.view.cost
         if self.cfg.improve and max(cost[r] for r in self.members) > self._top_floor():
             # Improvement, step 1: regrow compact, balanced areas from the
-            # starts (the paper's plan is kept to fall back on).
+            # starts (the paper's plan is kept to fall back on).  Every tree
+            # is its start alone now, so I can grow them all as their owners
+            # would, with no turn to pass round; each owner grows its own
+            # from the awards (and checks the cost each one states).
             k = self._log_special(k, RESET, out)
-            self._hand_grow(k, out)
+            trees = {r: SpanningTree(self.t, self.root_vertices[r]) for r in self.members}
+            trees[self.me] = self.tree
+            k, nxt = self._regrow(k, trees, out)
+            assert nxt is None
+            self.grow_heaps = {}
+            self._hand_improve(k, out)
         else:
             self._done(k, out)
 

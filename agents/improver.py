@@ -16,9 +16,10 @@ Kernighan-Lin style refinement and Cybenko's diffusive load balancing),
 restricted here to moves that keep each robot's region connected.
 
 The chain comes from the view, with costs estimated from the view; the
-robots on it then quote their exact costs from their own trees, and the
-chain is carried out only if r0 ends below its old cost and nobody else ends
-above it or climbs to it.  That strictly lowers (max cost, number of robots
+exact costs come from the view too where a robot's area and the piece it
+gains are plain vertices (``plain_quote``), else the robot quotes them from
+its own tree, and the chain is carried out only if r0 ends below its old
+cost and nobody else ends above it or climbs to it.  That strictly lowers (max cost, number of robots
 at the max), so the phase ends.
 """
 from __future__ import annotations
@@ -381,6 +382,49 @@ def roles(chain: list[Transfer]) -> dict[int, tuple[tuple[int, ...], tuple[int, 
         _, l0 = out.get(taker, ((), ()))
         out[taker] = (piece, l0)
     return out
+
+
+def plain_quote(view: OwnershipView, r: int, gains: tuple[int, ...], gives: tuple[int, ...]
+                ) -> tuple[bool, int, int] | None:
+    """Robot r's quote (ok, cost after gaining, cost after giving too) from
+    the view alone, when that is exact: r's area and the piece it gains are
+    plain vertices (their cost does not depend on their edges), so every
+    tree on them costs the sum of its vertices' costs, and whether r can take
+    and give the pieces is a question of connectivity, which the view
+    answers.  None when only r's tree can tell."""
+    t = view.t
+    plain, cost = t.plain, t.cost
+    area = view.members[r]
+    if not all(plain[v] for v in area) or not all(plain[v] for v in gains):
+        return None
+    bad = (False, -1, -1)
+    if gains:
+        if any(v in area for v in gains) or gains[0] not in view.frontier[r]:
+            return bad
+        area = area | set(gains)
+        if not _connected(t, area, view.roots[r]):
+            return bad
+    gained = view.cost[r] + sum(cost[v][0] for v in gains)
+    if not gives:
+        return True, gained, gained
+    if view.roots[r] in gives or any(v not in area for v in gives):
+        return bad
+    if not _connected(t, area.difference(gives), view.roots[r]):
+        return bad
+    return True, gained, gained - sum(cost[v][0] for v in gives)
+
+
+def _connected(t: GraphTables, area: set[int], root: int) -> bool:
+    """Is ``area`` connected in G_s (the start in it)?"""
+    seen = {root}
+    stack = [root]
+    nbr = t.nbr
+    while stack:
+        for u in nbr[stack.pop()]:
+            if u in area and u not in seen:
+                seen.add(u)
+                stack.append(u)
+    return len(seen) == len(area)
 
 
 def find_moves(view: OwnershipView, alive: list[bool], *, max_moves: int = 8,

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 
 # Destinations of an outgoing message, besides a robot id (>= 0).
 ALL = -1
@@ -134,13 +134,6 @@ class Grow(NamedTuple):
     tail: tuple[Award, ...]
 
 
-class Improve(NamedTuple):
-    """The improvement phase's turn, to the most loaded robot, after ``k``
-    awards.  ``tail`` holds the awards since the last batch."""
-    k: int
-    tail: tuple[Award, ...]
-
-
 class Quote(NamedTuple):
     """Initiator -> a robot on a chain: your exact cost if you gain the piece
     ``gains`` and then give away the piece ``gives`` (either may be empty)?"""
@@ -189,5 +182,5 @@ class Exit(NamedTuple):
     reason: str
 
 
-MESSAGE_TYPES = (Award, Begin, Turn, Announce, Bid, Batch, Done, Report, Hello, Exit, Improve,
+MESSAGE_TYPES = (Award, Begin, Turn, Announce, Bid, Batch, Done, Report, Hello, Exit,
                  Quote, QuoteReply, Grow, Measure, Measured, Pause, Paused, Resume)

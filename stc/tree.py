@@ -27,6 +27,9 @@ class GraphTables:
         # the cheapest a vertex can cost (as a leaf): what removing it saves at least
         self.leaf_min: list[int] = [min(row[1 << d] for d in range(4)) for row in self.cost]
         self.min_leaf = min(self.leaf_min, default=0)
+        # free and single-obstacle vertices cost the same whatever their edges
+        # (Fig. 3): any tree on such vertices alone costs their sum
+        self.plain: list[bool] = [all(c == row[0] for c in row) for row in self.cost]
         # the eight vertices round each vertex (stc.ring)
         self.ring: list[tuple[int, ...]] = [ring_of(self.nbr, ny) for ny in self.nbr]
 

@@ -1,12 +1,15 @@
 """The agents as a system: determinism, message order, wire format, policies."""
 import random
+from collections import Counter
 
 import numpy as np
 import pytest
 
+from agents.agent import Agent
 from coordinator.inprocess import make_agents, run_in_memory
 from protocol.bus import InMemoryBus
 from protocol.codec import Limits
+from protocol.messages import RESET, Quote
 from stc.graph import build_graph
 from stc.maps import load_map, random_starts
 from stc.roots import assign_roots
@@ -167,3 +170,68 @@ def test_a_bidder_answers_before_its_view_catches_up_and_then_catches_up():
     assert got == ref
     assert lagged, "no bidder ever answered ahead of its view"
     assert all(log < applied for _, log, applied in lagged)
+
+
+class CountingBus(InMemoryBus):
+    """Counts the messages by type, and checks each Quote as it goes out."""
+
+    def __init__(self, agents):
+        super().__init__()
+        self.agents = agents
+        self.kinds = Counter()
+
+    def send(self, src, dest, msg, epoch=0):
+        self.kinds[type(msg).__name__] += 1
+        if isinstance(msg, Quote):
+            # asked only where the view cannot tell the robot's exact cost
+            a = self.agents[src]
+            assert not all(a.t.plain[v] for v in (*a.view.members[dest], *msg.gains))
+        super().send(src, dest, msg, epoch)
+
+
+def improved(spec, n, seed, policy="round-robin"):
+    gm = load_map(spec)
+    g = build_graph(gm.free)
+    agents = make_agents(g, assign_roots(g, random_starts(gm, n, seed)), auctioneer=policy,
+                         max_iter=10 ** 9, improve=True, shared_view=False)
+    bus = CountingBus(agents)
+    reps = run_in_memory(agents, bus, max_deliveries=10_000_000)
+    return {r: (rep.edges, rep.path) for r, rep in sorted(reps.items())}, bus, agents
+
+
+def _end_by_turns(self, k, out):
+    """Agent._end as it would be if the regrowth went by turns from the
+    start (as it does after a robot dies): each robot grows its own tree."""
+    if self.cfg.improve and max(self.view.cost[r] for r in self.members) > self._top_floor():
+        k = self._log_special(k, RESET, out)
+        self._hand_grow(k, out)
+    else:
+        self._done(k, out)
+
+
+@pytest.mark.parametrize("policy", ["round-robin", "min-cost"])
+@pytest.mark.parametrize("spec,n,seed", [("random:40x40:0.2:mega:3", 12, 4),
+                                         ("random:30x30:0.15:unit:2", 6, 7), ("office", 8, 3)])
+def test_the_holder_regrows_every_tree_as_their_robots_would(monkeypatch, spec, n, seed, policy):
+    """The regrowth that the robot ending the auction runs for everyone gives
+    the awards, trees and paths that the robots growing their own, by turns,
+    give."""
+    plan, bus, agents = improved(spec, n, seed, policy)
+    assert bus.kinds["Grow"] == 0 and sum(a.stats["grown"] for a in agents) > 0
+    assert sum(a.stats["grown"] > 0 for a in agents) == 1
+    monkeypatch.setattr(Agent, "_end", _end_by_turns)
+    by_turns, bus2, agents2 = improved(spec, n, seed, policy)
+    assert bus2.kinds["Grow"] > 0 and sum(a.stats["grown"] > 0 for a in agents2) > 1
+    assert agents2[0].view.log == agents[0].view.log   # every award, in the same order
+    assert by_turns == plan
+
+
+def test_on_plain_vertices_the_chains_need_no_messages():
+    """Free vertices only: the chains are searched and quoted from the view
+    by the robot holding the phase's turn, so after the auction only the
+    batches, the final measurement and the reports go out."""
+    plan, bus, agents = improved("random:40x40:0.2:mega:3", 12, 4)
+    assert sum(a.stats["transfers"] for a in agents) > 0
+    assert bus.kinds["Quote"] == bus.kinds["QuoteReply"] == 0
+    _, bus2, agents2 = improved("random:30x30:0.15:unit:2", 6, 7)
+    assert sum(a.stats["transfers"] for a in agents2) > 0 and bus2.kinds["Quote"] > 0

@@ -5,13 +5,14 @@ piece (a single vertex, one with what hangs from it, a bulk layer, or a
 gained piece carried on)."""
 from __future__ import annotations
 
+import random
 from dataclasses import replace
 
 import pytest
 
 from helpers import grid
 
-from agents.improver import find_chains, find_moves, peel
+from agents.improver import find_chains, find_moves, peel, plain_quote, roles
 from agents.view import OwnershipView
 from coordinator.inprocess import make_agents, run_in_memory
 from stc.graph import build_graph
@@ -23,8 +24,8 @@ CASES = [("random:40x40:0:mega:3", 12, 1), ("random:40x40:0.15:mega:4", 9, 2),
          ("random:30x30:0.1:unit:5", 6, 3), ("office", 8, 4), ("random:64x64:0:mega:6", 20, 5)]
 
 
-def regrown_state(spec: str, n: int, seed: int):
-    """The areas right after the regrowth (the paper's auction, RESET, the
+def regrown_agents(spec: str, n: int, seed: int):
+    """The agents right after the regrowth (the paper's auction, RESET, the
     balanced regrowth), before any transfer: unbalanced enough for chains."""
     gm = load_map(spec)
     g = build_graph(gm.free)
@@ -33,7 +34,12 @@ def regrown_state(spec: str, n: int, seed: int):
     for a in agents:
         a.cfg = replace(a.cfg, max_transfers=0)
     run_in_memory(agents)
-    return agents[0].view
+    return agents
+
+
+def regrown_state(spec: str, n: int, seed: int):
+    """Their (shared) view: the areas."""
+    return regrown_agents(spec, n, seed)[0].view
 
 
 def connected(view, vertices: set[int]) -> bool:
@@ -193,3 +199,47 @@ def test_a_turned_down_chain_makes_the_search_look_for_more():
     assert sum(a.stats["late_chains"] for a in agents) > 0
     covered = [v for r in reports.values() for v in r.vertices]
     assert len(covered) == len(set(covered)) == g.size
+
+
+
+@pytest.mark.parametrize("spec,n,seed", [("random:40x40:0.15:mega:4", 9, 2),
+                                         ("random:30x30:0.1:unit:5", 6, 3), ("office", 8, 4)])
+def test_a_quote_from_the_view_is_the_one_the_tree_gives(spec, n, seed):
+    """Where every vertex of a robot's area and of the piece it gains is
+    plain, the view's quote is exact: the same (ok, cost after gaining, cost
+    after giving) as the robot's own tree, for chains the search proposes and
+    for arbitrary hand-overs, good and bad; elsewhere the view declines."""
+    agents = regrown_agents(spec, n, seed)
+    view = agents[0].view
+    t, owner, nbr = view.t, view.owner, view.t.nbr
+    rng = random.Random(seed)
+    cases = []
+    for r0 in range(n):
+        for chain in find_chains(view, r0, [True] * n, max_chains=3):
+            cases += list(roles(chain).items())
+    for r in range(n):
+        area = sorted(view.members[r])
+        outside = sorted(y for y in view.frontier[r] if owner[y] >= 0)
+        for _ in range(30):
+            gains = (rng.choice(outside),) if outside and rng.random() < 0.7 else ()
+            if gains and rng.random() < 0.5:  # a two-vertex piece, joined or not
+                gains += (rng.choice([u for u in nbr[gains[0]] if u >= 0] + area),)
+                if rng.random() < 0.3:
+                    gains = gains[::-1]       # (its first vertex need not touch r)
+            gives = tuple(rng.sample(area, min(len(area), rng.choice((0, 1, 1, 2)))))
+            cases.append((r, (gains, gives)))
+    told = declined = bad = 0
+    for r, (gains, gives) in cases:
+        q = plain_quote(view, r, gains, gives)
+        plain = all(t.plain[v] for v in (*view.members[r], *gains))
+        assert (q is None) == (not plain)
+        if q is None:
+            declined += 1
+            continue
+        told += 1
+        exact = agents[r]._quote(gains, gives)
+        assert q == exact or (not q[0] and not exact[0]), (r, gains, gives, q, exact)
+        bad += not q[0]
+    assert told > 20 and bad > 0
+    if "unit" in spec or spec == "office":
+        assert declined > 0
