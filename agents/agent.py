@@ -255,16 +255,19 @@ class Agent:
                     and (i0 >= len(awards) or awards[i0 - 1].k == applied)):
                 awards = awards[i0:]
             # Sharing a view that has them all already (in one process):
-            # when none concerns my tree, only my log position moves.
+            # only the awards that concern my tree (and the log's special
+            # entries) need me; for the others only my log position moves.
             if (awards and not early and awards[0].k == applied + 1
                     and awards[-1].k <= len(log)
                     and awards[-1].k - awards[0].k == len(awards) - 1):
-                last = awards[-1].k
+                first, last = awards[0].k, awards[-1].k
                 mine, special = view.touching[me], view.specials
                 i, j = bisect_right(mine, applied), bisect_right(special, applied)
-                if (i == len(mine) or mine[i] > last) and (j == len(special) or special[j] > last):
-                    self.applied = applied = last
-                    awards = ()
+                for k in sorted(mine[i:bisect_right(mine, last, i)]
+                                + special[j:bisect_right(special, last, j)]):
+                    self._take(awards[k - first])
+                self.applied = applied = last
+                awards = ()
         # The common case: awards in order, right after what I have.
         for i, a in enumerate(awards):
             k = a.k
