@@ -24,7 +24,7 @@ from bisect import bisect_right
 from dataclasses import dataclass, field
 
 from protocol.messages import (ALL, COORD, RELEASE, RESET, RESTORE, Announce, Award, Batch, Begin,
-                               Bid, Done, Grow, Measure, Measured, Pause, Paused, Quote,
+                               Bid, Done, Grow, Improve, Measure, Measured, Pause, Paused, Quote,
                                QuoteReply, Report, Resume, Turn)
 from stc.graph import StcGraph
 from stc.roots import Root
@@ -111,8 +111,7 @@ class Agent:
         self.geos: dict[int, Geodesic] = {}
         self.grow_heaps: dict[int, list] = {}
         self.floor: int | None = None                # the lowest the top cost can go
-        self.in_improve_turn = False                 # (see _hand_improve)
-        self.turn_again: int | None = None           # where the next search starts from
+        self.regrow_trees: dict[int, SpanningTree] | None = None  # every tree, when I regrow all
         self.restored = False
         self.measured: dict[int, Measured] | None = None  # the holder's tally
         # membership (fault tolerance): the epoch, and what a pause holds back
@@ -179,7 +178,7 @@ class Agent:
                 self.lazy = False
             return
         self._flush()
-        if isinstance(msg, (Turn, Grow)):
+        if isinstance(msg, (Turn, Grow, Improve)):
             key = (self.epoch, type(msg).__name__, msg.k, getattr(msg, "passes", 0))
             if key in self.acted:
                 self.stats["duplicates"] += 1
@@ -194,7 +193,7 @@ class Agent:
             self._on_measured(msg, out)
         elif isinstance(msg, Batch):
             self._learn(msg.awards, out)
-        elif isinstance(msg, (Turn, Announce, Done, Quote, Grow, Measure)):
+        elif isinstance(msg, (Turn, Announce, Done, Improve, Quote, Grow, Measure)):
             self._learn(msg.tail, out)
             if msg.k > self.applied:
                 self.held.append(msg)
@@ -219,7 +218,7 @@ class Agent:
     def _act(self, msg: object, out: Out) -> None:
         if not isinstance(msg, Announce):
             self._flush()
-        if isinstance(msg, (Turn, Grow)):
+        if isinstance(msg, (Turn, Grow, Improve)):
             key = (self.epoch, type(msg).__name__, msg.k, getattr(msg, "passes", 0))
             if key in self.acted:
                 self.stats["duplicates"] += 1   # a copy that was held with the first
@@ -233,7 +232,9 @@ class Agent:
         elif isinstance(msg, Done):
             self._finish(out)
         elif isinstance(msg, Grow):
-            self._hand_grow(msg.k, out)
+            self._grow_turn(msg.k, out)
+        elif isinstance(msg, Improve):
+            self._improve_turn(msg.k, out)
         elif isinstance(msg, Measure):
             out.append((msg.holder, self._measure(msg.k)))
         elif isinstance(msg, Quote):
@@ -422,6 +423,8 @@ class Agent:
         self.auction = None
         self.improving = None
         self.measured = None
+        self.regrow_trees = None  # the others' trees are theirs again: a regrowth resumes by turns
+        self.grow_heaps = {}
         self.held = []
         self.spec = None
         self.future = [(m, e) for m, e in self.future if e >= self.epoch]
@@ -446,7 +449,7 @@ class Agent:
             if self.restored and self._next_grower() is None:
                 self._done(k, out)      # the paper's plan was chosen: that is final
             elif self.regrown:          # (after a death: grow into its area first)
-                self._hand_grow(k, out)
+                self._grow_turn(k, out)
             else:
                 holder = self._resume_holder()
                 if holder == self.me:
@@ -580,22 +583,12 @@ class Agent:
         return max(self.members, key=lambda r: (cost[r], -r))
 
     def _hand_improve(self, k: int, out: Out) -> None:
-        """The next chain, searched by me: a search needs the view alone,
-        which I hold (the turn stays here; the robots on a chain whose cost
-        the view cannot tell are asked for quotes).  A chain quoted from the
-        view alone is carried out at once and leads to the next search: a
-        loop, not a recursion."""
-        if self.in_improve_turn:
-            self.turn_again = k
-            return
-        self.in_improve_turn = True
-        try:
-            while k is not None:
-                self.turn_again = None
-                self._improve_turn(k, out)
-                k = self.turn_again
-        finally:
-            self.in_improve_turn = False
+        """The next chain search, by me: a search needs the view alone,
+        which I hold, so the phase's turn stays here (the robots on a chain
+        whose cost the view cannot tell are asked for quotes).  Each search
+        is a step of its own: I send it to myself, and answer what came in
+        meanwhile first."""
+        out.append((self.me, Improve(k, ())))
 
     def _top_floor(self) -> int:
         """No plan's top cost is below the average of the vertices' cheapest
@@ -793,19 +786,28 @@ class Agent:
         best = min(((cost[r], r) for r in self.members if pairs[r] > 0), default=None)
         return None if best is None else best[1]
 
-    def _hand_grow(self, k: int, out: Out) -> None:
-        """The regrowth by turns (after a death): I grow while I am the
-        cheapest grower, then hand the turn to the next."""
-        k, nxt = self._regrow(k, {self.me: self.tree}, out)
+    def _grow_turn(self, k: int, out: Out) -> None:
+        """A batch of the regrowth: of every tree, when I grow them all,
+        else of mine (by turns, after a death) while I am the cheapest
+        grower.  Then the next batch (to myself: see Improve), the next
+        grower's turn, or, when nobody has an unassigned neighbour left,
+        step 2: chains of transfers."""
+        trees = self.regrow_trees or {self.me: self.tree}
+        k, nxt = self._regrow(k, trees, out, self.cfg.batch)
         if nxt is None:
-            self._hand_improve(k, out)   # step 2: chains of transfers
+            self.regrow_trees = None
+            self.grow_heaps = {}
+            self._hand_improve(k, out)
+        elif nxt in trees:
+            out.append((self.me, Grow(k, ())))
         else:
             out.append((nxt, Grow(k, self._tail())))
 
-    def _regrow(self, k: int, trees: dict[int, SpanningTree], out: Out) -> tuple[int, int | None]:
-        """Grow the trees I hold while the cheapest grower is one of them;
-        return the log position and the cheapest grower I do not hold (None:
-        nobody has an unassigned neighbour left).
+    def _regrow(self, k: int, trees: dict[int, SpanningTree], out: Out,
+                limit: int) -> tuple[int, int | None]:
+        """Grow the trees I hold while the cheapest grower is one of them,
+        at most ``limit`` vertices; return the log position and the cheapest
+        grower (None: nobody has an unassigned neighbour left).
 
         The regrowth is balanced (the cheapest robot grows) and compact:
         unchanged-cost vertices before changed-cost ones (Rule 1's
@@ -820,8 +822,9 @@ class Agent:
         heaps = self.grow_heaps
         while True:
             r = self._next_grower()
-            if r is None or r not in trees:
+            if r is None or r not in trees or limit == 0:
                 return k, r
+            limit -= 1
             tree = trees[r]
             heap = heaps.get(r)
             if heap is None:
@@ -863,10 +866,8 @@ class Agent:
             k = self._log_special(k, RESET, out)
             trees = {r: SpanningTree(self.t, self.root_vertices[r]) for r in self.members}
             trees[self.me] = self.tree
-            k, nxt = self._regrow(k, trees, out)
-            assert nxt is None
-            self.grow_heaps = {}
-            self._hand_improve(k, out)
+            self.regrow_trees = trees
+            self._grow_turn(k, out)
         else:
             self._done(k, out)
 

@@ -4,8 +4,10 @@ Zenoh with 100 agent processes (issue 5, item 4).
     python benchmarks/scale.py
 
 Prints the in-process runtimes (paper mode and improved), then the Zenoh
-run's wall time and each agent process's memory, read from /proc while the
-auction runs: RSS, and the private part (memory no other process shares).
+runs' wall times, whether each plan equals the in-process one, how many
+recoveries (membership epochs) the run needed, and each agent process's
+memory, read from /proc while the auction runs: RSS, and the private part
+(memory no other process shares).
 """
 from __future__ import annotations
 
@@ -47,14 +49,16 @@ def main() -> int:
     gm = load_map(str(BENCH / "NewYork1.map"))
     starts = load_starts_file(str(BENCH / "NewYork1.starts"))
     rows = []
+    paths = {}
     for improve in (False, True):
         t = time.perf_counter()
         res = plan_in_process(gm, starts, RunConfig(improve=improve))
         wall = time.perf_counter() - t
         m = res.plan["metrics"]
         assert check_plan(res.plan).ok
+        paths[improve] = res.plan["robots"]
         rows.append((f"in-process, {'improved' if improve else '--paper'}", m["makespan"],
-                     m["runtime_s"], wall))
+                     m["runtime_s"], wall, "", ""))
 
     mem: list[tuple[float, float]] = []
 
@@ -77,17 +81,20 @@ def main() -> int:
         m = res.plan["metrics"]
         assert check_plan(res.plan).ok
         rows.append((f"Zenoh, 100 agent processes, {'improved' if improve else '--paper'}",
-                     m["makespan"], m["runtime_s"], wall))
+                     m["makespan"], m["runtime_s"], wall,
+                     "yes" if res.plan["robots"] == paths[improve] else "no",
+                     len(res.stats["recoveries"])))
         if mem and not improve:
             rss = [a for a, _ in mem]
             priv = [b for _, b in mem]
             mem_line = (f"memory per agent process ({len(mem)} sampled): RSS median "
                         f"{statistics.median(rss):.0f} MiB (max {max(rss):.0f}), private median "
                         f"{statistics.median(priv):.0f} MiB (max {max(priv):.0f})")
-    print("| NewYork1, 100 robots | makespan | planner runtime (s) | wall (s) |")
-    print("|---|---|---|---|")
-    for name, mk, rt, wall in rows:
-        print(f"| {name} | {mk} | {rt:.1f} | {wall:.1f} |")
+    print("| NewYork1, 100 robots | makespan | planner runtime (s) | wall (s) "
+          "| plan = in-process | recoveries |")
+    print("|---|---|---|---|---|---|")
+    for name, mk, rt, wall, same, rec in rows:
+        print(f"| {name} | {mk} | {rt:.1f} | {wall:.1f} | {same} | {rec} |")
     print()
     print(mem_line)
     return 0

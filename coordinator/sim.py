@@ -82,6 +82,9 @@ class Simulation:
         else:
             targets = [dest]
         f, rng = self.faults, self.rng
+        if dest == src:  # an agent's next step, to itself: local, no fault
+            self._at(self.now, "msg", src, src, msg, epoch)
+            return
         for t in targets:
             if src == t:
                 continue

@@ -58,7 +58,7 @@ class InMemoryBus:
     def send(self, src: int, dest: int, msg: object, epoch: int = 0) -> None:
         if self.wire is not None:
             _, epoch, msg = decode(encode(msg, src, epoch, self.wire.key), self.wire)
-        self.sent += 1
+        self.sent += dest != src   # (to oneself: no message on a wire)
         self.queue.append((src, dest, msg, epoch))
 
     def _next(self):
@@ -125,6 +125,9 @@ class FaultyBus:
         return getattr(self.bus, name)
 
     def send(self, src: int, dest: int, msg: object, epoch: int = 0) -> None:
+        if dest == src:
+            self.bus.send(src, dest, msg, epoch)   # never on a wire: nothing to fault
+            return
         rng = self.rng
         if self.loss and rng.random() < self.loss:
             self.dropped += 1

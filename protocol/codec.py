@@ -21,11 +21,11 @@ from dataclasses import dataclass
 import msgpack
 
 from .messages import (COORD, PROTOCOL_VERSION, RELEASE, Announce, Award, Batch, Begin, Bid, Done,
-                       Exit, Grow, Hello, Measure, Measured, Pause, Paused, Quote,
+                       Exit, Grow, Hello, Improve, Measure, Measured, Pause, Paused, Quote,
                        QuoteReply, Report, Resume, Turn)
 
 CODES = {Award: 1, Begin: 2, Turn: 3, Announce: 4, Bid: 5, Batch: 6, Done: 7, Report: 8,
-         Hello: 9, Exit: 10, Quote: 12, QuoteReply: 13, Grow: 14,
+         Hello: 9, Exit: 10, Improve: 11, Quote: 12, QuoteReply: 13, Grow: 14,
          Measure: 15, Measured: 16, Pause: 17, Paused: 18, Resume: 19}
 TYPES = {v: k for k, v in CODES.items()}
 
@@ -265,6 +265,11 @@ def _grow(b, L):
     return Grow(_int(k, 0, BIG, "auction number"), _awards(tail, L))
 
 
+def _improve(b, L):
+    k, tail = _shape(b, 2, "improve")
+    return Improve(_int(k, 0, BIG, "auction number"), _awards(tail, L))
+
+
 def _quote(b, L):
     k, initiator, attempt, gains, gives, tail = _shape(b, 6, "quote")
     return Quote(_int(k, 0, BIG, "auction number"), _int(initiator, 0, L.robots, "robot"),
@@ -287,5 +292,5 @@ def _quote_reply(b, L):
                       _int(cost_final, -1, BIG, "cost"))
 
 
-_BUILD = {Pause: _pause, Paused: _paused, Resume: _resume, Measure: _measure, Measured: _measured, Grow: _grow, Quote: _quote, QuoteReply: _quote_reply, Hello: _hello, Exit: _exit, Award: _award, Begin: _begin, Turn: _turn, Announce: _announce, Bid: _bid,
+_BUILD = {Pause: _pause, Paused: _paused, Resume: _resume, Measure: _measure, Measured: _measured, Grow: _grow, Improve: _improve, Quote: _quote, QuoteReply: _quote_reply, Hello: _hello, Exit: _exit, Award: _award, Begin: _begin, Turn: _turn, Announce: _announce, Bid: _bid,
           Batch: _batch, Done: _done, Report: _report}

@@ -129,7 +129,17 @@ RELEASE = -3  # Award.winner of a log entry that releases robot ``vertex``'s ver
 
 class Grow(NamedTuple):
     """The regrowth's turn (improvement phase), to the robot that grows next,
-    after ``k`` log entries."""
+    after ``k`` log entries; or, from the robot growing every tree to
+    itself, its next batch of vertices (see Improve)."""
+    k: int
+    tail: tuple[Award, ...]
+
+
+class Improve(NamedTuple):
+    """The improvement phase's next step (the next chain search), after
+    ``k`` awards: the robot holding the phase sends it to itself, so that
+    what came in meanwhile (a pause, above all) is answered between steps.
+    ``tail`` holds the awards since the last batch."""
     k: int
     tail: tuple[Award, ...]
 
@@ -182,5 +192,5 @@ class Exit(NamedTuple):
     reason: str
 
 
-MESSAGE_TYPES = (Award, Begin, Turn, Announce, Bid, Batch, Done, Report, Hello, Exit,
+MESSAGE_TYPES = (Award, Begin, Turn, Announce, Bid, Batch, Done, Report, Hello, Exit, Improve,
                  Quote, QuoteReply, Grow, Measure, Measured, Pause, Paused, Resume)

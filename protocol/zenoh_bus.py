@@ -105,6 +105,15 @@ class ZenohBus:
             log.exception("error handling %s from %s", type(msg).__name__, sender)
             self.reject("handler error")
 
+    def _local(self, src: int, msg: object, epoch: int) -> None:
+        if self.closed:
+            return
+        try:
+            self._deliver(src, msg, epoch)
+        except Exception:
+            log.exception("error handling %s from myself", type(msg).__name__)
+            self.reject("handler error")
+
     def reject(self, reason: str) -> None:
         self.rejected += 1
         key = reason if reason in self.reasons or len(self.reasons) < 16 else "other"
@@ -123,6 +132,10 @@ class ZenohBus:
 
     def send(self, src: int, dest: int, msg: object, epoch: int = 0) -> None:
         if self.closed:
+            return
+        if dest == self._endpoint:
+            # to myself (an agent's next step): after what is queued, no wire
+            self.loop.call_soon(self._local, src, msg, epoch)
             return
         if TRACE is not None:
             TRACE.append((time.monotonic(), "send", type(msg).__name__, getattr(msg, "k", -1), dest))

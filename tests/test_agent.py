@@ -173,15 +173,17 @@ def test_a_bidder_answers_before_its_view_catches_up_and_then_catches_up():
 
 
 class CountingBus(InMemoryBus):
-    """Counts the messages by type, and checks each Quote as it goes out."""
+    """Counts the messages by type (those an agent sends itself apart), and
+    checks each Quote as it goes out."""
 
     def __init__(self, agents):
         super().__init__()
         self.agents = agents
         self.kinds = Counter()
+        self.to_self = Counter()
 
     def send(self, src, dest, msg, epoch=0):
-        self.kinds[type(msg).__name__] += 1
+        (self.to_self if dest == src else self.kinds)[type(msg).__name__] += 1
         if isinstance(msg, Quote):
             # asked only where the view cannot tell the robot's exact cost
             a = self.agents[src]
@@ -204,7 +206,7 @@ def _end_by_turns(self, k, out):
     start (as it does after a robot dies): each robot grows its own tree."""
     if self.cfg.improve and max(self.view.cost[r] for r in self.members) > self._top_floor():
         k = self._log_special(k, RESET, out)
-        self._hand_grow(k, out)
+        self._grow_turn(k, out)
     else:
         self._done(k, out)
 
@@ -235,3 +237,26 @@ def test_on_plain_vertices_the_chains_need_no_messages():
     assert bus.kinds["Quote"] == bus.kinds["QuoteReply"] == 0
     _, bus2, agents2 = improved("random:30x30:0.15:unit:2", 6, 7)
     assert sum(a.stats["transfers"] for a in agents2) > 0 and bus2.kinds["Quote"] > 0
+
+
+def test_the_improvement_phase_goes_in_steps(monkeypatch):
+    """The robot that holds the phase grows at most one batch of vertices, or
+    carries out one chain, per message it handles (it sends itself the next
+    step), so a pause or a quote reply never waits for the whole phase."""
+    most = Counter()
+    handle = Agent.handle
+
+    def counting(self, msg, epoch=0, now=0.0):
+        before = self.stats["grown"]
+        out = handle(self, msg, epoch, now)
+        most["grown"] = max(most["grown"], self.stats["grown"] - before)
+        most["next steps"] = max(most["next steps"], sum(d == self.me for d, _ in out))
+        return out
+
+    monkeypatch.setattr(Agent, "handle", counting)
+    plan, bus, agents = improved("random:64x64:0:mega:6", 20, 5)
+    batch = agents[0].cfg.batch
+    grown = sum(a.stats["grown"] for a in agents)
+    assert grown > 4 * batch and sum(a.stats["transfers"] for a in agents) > 0
+    assert most["grown"] == batch and most["next steps"] == 1
+    assert bus.to_self["Grow"] >= grown // batch and bus.to_self["Improve"] > 0
