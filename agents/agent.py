@@ -14,8 +14,16 @@ awards since the last batch, and every ``batch`` auctions the auctioneer
 sends one batch to all.  A message that arrives before the awards it depends
 on is held until they are in.
 
+The improvement phase (beyond the paper) is held by the robot that found
+everyone asleep: it regrows every tree (each is its start alone then) and
+searches the chains of transfers in its view, asking for quotes only where
+the view cannot tell a robot's exact cost.  It works in steps, a batch of
+vertices or one chain each, and sends itself the next step, so what comes in
+meanwhile (a pause, a quote reply) is answered in between.
+
 ``handle(msg)`` returns a list of ``(destination, message)`` pairs, where the
-destination is a robot id, ``ALL`` or ``COORD``.
+destination is a robot id (mine: a step of my own, delivered locally after
+what is queued), ``ALL`` or ``COORD``.
 """
 from __future__ import annotations
 
@@ -128,7 +136,8 @@ class Agent:
         self.done = False
         self.report: Report | None = None
         self.stats = {"auctions": 0, "passes": 0, "skipped": 0, "announces": 0, "bids": 0,
-                      "grown": 0, "transfers": 0, "chains_tried": 0, "late_chains": 0, "stale": 0, "duplicates": 0}
+                      "grown": 0, "transfers": 0, "chains_tried": 0, "late_chains": 0,
+                      "stale": 0, "duplicates": 0}
 
     # -- entry point --------------------------------------------------------
     def handle(self, msg: object, epoch: int = 0, now: float = 0.0) -> Out:
@@ -831,7 +840,9 @@ class Agent:
                 # a frontier only grows during the regrowth, so one heap of
                 # it, with vertices others took skipped as they come up,
                 # keeps the order
-                geo = self.geos.get(r) or self.geos.setdefault(r, Geodesic(t, tree.root))
+                geo = self.geos.get(r)
+                if geo is None:
+                    geo = self.geos[r] = Geodesic(t, tree.root)
                 heap = [(changed[y], geo(y), y) for y in tree.frontier if owner[y] < 0]
                 heapq.heapify(heap)
                 heaps[r] = heap

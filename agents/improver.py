@@ -19,8 +19,8 @@ The chain comes from the view, with costs estimated from the view; the
 exact costs come from the view too where a robot's area and the piece it
 gains are plain vertices (``plain_quote``), else the robot quotes them from
 its own tree, and the chain is carried out only if r0 ends below its old
-cost and nobody else ends above it or climbs to it.  That strictly lowers (max cost, number of robots
-at the max), so the phase ends.
+cost and nobody else ends above it or climbs to it.  That strictly lowers
+(max cost, number of robots at the max), so the phase ends.
 """
 from __future__ import annotations
 
