@@ -25,7 +25,7 @@ from protocol.codec import MAC_BYTES, Limits, mac
 from protocol.keys import Keys
 from protocol.messages import COORD, Begin, Exit, Hello, Report
 from protocol.runspec import RunSpec, decode_spec
-from protocol.zenoh_bus import ZenohBus, zenoh_config
+from protocol.zenoh_bus import ZenohBus, use_one_thread_runtime, zenoh_config
 from stc.graph import build_graph
 from stc.roots import assign_roots
 from stc.tree import GraphTables
@@ -110,6 +110,7 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
         loop.add_signal_handler(sig, quit_, f"signal {sig.name}")
     conf = zenoh_config(mode="client", connect=connect, config_file=config_file,
                         lease_ms=lease_ms, connect_timeout_ms=int(start_timeout * 1000))
+    use_one_thread_runtime()
     session = await unless_stopped(asyncio.to_thread(zenoh.open, conf))
     bus = None
     try:

@@ -27,6 +27,21 @@ log = logging.getLogger(__name__)
 # system-wide monotonic time, one file per process, to study hop latencies.
 TRACE: list | None = [] if os.environ.get("ASTC_TRACE") else None
 
+# An agent's Zenoh runtimes (rx, tx, acc, net, app) all on one worker thread:
+# an agent has little to do at a time, and with dozens of them on a few cores
+# fewer threads to hand work between means shorter hops (60 agents on 2
+# cores, 4 paired runs: round median 1.79 against 1.91 ms with Zenoh's
+# defaults).  Not in the coordinator: its router on one thread was faster
+# still (1.61 ms) but, with a link cut, stalled every other link until all
+# robots were taken for dead (tests/test_netns.py).  Zenoh reads it when a
+# process opens its first session; a ZENOH_RUNTIME already set wins.
+ONE_THREAD_RUNTIME = ("(rx: (handover: app), acc: (handover: app), tx: (handover: app), "
+                      "net: (handover: app), app: (worker_threads: 1))")
+
+
+def use_one_thread_runtime() -> None:
+    os.environ.setdefault("ZENOH_RUNTIME", ONE_THREAD_RUNTIME)
+
 
 def zenoh_config(*, mode: str, connect: list[str] | None = None, listen: list[str] | None = None,
                  config_file: Path | None = None, lease_ms: int | None = None,
