@@ -114,19 +114,15 @@ class ZenohBus:
             return
         if sender == self._endpoint:
             return  # our own broadcast
+        self._hand(sender, msg, epoch)
+
+    def _hand(self, sender: int, msg: object, epoch: int) -> None:
+        if self.closed:
+            return
         try:
             self._deliver(sender, msg, epoch)
         except Exception:  # an agent bug must not kill the process silently
             log.exception("error handling %s from %s", type(msg).__name__, sender)
-            self.reject("handler error")
-
-    def _local(self, src: int, msg: object, epoch: int) -> None:
-        if self.closed:
-            return
-        try:
-            self._deliver(src, msg, epoch)
-        except Exception:
-            log.exception("error handling %s from myself", type(msg).__name__)
             self.reject("handler error")
 
     def reject(self, reason: str) -> None:
@@ -150,7 +146,7 @@ class ZenohBus:
             return
         if dest == self._endpoint:
             # to myself (an agent's next step): after what is queued, no wire
-            self.loop.call_soon(self._local, src, msg, epoch)
+            self.loop.call_soon(self._hand, src, msg, epoch)
             return
         if TRACE is not None:
             TRACE.append((time.monotonic(), "send", type(msg).__name__, getattr(msg, "k", -1), dest))
