@@ -917,6 +917,11 @@ class Agent:
         self.measured = None
         if not now < before:
             k = self._log_special(k, RESTORE, out)
+            if self.view.snapshot is not None:
+                # The regrown areas lost: the chains from the paper's own
+                # partition instead (measured against it again).
+                self._hand_improve(k, out)
+                return
         self._done(k, out)
 
     def _done(self, k: int, out: Out) -> None:

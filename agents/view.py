@@ -28,6 +28,7 @@ class OwnershipView:
         self.log: list[Award] = []
         self.snapshot: tuple[list[int], list[int]] | None = None  # (owner, cost) at RESET
         self.gone: set[int] = set()    # robots that left (released)
+        self.restores = 0              # RESTORE entries so far
         # award numbers by robot (as winner or loser), and of the special
         # entries: lets an agent sharing this view skip the awards that do
         # not concern it without looking at each (agents.agent._learn)
@@ -115,7 +116,9 @@ class OwnershipView:
         self.forget_sleep()
 
     def _phase(self, what: int) -> None:
-        """RESET: keep a copy and release all but the starts; RESTORE: back to the copy."""
+        """RESET: keep a copy and release all but the starts; RESTORE: back to
+        the copy, which the first RESTORE keeps (the chains then start from the
+        paper's plan, which may win again)."""
         if what == RESET:
             self.snapshot = (list(self.owner), list(self.cost))
             self._init()
@@ -126,7 +129,9 @@ class OwnershipView:
                 if o >= 0 and self.owner[v] != o:
                     self._move(v, -1, o)
             self.cost = list(cost)
-            self.snapshot = None  # used up: the choice is made
+            self.restores += 1
+            if self.restores > 1:
+                self.snapshot = None  # used up: the choice is made
         self.forget_sleep()
 
     def _move(self, v: int, old: int, new: int) -> None:

@@ -9,7 +9,7 @@ from agents.agent import Agent
 from coordinator.inprocess import make_agents, run_in_memory
 from protocol.bus import InMemoryBus
 from protocol.codec import Limits
-from protocol.messages import RESET, Quote
+from protocol.messages import RESET, RESTORE, Quote
 from stc.graph import build_graph
 from stc.maps import load_map, random_starts
 from stc.roots import assign_roots
@@ -260,3 +260,28 @@ def test_the_improvement_phase_goes_in_steps(monkeypatch):
     assert grown > 4 * batch and sum(a.stats["transfers"] for a in agents) > 0
     assert most["grown"] == batch and most["next steps"] == 1
     assert bus.to_self["Grow"] >= grown // batch and bus.to_self["Improve"] > 0
+
+
+def _plan(spec, n, seed, improve):
+    gm = load_map(spec)
+    g = build_graph(gm.free)
+    agents = make_agents(g, assign_roots(g, random_starts(gm, n, seed)), auctioneer="min-cost",
+                         max_iter=10 ** 9, improve=improve, shared_view=False)
+    reps = run_in_memory(agents, max_deliveries=10_000_000)
+    log = agents[0].view.log
+    restores = [i for i, a in enumerate(log) if a.winner == RESTORE]
+    return {r: rep.path for r, rep in reps.items()}, log, restores
+
+
+def test_when_the_regrown_plan_loses_the_chains_start_from_the_papers_plan():
+    """office, 8 robots: the regrown areas end no better than the paper's
+    plan, so it is restored and the chains run from its partition, which
+    lowers the makespan; living-room, 4 robots: that does not beat the
+    paper's plan either, which is restored again and kept, path for path."""
+    paper, _, _ = _plan("office", 8, 0, False)
+    paths, log, restores = _plan("office", 8, 0, True)
+    assert len(restores) == 1 and any(a.loser >= 0 for a in log[restores[0]:])
+    assert max(map(len, paths.values())) < max(map(len, paper.values()))
+    paper, _, _ = _plan("living-room", 4, 0, False)
+    paths, log, restores = _plan("living-room", 4, 0, True)
+    assert len(restores) == 2 and paths == paper
