@@ -835,14 +835,14 @@ class Agent:
                 return k, r
             limit -= 1
             tree = trees[r]
+            geo = self.geos.get(r)
+            if geo is None:
+                geo = self.geos[r] = Geodesic(t, tree.root)
             heap = heaps.get(r)
             if heap is None:
                 # a frontier only grows during the regrowth, so one heap of
                 # it, with vertices others took skipped as they come up,
                 # keeps the order
-                geo = self.geos.get(r)
-                if geo is None:
-                    geo = self.geos[r] = Geodesic(t, tree.root)
                 heap = [(changed[y], geo(y), y) for y in tree.frontier if owner[y] < 0]
                 heapq.heapify(heap)
                 heaps[r] = heap
@@ -856,7 +856,6 @@ class Agent:
             self._learn((Award(k, y, r, cost, -1, 0),), out)  # (adds y to my own tree)
             if r != me:
                 tree.add(y, d)
-            geo = self.geos[r]
             for u in nbr[y]:
                 if u >= 0 and owner[u] < 0 and tree.frontier.get(u) == 1:
                     heapq.heappush(heap, (changed[u], geo(u), u))  # new to the frontier

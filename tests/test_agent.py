@@ -191,11 +191,11 @@ class CountingBus(InMemoryBus):
         super().send(src, dest, msg, epoch)
 
 
-def improved(spec, n, seed, policy="round-robin"):
+def improved(spec, n, seed, policy="round-robin", improve=True):
     gm = load_map(spec)
     g = build_graph(gm.free)
     agents = make_agents(g, assign_roots(g, random_starts(gm, n, seed)), auctioneer=policy,
-                         max_iter=10 ** 9, improve=True, shared_view=False)
+                         max_iter=10 ** 9, improve=improve, shared_view=False)
     bus = CountingBus(agents)
     reps = run_in_memory(agents, bus, max_deliveries=10_000_000)
     return {r: (rep.edges, rep.path) for r, rep in sorted(reps.items())}, bus, agents
@@ -263,14 +263,11 @@ def test_the_improvement_phase_goes_in_steps(monkeypatch):
 
 
 def _plan(spec, n, seed, improve):
-    gm = load_map(spec)
-    g = build_graph(gm.free)
-    agents = make_agents(g, assign_roots(g, random_starts(gm, n, seed)), auctioneer="min-cost",
-                         max_iter=10 ** 9, improve=improve, shared_view=False)
-    reps = run_in_memory(agents, max_deliveries=10_000_000)
+    """(robot -> path, the award log, the positions of its RESTORE entries)."""
+    plan, _, agents = improved(spec, n, seed, "min-cost", improve)
     log = agents[0].view.log
     restores = [i for i, a in enumerate(log) if a.winner == RESTORE]
-    return {r: rep.path for r, rep in reps.items()}, log, restores
+    return {r: path for r, (_, path) in plan.items()}, log, restores
 
 
 def test_when_the_regrown_plan_loses_the_chains_start_from_the_papers_plan():
