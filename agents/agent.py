@@ -884,7 +884,10 @@ class Agent:
     def _improvement_over(self, k: int, out: Out) -> None:
         """No chain or move helps any more.  Keep the result only if its
         paths beat the paper's plan (longest path, then total length, so
-        repeated coverage too): every robot measures both of its own."""
+        repeated coverage too): every robot measures both of its own, as STC
+        tours (the kept one is shortened at the end, ``stc.walk``: measuring
+        both shortened took twice the time and chose the same plans on
+        Table 2)."""
         if self.view.snapshot is None:
             self._done(k, out)
             return
@@ -931,7 +934,8 @@ class Agent:
         root = self.cfg.roots[self.me]
         # A lead-in that would meet another robot is re-timed by the
         # coordinator, which sees every path (stc.roots.retime_lead_ins).
-        path = coverage_path(self.g, self.tree.mask, root.vertex, root.entry, list(root.lead_in))
+        path = coverage_path(self.g, self.tree.mask, root.vertex, root.entry, list(root.lead_in),
+                             shorten=self.cfg.improve)
         self.report = Report(self.me, self.tree.cost, tuple(self.tree.edges()),
                              tuple(sorted(self.tree.mask)), tuple(path), k=self.applied)
         self.done = True

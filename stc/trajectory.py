@@ -13,11 +13,8 @@ inside the robot's own vertices and off obstacles.
 """
 from __future__ import annotations
 
-from collections import deque
-
-import numpy as np
-
 from .graph import CORNER_DC, CORNER_DR, CROSSINGS, StcGraph
+from .walk import closed_walk
 
 Cell = tuple[int, int]
 
@@ -84,52 +81,16 @@ def tour_cycle(g: StcGraph, mask: dict[int, int], start_vertex: int, start_cell:
     return out
 
 
-def _shortest(region: np.ndarray, a: Cell, b: Cell) -> list[Cell]:
-    """Cells strictly between a and b on a shortest 4-connected way inside region."""
-    rows, cols = region.shape
-    parent = {a: None}
-    q = deque([a])
-    while q:
-        x = q.popleft()
-        if x == b:
-            break
-        r, c = x
-        for y in ((r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1)):
-            if 0 <= y[0] < rows and 0 <= y[1] < cols and region[y] and y not in parent:
-                parent[y] = x
-                q.append(y)
-    if b not in parent:
-        raise ValueError(f"no way from {a} to {b} inside the robot's cells")
-    way = []
-    x = parent[b]
-    while x is not None and x != a:
-        way.append(x)
-        x = parent[x]
-    way.reverse()
-    return way
-
-
 def coverage_path(g: StcGraph, mask: dict[int, int], start_vertex: int, start_cell: Cell,
-                  lead_in: list[Cell] | None = None) -> list[Cell]:
+                  lead_in: list[Cell] | None = None, shorten: bool = False) -> list[Cell]:
     """The robot's path: ``lead_in`` (cells walked before reaching its own
     vertices, when its start cell lies in another robot's vertex), then the
     closed tour of its tree from ``start_cell``.  The final move back to the
-    start is not listed (plan format)."""
+    start is not listed (plan format).  ``shorten`` (beyond the paper) cuts
+    the tour's detours where a reordering of its cells allows
+    (``stc.walk``)."""
     cyc = tour_cycle(g, mask, start_vertex, start_cell)
-    region = np.zeros((g.rows, g.cols), dtype=bool)
-    for v in mask:
-        for r, c in g.unit_cells(v):
-            region[r, c] = True
-    path = list(lead_in or [])
-    path.append(cyc[0])
-    for a, b in zip(cyc, cyc[1:]):
-        if abs(a[0] - b[0]) + abs(a[1] - b[1]) != 1:
-            path.extend(_shortest(region, a, b))
-        path.append(b)
-    last = cyc[-1]
-    if len(cyc) > 1 and abs(last[0] - cyc[0][0]) + abs(last[1] - cyc[0][1]) != 1:
-        path.extend(_shortest(region, last, cyc[0]))
-    return path
+    return list(lead_in or []) + closed_walk(cyc, shorten)
 
 
 __all__ = ["coverage_path", "tour_cycle"]

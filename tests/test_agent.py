@@ -263,22 +263,49 @@ def test_the_improvement_phase_goes_in_steps(monkeypatch):
 
 
 def _plan(spec, n, seed, improve):
-    """(robot -> path, the award log, the positions of its RESTORE entries)."""
+    """(robot -> (tree edges, path), the award log, the positions of its RESTORE entries)."""
     plan, _, agents = improved(spec, n, seed, "min-cost", improve)
     log = agents[0].view.log
     restores = [i for i, a in enumerate(log) if a.winner == RESTORE]
-    return {r: path for r, (_, path) in plan.items()}, log, restores
+    return plan, log, restores
 
 
 def test_when_the_regrown_plan_loses_the_chains_start_from_the_papers_plan():
     """office, 8 robots: the regrown areas end no better than the paper's
     plan, so it is restored and the chains run from its partition, which
     lowers the makespan; living-room, 4 robots: that does not beat the
-    paper's plan either, which is restored again and kept, path for path."""
+    paper's plan either, which is restored again and kept, tree for tree
+    (its tours shortened, as every improved plan's)."""
+    def longest(plan):
+        return max(len(path) for _, path in plan.values())
+
     paper, _, _ = _plan("office", 8, 0, False)
-    paths, log, restores = _plan("office", 8, 0, True)
+    plan, log, restores = _plan("office", 8, 0, True)
     assert len(restores) == 1 and any(a.loser >= 0 for a in log[restores[0]:])
-    assert max(map(len, paths.values())) < max(map(len, paper.values()))
+    assert longest(plan) < longest(paper)
     paper, _, _ = _plan("living-room", 4, 0, False)
-    paths, log, restores = _plan("living-room", 4, 0, True)
-    assert len(restores) == 2 and paths == paper
+    plan, log, restores = _plan("living-room", 4, 0, True)
+    assert len(restores) == 2
+    for r, (edges, path) in plan.items():
+        assert edges == paper[r][0] and set(path) == set(paper[r][1])
+        assert len(path) <= len(paper[r][1])
+    assert sum(len(p) for _, p in plan.values()) < sum(len(p) for _, p in paper.values())
+
+
+@pytest.mark.parametrize("spec,n,seed", [("living-room", 2, 0), ("random:30x30:0.15:unit:2", 6, 7)])
+def test_improved_plans_shorten_the_stc_tours_and_the_papers_do_not(spec, n, seed):
+    """With the improvement phase each robot walks its tree's cells by a
+    shortened tour (stc.walk); in the paper's mode it walks the STC tour."""
+    from stc.trajectory import coverage_path
+
+    for improve in (False, True):
+        plan, _, agents = improved(spec, n, seed, improve=improve)
+        saved = 0
+        for a in agents:
+            root = a.cfg.roots[a.me]
+            stc = coverage_path(a.g, a.tree.mask, root.vertex, root.entry, list(root.lead_in))
+            path = list(plan[a.me][1])
+            assert set(path) == set(stc) and path[:len(root.lead_in) + 1] == stc[:len(root.lead_in) + 1]
+            assert len(path) <= len(stc)
+            saved += len(stc) - len(path)
+        assert (saved > 0) == improve

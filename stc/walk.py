@@ -1,0 +1,201 @@
+"""A robot's closed coverage walk inside its own cells, and its shortening.
+
+The STC tour (``stc.trajectory``) passes every cell of a robot's vertices
+once, but where a corner is blocked the cells on either side of it are not
+neighbours, and the walk joins them by the shortest way through the robot's
+own cells: those detours are the plan's repeated coverage (Eq. 17).
+
+Shortening (beyond the paper, in the improvement phase's plans) reads the
+tour as a cyclic order of first visits and improves the order by the
+classic moves of the travelling-salesman local search, 2-opt and or-opt
+(Croes, 1958; Or, 1976), with the shortest way between two cells inside the
+robot's own cells as the distance.  The walk stays a closed tour from the
+same entry cell over the same cells, so coverage, disjointness and the
+collision-free property are untouched; only its length can fall.
+
+A move can only shorten the tour if it removes or fills a *gap*: two
+consecutive cells that are not neighbours (every other edge already costs
+the minimum, 1).  So the search looks only at moves around gaps and at the
+grid neighbours of the gap's cells: a handful per gap, which keeps it close
+to linear in the tour's length.
+"""
+from __future__ import annotations
+
+from collections import deque
+
+Cell = tuple[int, int]
+
+
+def _manhattan(a: Cell, b: Cell) -> int:
+    """A lower bound of the way between two cells (exact without walls)."""
+    return abs(a[0] - b[0]) + abs(a[1] - b[1])
+
+
+def _adjacent(a: Cell, b: Cell) -> bool:
+    return _manhattan(a, b) == 1
+
+
+class _Tour:
+    """A cyclic order of cells, ``seq[0]`` fixed, with region distances."""
+
+    def __init__(self, seq: list[Cell]):
+        self.region = set(seq)
+        self._ways: dict[tuple[Cell, Cell], list[Cell]] = {}
+        self.replace(seq)
+
+    def nbrs(self, x: Cell):
+        r, c = x
+        for y in ((r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1)):
+            if y in self.region:
+                yield y
+
+    def dist(self, a: Cell, b: Cell) -> int:
+        if a == b:
+            return 0
+        if _adjacent(a, b):
+            return 1
+        w = self._ways.get((a, b)) or self._ways.get((b, a))
+        return len(w if w is not None else self.way(a, b)) + 1
+
+    def way(self, a: Cell, b: Cell) -> list[Cell]:
+        """Cells strictly between a and b on a shortest way inside the
+        region (breadth first from a, neighbours clockwise from north)."""
+        got = self._ways.get((a, b))
+        if got is not None:
+            return got
+        parent: dict[Cell, Cell | None] = {a: None}
+        q = deque([a])
+        while q:
+            x = q.popleft()
+            if x == b:
+                break
+            for y in self.nbrs(x):
+                if y not in parent:
+                    parent[y] = x
+                    q.append(y)
+        if b not in parent:
+            raise ValueError(f"no way from {a} to {b} inside the robot's cells")
+        out = []
+        x = parent[b]
+        while x is not None and x != a:
+            out.append(x)
+            x = parent[x]
+        out.reverse()
+        self._ways[(a, b)] = out
+        return out
+
+    def replace(self, seq: list[Cell]) -> None:
+        self.seq = seq
+        self.pos = {c: i for i, c in enumerate(seq)}
+        # edge[i]: the way seq[i] -> seq[i + 1] (the last one closes the tour)
+        self.edge = [1 if abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 else self.dist(a, b)
+                     for a, b in zip(seq, seq[1:] + seq[:1])]
+        self.gaps = [i for i, d in enumerate(self.edge) if d > 1]
+
+    # -- moves: each returns True when it shortened the tour ------------------
+
+    def two_opt(self, i: int) -> bool:
+        """Remove edge i and another edge whose new joins give a neighbour of
+        seq[i] or of seq[i + 1] (the classic 2-opt, segment reversed)."""
+        seq, n, pos = self.seq, len(self.seq), self.pos
+        pairs = [(i, pos[c]) for c in self.nbrs(seq[i])]
+        pairs += [(i, pos[c] - 1) for c in self.nbrs(seq[(i + 1) % n])]
+        for x, y in pairs:
+            lo, hi = min(x, y), max(x, y)
+            if lo < 0 or hi - lo < 2:
+                continue
+            a, b, c, d = seq[lo], seq[lo + 1], seq[hi], seq[(hi + 1) % n]
+            old = self.edge[lo] + self.edge[hi]
+            # Manhattan first: most candidates fail on it, without a search.
+            if (_manhattan(a, c) + _manhattan(b, d) < old
+                    and self.dist(a, c) + self.dist(b, d) < old):
+                self.replace(seq[:lo + 1] + seq[lo + 1:hi + 1][::-1] + seq[hi + 1:])
+                return True
+        return False
+
+    def or_opt(self, i: int) -> bool:
+        """Move a run of 1-3 cells: one that borders gap i, to the best place
+        next to a neighbour of its ends, or one next to the gap's cells, into
+        the gap (either way round)."""
+        seq, n, pos = self.seq, len(self.seq), self.pos
+        runs: dict[tuple[int, int], bool] = {}   # (first, last) -> may go anywhere
+        for c in list(self.nbrs(seq[i])) + list(self.nbrs(seq[(i + 1) % n])):
+            for length in (1, 2, 3):
+                runs[(pos[c], pos[c] + length - 1)] = False
+                runs[(pos[c] - length + 1, pos[c])] = False
+        for length in (1, 2, 3):
+            runs[(i - length + 1, i)] = True   # ends at the gap
+            runs[(i + 1, i + length)] = True   # starts after it
+        best = None
+        for (s, e), anywhere in sorted(runs.items()):
+            if s < 1 or e >= n:
+                continue   # the entry cell stays first
+            p, q = seq[s - 1], seq[(e + 1) % n]
+            out = self.edge[s - 1] + self.edge[e]
+            most = out - _manhattan(p, q)   # the gain, or more
+            if most <= 0:
+                continue
+            run = seq[s:e + 1]
+            gain = None   # searched for only once a slot might beat it
+            for u in (self._slots(run, s, e, i) if anywhere else (i,)):
+                if s - 1 <= u <= e:
+                    continue
+                a, b = seq[u], seq[(u + 1) % n]
+                ab = self.edge[u]
+                for r in (run, run[::-1]):
+                    if _manhattan(a, r[0]) + _manhattan(r[-1], b) - ab >= most:
+                        continue
+                    if gain is None:
+                        gain = out - self.dist(p, q)
+                    cost = self.dist(a, r[0]) + self.dist(r[-1], b) - ab
+                    if cost < gain and (best is None or gain - cost > best[0]):
+                        best = (gain - cost, s, e, u, r)
+        if best is None:
+            return False
+        _, s, e, u, r = best
+        rest = seq[:s] + seq[e + 1:]
+        at = rest.index(seq[u]) + 1
+        self.replace(rest[:at] + list(r) + rest[at:])
+        return True
+
+    def _slots(self, run: list[Cell], s: int, e: int, gap: int) -> list[int]:
+        """Edges u (seq[u] -> seq[u + 1]) outside the run to insert it into:
+        the gap itself and the edges at the grid neighbours of the run's ends."""
+        n, pos = len(self.seq), self.pos
+        slots = {gap}
+        for end in (run[0], run[-1]):
+            for c in self.nbrs(end):
+                k = pos[c]
+                slots.update((k - 1, k))
+        return [u for u in sorted(slots) if 0 <= u < n]
+
+
+def closed_walk(cycle: list[Cell], shorten: bool = False) -> list[Cell]:
+    """The walk along ``cycle`` (the cells of a closed tour in order, each
+    once), every detour between cells that are not neighbours spelled out,
+    the closing way back to ``cycle[0]`` included, the final move itself not
+    (plan format).  ``shorten``: first reorder the cells by 2-opt and or-opt
+    moves around the detours; the walk starts at the same cell, covers the
+    same cells and is never longer."""
+    tour = _Tour(list(cycle))
+    if shorten and len(cycle) > 3:
+        moved = True
+        while moved:   # passes over the gaps until one changes nothing
+            moved = False
+            gaps = list(tour.gaps)
+            while gaps:
+                i = gaps.pop(0)
+                if tour.two_opt(i) or tour.or_opt(i):
+                    moved = True
+                    gaps = [g for g in tour.gaps if g >= i]
+    seq = tour.seq
+    out = [seq[0]]
+    for a, b in zip(seq, seq[1:] + seq[:1]):
+        if not _adjacent(a, b):
+            out.extend(tour.way(a, b))
+        out.append(b)
+    out.pop()   # the final move back to the first cell is not listed
+    return out
+
+
+__all__ = ["closed_walk"]
