@@ -36,7 +36,8 @@ from protocol.messages import (ALL, COORD, RELEASE, RESET, RESTORE, Announce, Aw
                                QuoteReply, Report, Resume, Turn)
 from stc.graph import StcGraph
 from stc.roots import Root
-from stc.trajectory import coverage_path
+from stc.trajectory import coverage_walk
+from stc.walk import ClosedWalk
 from stc.tree import GraphTables, Removal, SpanningTree
 
 from .auctioneer import PsuCache, choose_rule1, choose_rule2, rule1_candidates
@@ -115,6 +116,7 @@ class Agent:
         self.improving: _Improvement | None = None
         self.attempts = 0
         self.saved_tree: SpanningTree | None = None  # my tree before the regrowth
+        self._walks: list[tuple[tuple, ClosedWalk]] = []  # (tree's mask, its tour)
         # regrowth, for each tree I grow: distances from its start, its frontier nearest first
         self.geos: dict[int, Geodesic] = {}
         self.grow_heaps: dict[int, list] = {}
@@ -897,13 +899,22 @@ class Agent:
             self._decide(k, out)
 
     def _measure(self, k: int) -> Measured:
+        lead = len(self.cfg.roots[self.me].lead_in)
+        return Measured(k, self.me, lead + self._walk(self.tree).length,
+                        lead + self._walk(self.saved_tree).length)
+
+    def _walk(self, tree: SpanningTree) -> ClosedWalk:
+        """The STC tour of ``tree`` as a walk.  The last two are kept: the
+        paper's tree is measured after each chain pass, and the plan's tree
+        was just measured."""
+        key = tuple(sorted(tree.mask.items()))
+        for got, walk in self._walks:
+            if got == key:
+                return walk
         root = self.cfg.roots[self.me]
-
-        def length(tree: SpanningTree) -> int:
-            return len(coverage_path(self.g, tree.mask, root.vertex, root.entry,
-                                     list(root.lead_in)))
-
-        return Measured(k, self.me, length(self.tree), length(self.saved_tree))
+        walk = coverage_walk(self.g, tree.mask, root.vertex, root.entry)
+        self._walks = [(key, walk), *self._walks[:1]]
+        return walk
 
     def _on_measured(self, m: Measured, out: Out) -> None:
         if self.measured is None or m.k != self.view.seq or m.robot in self.measured:
@@ -934,8 +945,11 @@ class Agent:
         root = self.cfg.roots[self.me]
         # A lead-in that would meet another robot is re-timed by the
         # coordinator, which sees every path (stc.roots.retime_lead_ins).
-        path = coverage_path(self.g, self.tree.mask, root.vertex, root.entry, list(root.lead_in),
-                             shorten=self.cfg.improve)
+        walk = self._walk(self.tree)
+        if self.cfg.improve:
+            self._walks = []   # a later measure (after a recovery) measures STC tours again
+            walk.shorten()
+        path = [*root.lead_in, *walk.cells()]
         self.report = Report(self.me, self.tree.cost, tuple(self.tree.edges()),
                              tuple(sorted(self.tree.mask)), tuple(path), k=self.applied)
         self.done = True

@@ -416,11 +416,14 @@ class Sweeps:
     fig8_maps: tuple[str, ...] = ("random:40x40:0.1:unit:1", "random:40x40:0.2:unit:2")
     fig8_robots: tuple[int, ...] = (2, 6, 10)
     fig8_orders: int = 200
+    # Table 2's rows with random starts, planned again from start seeds 0..S-1:
+    # the paper does not give its starts, so one seed alone says little.
+    table2_start_seeds: int = 20
 
 
 QUICK_SWEEPS = Sweeps(fig7_maps=("random:40x40:0.1:unit:1",), fig7_start_sets=2,
                       fig8_maps=("random:40x40:0.1:unit:1",), fig8_robots=(2, 6, 10),
-                      fig8_orders=20)
+                      fig8_orders=20, table2_start_seeds=3)
 
 
 def fig8_orders(n: int, orders: int) -> list[tuple[int, ...]]:
@@ -435,24 +438,24 @@ def _sweep_task(task: tuple) -> list[dict]:
 
     from .planner import plan_in_process
 
-    kind, spec, n, mode, items = task
+    kind, spec, n, mode, items, auctioneer = task
     gm = _load(spec, None)
     out = []
     for item in items:
-        if kind == "fig7":
+        if kind in ("fig7", "starts"):
             starts = random_starts(gm, n, item)
         else:
             k, order = item
             base = random_starts(gm, n, FIG_START_SEED0)
             starts = [base[i] for i in order]
-        res = plan_in_process(gm, starts, RunConfig(auctioneer="round-robin",
+        res = plan_in_process(gm, starts, RunConfig(auctioneer=auctioneer,
                                                     improve=(mode == "improved")))
         m = res.plan["metrics"]
         rec = {"map": spec, "robots": n, "mode": mode, "makespan": m["makespan"],
                "lower_bound": m["lower_bound"], "bias_ratio": m["bias_ratio"],
                "repeated_coverage": m["repeated_coverage"],
                "coverage_rate": m["coverage_rate"], "runtime_s": m["runtime_s"]}
-        if kind == "fig7":
+        if kind in ("fig7", "starts"):
             rec["start_seed"] = item
         else:
             rec["order"] = " ".join(map(str, order))
@@ -461,24 +464,33 @@ def _sweep_task(task: tuple) -> list[dict]:
     return out
 
 
-def run_sweeps(sw: Sweeps, modes=MODES, jobs: int = 1,
-               progress: Progress | None = None) -> tuple[list[dict], list[dict]]:
+def run_sweeps(sw: Sweeps, modes=MODES, jobs: int = 1, progress: Progress | None = None,
+               table2: list[Row] = ()) -> tuple[list[dict], list[dict], list[dict]]:
+    """Fig. 7, Fig. 8 and the Table 2 start seeds (rows of ``table2`` with
+    random starts), each a list of records."""
     progress = progress or Progress(False)
     tasks = []
     for spec in sw.fig7_maps:
         for n in sw.fig7_robots:
             for mode in modes:
                 seeds = [FIG_START_SEED0 + s for s in range(sw.fig7_start_sets)]
-                tasks.append(("fig7", spec, n, mode, seeds))
+                tasks.append(("fig7", spec, n, mode, seeds, "round-robin"))
     for spec in sw.fig8_maps:
         for n in sw.fig8_robots:
             orders = list(enumerate(fig8_orders(n, sw.fig8_orders)))
             for mode in modes:
                 for i in range(0, len(orders), 25):
-                    tasks.append(("fig8", spec, n, mode, orders[i:i + 25]))
+                    tasks.append(("fig8", spec, n, mode, orders[i:i + 25], "round-robin"))
+    for row in table2:
+        if row.starts == "random":
+            for mode in modes:
+                seeds = list(range(sw.table2_start_seeds))
+                for i in range(0, len(seeds), 10):
+                    tasks.append(("starts", row.map_spec, row.robots, mode, seeds[i:i + 10],
+                                  row.auctioneer))
     results: list[list[dict]] = [None] * len(tasks)  # type: ignore[list-item]
     runs = sum(len(t[4]) for t in tasks)
-    progress(f"sweeps: {runs} plans (Fig. 7 and Fig. 8) on {jobs} worker(s)")
+    progress(f"sweeps: {runs} plans (Fig. 7, Fig. 8, Table 2 start seeds) on {jobs} worker(s)")
     done = 0
     if jobs > 1 and len(tasks) > 1:
         import multiprocessing as mp
@@ -497,10 +509,10 @@ def run_sweeps(sw: Sweeps, modes=MODES, jobs: int = 1,
             done += 1
             if done % max(1, len(tasks) // 10) == 0 or done == len(tasks):
                 progress(f"sweeps: {done}/{len(tasks)} chunks")
-    fig7, fig8 = [], []
+    out: dict[str, list[dict]] = {"fig7": [], "fig8": [], "starts": []}
     for t, res in zip(tasks, results):
-        (fig7 if t[0] == "fig7" else fig8).extend(res)
-    return fig7, fig8
+        out[t[0]].extend(res)
+    return out["fig7"], out["fig8"], out["starts"]
 
 
 # -- a whole bench ---------------------------------------------------------------
@@ -533,6 +545,7 @@ class BenchResult:
     files: list[Path]
     ok: bool
     wall_s: float
+    starts: list[dict] = field(default_factory=list)   # Table 2 start seeds
 
 
 def run_bench(out: Path, suite: Suite, *, transport: str = "in-process", jobs: int = 1,
@@ -545,13 +558,15 @@ def run_bench(out: Path, suite: Suite, *, transport: str = "in-process", jobs: i
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     records = run_rows(suite.rows, modes, transport, progress)
-    fig7, fig8 = run_sweeps(suite.sweeps, modes, jobs, progress) if suite.sweeps else ([], [])
+    fig7, fig8, starts = (run_sweeps(suite.sweeps, modes, jobs, progress, suite.table2)
+                          if suite.sweeps else ([], [], []))
     wall = time.perf_counter() - t0
     files = write_report(out, records, fig7, fig8, command=command, wall_s=wall,
-                         transport=transport, suite=suite, load=(load0, _loadavg()))
+                         transport=transport, suite=suite, load=(load0, _loadavg()),
+                         starts=starts)
     ok = all(r["check_ok"] is True and r["coverage_rate"] == 1.0 for r in records)
     progress(f"wrote {', '.join(str(f) for f in files)}")
-    return BenchResult(records, fig7, fig8, files, ok, wall)
+    return BenchResult(records, fig7, fig8, files, ok, wall, starts)
 
 
 # -- writing the report ---------------------------------------------------------
@@ -726,11 +741,15 @@ def _loadavg() -> float | None:
 
 def write_report(out: Path, records: list[dict], fig7: list[dict], fig8: list[dict], *,
                  command: str, wall_s: float, transport: str, suite: Suite,
-                 load: tuple[float | None, float | None] = (None, None)) -> list[Path]:
+                 load: tuple[float | None, float | None] = (None, None),
+                 starts: list[dict] = ()) -> list[Path]:
     out = Path(out)
     files = []
     write_csv(out / "report.csv", records, CSV_COLUMNS)
     files.append(out / "report.csv")
+    if starts:
+        write_csv(out / "table2_starts.csv", starts)
+        files.append(out / "table2_starts.csv")
     if fig7:
         write_csv(out / "fig7.csv", fig7)
         files.append(out / "fig7.csv")
@@ -794,6 +813,8 @@ def write_report(out: Path, records: list[dict], fig7: list[dict], fig8: list[di
                           "improved makespan", "ratio", "Rc", "Br", "runtime s", "msgs",
                           "changed"], body), ""]
         md += [_t2_summary(t2), ""]
+        if starts:
+            md += _t2_starts_section(starts, suite)
 
     if t3:
         md += ["## Table 3: random maps with mega-cell obstacles", "",
@@ -896,8 +917,8 @@ def write_report(out: Path, records: list[dict], fig7: list[dict], fig8: list[di
     md += ["## Files", "",
            "- `report.csv`: one line per row, mode and transport (the columns above, plus "
            "`auctions`, `wall_s`, `error`).",
-           "- `fig7.csv`, `fig8.csv`: every sweep run (map, robots, mode, start seed or order, "
-           "makespan, LB, Br, Rc, runtime).", ""]
+           "- `fig7.csv`, `fig8.csv`, `table2_starts.csv`: every sweep run (map, robots, mode, "
+           "start seed or order, makespan, LB, Br, Rc, runtime).", ""]
     (out / "report.md").write_text("\n".join(md))
     files.insert(0, out / "report.md")
     return files
@@ -917,6 +938,33 @@ def _t3_cells(s: dict | None) -> list[str]:
     return [f"{s['makespan']:.1f}" + ("" if s["check_ok"] else " (check FAILED)"),
             f"{s['mean_ratio']:.3f}", f"{s['worst_ratio']:.3f}", f"{s['runtime_s']:.3f}",
             _ok_mark(s["pass"])]
+
+
+def _t2_starts_section(starts: list[dict], suite: Suite) -> list[str]:
+    n_seeds = suite.sweeps.table2_start_seeds
+    body = []
+    for row in suite.table2:
+        paper = row.paper.get("makespan")
+        for mode in MODES:
+            got = [r for r in starts if (r["map"], r["robots"], r["mode"]) ==
+                   (row.map_spec, row.robots, mode)]
+            if not got:
+                continue
+            mk = sorted(r["makespan"] for r in got)
+            seed0 = next((r["makespan"] for r in got if r["start_seed"] == TABLE2_START_SEED), "")
+            body.append([row.id, mode, _num(paper, "{:.0f}"), f"{sum(m <= paper for m in mk)}/{len(mk)}",
+                         str(mk[0]), _num(statistics.median(mk), "{:g}"), str(mk[-1]),
+                         _num(seed0, "{}"),
+                         _num(_mean([r["repeated_coverage"] for r in got]), "{:.4f}"),
+                         _num(row.paper.get("repeated_coverage"), "{:.4f}")])
+    if not body:
+        return []
+    return ["### Table 2 rows with random starts: start seeds 0.." f"{n_seeds - 1}", "",
+            "The paper does not give its starts. The rows above with random starts are planned "
+            f"again from `random_starts(map, n, seed)` for {n_seeds} seeds (min-cost auctioneer): "
+            "how often each mode is at or under the paper's makespan, and the spread.", "",
+            _md_table(["row", "mode", "paper makespan", "seeds at or under it", "min", "median",
+                       "max", f"seed {TABLE2_START_SEED} (above)", "mean Rc", "paper Rc"], body), ""]
 
 
 def _t2_summary(t2: list[dict]) -> str:

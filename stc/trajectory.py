@@ -14,7 +14,7 @@ inside the robot's own vertices and off obstacles.
 from __future__ import annotations
 
 from .graph import CORNER_DC, CORNER_DR, CROSSINGS, StcGraph
-from .walk import closed_walk
+from .walk import ClosedWalk
 
 Cell = tuple[int, int]
 
@@ -81,16 +81,24 @@ def tour_cycle(g: StcGraph, mask: dict[int, int], start_vertex: int, start_cell:
     return out
 
 
+def coverage_walk(g: StcGraph, mask: dict[int, int], start_vertex: int,
+                  start_cell: Cell) -> ClosedWalk:
+    """The closed tour of the tree ``mask`` from ``start_cell``, as a walk
+    that can still be shortened (beyond the paper, ``stc.walk``)."""
+    return ClosedWalk(tour_cycle(g, mask, start_vertex, start_cell))
+
+
 def coverage_path(g: StcGraph, mask: dict[int, int], start_vertex: int, start_cell: Cell,
                   lead_in: list[Cell] | None = None, shorten: bool = False) -> list[Cell]:
     """The robot's path: ``lead_in`` (cells walked before reaching its own
     vertices, when its start cell lies in another robot's vertex), then the
     closed tour of its tree from ``start_cell``.  The final move back to the
     start is not listed (plan format).  ``shorten`` (beyond the paper) cuts
-    the tour's detours where a reordering of its cells allows
-    (``stc.walk``)."""
-    cyc = tour_cycle(g, mask, start_vertex, start_cell)
-    return list(lead_in or []) + closed_walk(cyc, shorten)
+    the tour's detours where a reordering of its cells allows."""
+    walk = coverage_walk(g, mask, start_vertex, start_cell)
+    if shorten:
+        walk.shorten()
+    return list(lead_in or []) + walk.cells()
 
 
-__all__ = ["coverage_path", "tour_cycle"]
+__all__ = ["coverage_path", "coverage_walk", "tour_cycle"]

@@ -35,19 +35,26 @@ def _adjacent(a: Cell, b: Cell) -> bool:
     return _manhattan(a, b) == 1
 
 
-class _Tour:
-    """A cyclic order of cells, ``seq[0]`` fixed, with region distances."""
+class ClosedWalk:
+    """A closed walk through a robot's cells: their cyclic order ``seq``
+    (``seq[0]``, the entry cell, fixed) joined by shortest ways inside them.
+    ``length`` is the walk's length in cells (plan format: the final move
+    back to ``seq[0]`` is the one not counted, each detour cell is)."""
 
     def __init__(self, seq: list[Cell]):
         self.region = set(seq)
         self._ways: dict[tuple[Cell, Cell], list[Cell]] = {}
+        self._nbrs: dict[Cell, tuple[Cell, ...]] = {}
         self.replace(seq)
 
-    def nbrs(self, x: Cell):
-        r, c = x
-        for y in ((r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1)):
-            if y in self.region:
-                yield y
+    def nbrs(self, x: Cell) -> tuple[Cell, ...]:
+        """x's neighbours in the region, clockwise from north."""
+        got = self._nbrs.get(x)
+        if got is None:
+            r, c = x
+            got = self._nbrs[x] = tuple(y for y in ((r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1))
+                                        if y in self.region)
+        return got
 
     def dist(self, a: Cell, b: Cell) -> int:
         if a == b:
@@ -92,9 +99,57 @@ class _Tour:
                      for a, b in zip(seq, seq[1:] + seq[:1])]
         self.gaps = [i for i, d in enumerate(self.edge) if d > 1]
 
-    # -- moves: each returns True when it shortened the tour ------------------
+    @property
+    def length(self) -> int:
+        return sum(self.edge)
 
-    def two_opt(self, i: int) -> bool:
+    def cells(self) -> list[Cell]:
+        """The walk, every detour between cells that are not neighbours
+        spelled out, the closing way back to ``seq[0]`` included, the final
+        move itself not (plan format)."""
+        seq = self.seq
+        out = [seq[0]]
+        for a, b in zip(seq, seq[1:] + seq[:1]):
+            if not _adjacent(a, b):
+                out.extend(self.way(a, b))
+            out.append(b)
+        out.pop()
+        return out
+
+    def shorten(self) -> None:
+        """Reorder the cells by 2-opt and or-opt moves around the detours
+        until none helps: the walk keeps its entry cell and its cells, and
+        only gets shorter.  A gap whose moves failed is looked at again only
+        once a move changed the tour next to its cells (Bentley's "don't look
+        bits", 1992)."""
+        if len(self.seq) <= 3:
+            return
+        work = deque(self.seq[i] for i in self.gaps)   # a gap, by its first cell
+        queued = set(work)
+        while work:
+            x = work.popleft()
+            queued.discard(x)
+            i = self.pos[x]
+            if self.edge[i] == 1:
+                continue
+            touched = self.two_opt(i) or self.or_opt(i)
+            if not touched:
+                continue
+            near = set(touched)
+            for y in touched:
+                near.update(self.nbrs(y))
+            n = len(self.seq)
+            for y in near:
+                j = self.pos[y]
+                for k in (j - 1, j):   # the edges into and out of y
+                    if self.edge[k % n] > 1 and self.seq[k % n] not in queued:
+                        queued.add(self.seq[k % n])
+                        work.append(self.seq[k % n])
+
+    # -- moves: each returns the cells whose tour edges it changed, if it
+    # shortened the tour -----------------------------------------------------
+
+    def two_opt(self, i: int) -> tuple[Cell, ...]:
         """Remove edge i and another edge whose new joins give a neighbour of
         seq[i] or of seq[i + 1] (the classic 2-opt, segment reversed)."""
         seq, n, pos = self.seq, len(self.seq), self.pos
@@ -110,16 +165,16 @@ class _Tour:
             if (_manhattan(a, c) + _manhattan(b, d) < old
                     and self.dist(a, c) + self.dist(b, d) < old):
                 self.replace(seq[:lo + 1] + seq[lo + 1:hi + 1][::-1] + seq[hi + 1:])
-                return True
-        return False
+                return a, b, c, d
+        return ()
 
-    def or_opt(self, i: int) -> bool:
+    def or_opt(self, i: int) -> tuple[Cell, ...]:
         """Move a run of 1-3 cells: one that borders gap i, to the best place
         next to a neighbour of its ends, or one next to the gap's cells, into
         the gap (either way round)."""
         seq, n, pos = self.seq, len(self.seq), self.pos
         runs: dict[tuple[int, int], bool] = {}   # (first, last) -> may go anywhere
-        for c in list(self.nbrs(seq[i])) + list(self.nbrs(seq[(i + 1) % n])):
+        for c in self.nbrs(seq[i]) + self.nbrs(seq[(i + 1) % n]):
             for length in (1, 2, 3):
                 runs[(pos[c], pos[c] + length - 1)] = False
                 runs[(pos[c] - length + 1, pos[c])] = False
@@ -132,7 +187,7 @@ class _Tour:
                 continue   # the entry cell stays first
             p, q = seq[s - 1], seq[(e + 1) % n]
             out = self.edge[s - 1] + self.edge[e]
-            most = out - _manhattan(p, q)   # the gain, or more
+            most = out - abs(p[0] - q[0]) - abs(p[1] - q[1])   # the gain, or more
             if most <= 0:
                 continue
             run = seq[s:e + 1]
@@ -143,7 +198,9 @@ class _Tour:
                 a, b = seq[u], seq[(u + 1) % n]
                 ab = self.edge[u]
                 for r in (run, run[::-1]):
-                    if _manhattan(a, r[0]) + _manhattan(r[-1], b) - ab >= most:
+                    f, t = r[0], r[-1]
+                    if (abs(a[0] - f[0]) + abs(a[1] - f[1]) + abs(t[0] - b[0]) + abs(t[1] - b[1])
+                            - ab >= most):
                         continue
                     if gain is None:
                         gain = out - self.dist(p, q)
@@ -151,12 +208,13 @@ class _Tour:
                     if cost < gain and (best is None or gain - cost > best[0]):
                         best = (gain - cost, s, e, u, r)
         if best is None:
-            return False
+            return ()
         _, s, e, u, r = best
+        ends = (seq[s - 1], seq[(e + 1) % n], seq[u], seq[(u + 1) % n], r[0], r[-1])
         rest = seq[:s] + seq[e + 1:]
         at = rest.index(seq[u]) + 1
         self.replace(rest[:at] + list(r) + rest[at:])
-        return True
+        return ends
 
     def _slots(self, run: list[Cell], s: int, e: int, gap: int) -> list[int]:
         """Edges u (seq[u] -> seq[u + 1]) outside the run to insert it into:
@@ -171,31 +229,12 @@ class _Tour:
 
 
 def closed_walk(cycle: list[Cell], shorten: bool = False) -> list[Cell]:
-    """The walk along ``cycle`` (the cells of a closed tour in order, each
-    once), every detour between cells that are not neighbours spelled out,
-    the closing way back to ``cycle[0]`` included, the final move itself not
-    (plan format).  ``shorten``: first reorder the cells by 2-opt and or-opt
-    moves around the detours; the walk starts at the same cell, covers the
-    same cells and is never longer."""
-    tour = _Tour(list(cycle))
-    if shorten and len(cycle) > 3:
-        moved = True
-        while moved:   # passes over the gaps until one changes nothing
-            moved = False
-            gaps = list(tour.gaps)
-            while gaps:
-                i = gaps.pop(0)
-                if tour.two_opt(i) or tour.or_opt(i):
-                    moved = True
-                    gaps = [g for g in tour.gaps if g >= i]
-    seq = tour.seq
-    out = [seq[0]]
-    for a, b in zip(seq, seq[1:] + seq[:1]):
-        if not _adjacent(a, b):
-            out.extend(tour.way(a, b))
-        out.append(b)
-    out.pop()   # the final move back to the first cell is not listed
-    return out
+    """The cells of the walk along ``cycle`` (a closed tour's cells in order,
+    each once), shortened first if asked (``ClosedWalk.shorten``)."""
+    walk = ClosedWalk(list(cycle))
+    if shorten:
+        walk.shorten()
+    return walk.cells()
 
 
-__all__ = ["closed_walk"]
+__all__ = ["ClosedWalk", "closed_walk"]

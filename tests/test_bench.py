@@ -37,7 +37,8 @@ def tiny_suite() -> Suite:
     t3 = table3_rows(1, (2,))  # 16x16, 5 robots, 20 blocked cells
     real = bench.real_rows(("indoor_real.yaml",), BENCHMARKS)
     sweeps = Sweeps(fig7_maps=("random:12x12:0.1:unit:1",), fig7_robots=(1, 2), fig7_start_sets=2,
-                    fig8_maps=("random:12x12:0.1:unit:1",), fig8_robots=(2, 3), fig8_orders=3)
+                    fig8_maps=("random:12x12:0.1:unit:1",), fig8_robots=(2, 3), fig8_orders=3,
+                    table2_start_seeds=2)
     return Suite(table2=t2, table3=t3, real=real, sweeps=sweeps)
 
 
@@ -61,7 +62,7 @@ def read_csv(path: Path) -> list[dict]:
 def test_tiny_bench_writes_every_file(tiny):
     out, _, res = tiny
     assert res.ok
-    for name in ("report.md", "report.csv", "fig7.csv", "fig8.csv") + PNGS:
+    for name in ("report.md", "report.csv", "fig7.csv", "fig8.csv", "table2_starts.csv") + PNGS:
         assert (out / name).is_file(), name
         assert out / name in res.files
     for name in PNGS:
@@ -104,6 +105,28 @@ def test_sweep_csvs(tiny):
     assert len(seq) == 2 * len(MODES)
     for r in f8:
         assert sorted(map(int, r["order"].split())) == list(range(int(r["robots"])))
+
+
+def test_table2_start_seeds_replan_the_random_start_rows(tiny):
+    """Only living-room/4 of the tiny suite has random starts: seeds 0 and 1
+    in both modes, and seed 0 is the plan of its Table 2 row."""
+    out, _, _ = tiny
+    got = read_csv(out / "table2_starts.csv")
+    assert sorted((r["map"], r["mode"], int(r["start_seed"])) for r in got) == sorted(
+        ("living-room", m, s) for m in MODES for s in (0, 1))
+    rows = {r["mode"]: r for r in read_csv(out / "report.csv") if r["id"] == "living-room/4"}
+    for r in got:
+        if r["start_seed"] == "0":
+            assert r["makespan"] == rows[r["mode"]]["makespan"]
+    md = (out / "report.md").read_text()
+    lines = [ln for ln in md.splitlines() if ln.startswith("| living-room/4 |")]
+    assert len(lines) == len(MODES) and "start seeds 0..1" in md
+    for ln in lines:
+        cells = [c.strip() for c in ln.strip("|").split("|")]
+        mode, paper, under, lo, hi = cells[1], float(cells[2]), cells[3], int(cells[4]), int(cells[6])
+        mk = [int(r["makespan"]) for r in got if r["mode"] == mode]
+        assert (lo, hi) == (min(mk), max(mk))
+        assert under == f"{sum(m <= paper for m in mk)}/2"
 
 
 def test_report_md_has_command_machine_and_tables(tiny):
