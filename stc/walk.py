@@ -101,7 +101,7 @@ class ClosedWalk:
 
     @property
     def length(self) -> int:
-        return sum(self.edge)
+        return sum(self.edge) or 1   # a walk of one cell still lists it
 
     def cells(self) -> list[Cell]:
         """The walk, every detour between cells that are not neighbours
@@ -228,13 +228,4 @@ class ClosedWalk:
         return [u for u in sorted(slots) if 0 <= u < n]
 
 
-def closed_walk(cycle: list[Cell], shorten: bool = False) -> list[Cell]:
-    """The cells of the walk along ``cycle`` (a closed tour's cells in order,
-    each once), shortened first if asked (``ClosedWalk.shorten``)."""
-    walk = ClosedWalk(list(cycle))
-    if shorten:
-        walk.shorten()
-    return walk.cells()
-
-
-__all__ = ["ClosedWalk", "closed_walk"]
+__all__ = ["ClosedWalk"]

@@ -5,7 +5,7 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 
 from stc.graph import build_graph
-from stc.trajectory import coverage_path
+from stc.trajectory import coverage_path, coverage_walk
 from stc.tree import GraphTables, SpanningTree
 from helpers import grid
 
@@ -24,8 +24,13 @@ def paths(free, root=0):
     g = build_graph(free)
     tree = full_tree(g, root)
     start = g.unit_cells(root)[0]
-    return (coverage_path(g, tree.mask, root, start),
-            coverage_path(g, tree.mask, root, start, shorten=True))
+    stc, short = (coverage_path(g, tree.mask, root, start),
+                  coverage_path(g, tree.mask, root, start, shorten=True))
+    walk = coverage_walk(g, tree.mask, root, start)
+    assert walk.length == len(stc) and walk.cells() == stc   # what the agents measure
+    walk.shorten()
+    assert walk.length == len(short) and walk.cells() == short
+    return stc, short
 
 
 def _ways(cells):
