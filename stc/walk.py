@@ -45,7 +45,11 @@ class ClosedWalk:
         self.region = set(seq)
         self._ways: dict[tuple[Cell, Cell], list[Cell]] = {}
         self._nbrs: dict[Cell, tuple[Cell, ...]] = {}
-        self.replace(seq)
+        self.seq = seq
+        self.pos = {c: i for i, c in enumerate(seq)}
+        # edge[i]: the way seq[i] -> seq[i + 1] (the last one closes the tour)
+        self.edge = [0] * len(seq)
+        self._join(0, len(seq) - 1)
 
     def nbrs(self, x: Cell) -> tuple[Cell, ...]:
         """x's neighbours in the region, clockwise from north."""
@@ -91,13 +95,27 @@ class ClosedWalk:
         self._ways[(a, b)] = out
         return out
 
-    def replace(self, seq: list[Cell]) -> None:
-        self.seq = seq
-        self.pos = {c: i for i, c in enumerate(seq)}
-        # edge[i]: the way seq[i] -> seq[i + 1] (the last one closes the tour)
-        self.edge = [1 if abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 else self.dist(a, b)
-                     for a, b in zip(seq, seq[1:] + seq[:1])]
-        self.gaps = [i for i, d in enumerate(self.edge) if d > 1]
+    def _join(self, lo: int, hi: int) -> None:
+        """Edges lo..hi again (after seq[lo + 1..hi] changed)."""
+        seq, edge, n = self.seq, self.edge, len(self.seq)
+        for i in range(lo, hi + 1):
+            a, b = seq[i % n], seq[(i + 1) % n]
+            edge[i % n] = 1 if abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 else self.dist(a, b)
+
+    def _splice(self, lo: int, part: list[Cell]) -> None:
+        """seq[lo..lo + len(part) - 1] becomes ``part`` (the same cells in
+        another order): only that stretch's positions and edges change, so a
+        move costs its own length, not the tour's."""
+        hi = lo + len(part) - 1
+        self.seq[lo:hi + 1] = part
+        pos = self.pos
+        for i in range(lo, hi + 1):
+            pos[part[i - lo]] = i
+        self._join(lo - 1, hi)
+
+    @property
+    def gaps(self) -> list[int]:
+        return [i for i, d in enumerate(self.edge) if d > 1]
 
     @property
     def length(self) -> int:
@@ -164,7 +182,7 @@ class ClosedWalk:
             # Manhattan first: most candidates fail on it, without a search.
             if (_manhattan(a, c) + _manhattan(b, d) < old
                     and self.dist(a, c) + self.dist(b, d) < old):
-                self.replace(seq[:lo + 1] + seq[lo + 1:hi + 1][::-1] + seq[hi + 1:])
+                self._splice(lo + 1, seq[lo + 1:hi + 1][::-1])
                 return a, b, c, d
         return ()
 
@@ -211,9 +229,10 @@ class ClosedWalk:
             return ()
         _, s, e, u, r = best
         ends = (seq[s - 1], seq[(e + 1) % n], seq[u], seq[(u + 1) % n], r[0], r[-1])
-        rest = seq[:s] + seq[e + 1:]
-        at = rest.index(seq[u]) + 1
-        self.replace(rest[:at] + list(r) + rest[at:])
+        if u > e:   # the run moves forwards, behind seq[u]
+            self._splice(s, seq[e + 1:u + 1] + list(r))
+        else:       # backwards, behind seq[u]
+            self._splice(u + 1, list(r) + seq[u + 1:s])
         return ends
 
     def _slots(self, run: list[Cell], s: int, e: int, gap: int) -> list[int]:

@@ -7,6 +7,7 @@ from hypothesis import given, settings, strategies as st
 from stc.graph import build_graph
 from stc.trajectory import coverage_path, coverage_walk
 from stc.tree import GraphTables, SpanningTree
+from stc.walk import ClosedWalk
 from helpers import grid
 
 
@@ -30,6 +31,9 @@ def paths(free, root=0):
     assert walk.length == len(stc) and walk.cells() == stc   # what the agents measure
     walk.shorten()
     assert walk.length == len(short) and walk.cells() == short
+    # the moves' bookkeeping (positions and edges of the stretches they changed) is exact
+    fresh = ClosedWalk(list(walk.seq))
+    assert walk.pos == fresh.pos and walk.edge == fresh.edge
     return stc, short
 
 
