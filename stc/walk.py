@@ -25,6 +25,14 @@ from collections import deque
 
 Cell = tuple[int, int]
 
+# Or-opt moves runs of up to this many cells (classically 3).  Longer runs
+# shorten more where obstacles are single unit cells, and cost more time: a
+# 64x64 map with 15 % blocked cells, one robot: 4766 cells -> 4418 with 3,
+# 4286 with 5, 4098 with 10; Table 2's tours: 15604 -> 15294, 15256, 15216,
+# the last at twice the time of 3, which the improvement phase's time budget
+# (2x the paper's on Table 2) could not spare.
+MAX_RUN = 5
+
 
 def _manhattan(a: Cell, b: Cell) -> int:
     """A lower bound of the way between two cells (exact without walls)."""
@@ -187,16 +195,16 @@ class ClosedWalk:
         return ()
 
     def or_opt(self, i: int) -> tuple[Cell, ...]:
-        """Move a run of 1-3 cells: one that borders gap i, to the best place
-        next to a neighbour of its ends, or one next to the gap's cells, into
-        the gap (either way round)."""
+        """Move a run of 1 to MAX_RUN cells: one that borders gap i, to the
+        best place next to a neighbour of its ends, or one next to the gap's
+        cells, into the gap (either way round)."""
         seq, n, pos = self.seq, len(self.seq), self.pos
         runs: dict[tuple[int, int], bool] = {}   # (first, last) -> may go anywhere
         for c in self.nbrs(seq[i]) + self.nbrs(seq[(i + 1) % n]):
-            for length in (1, 2, 3):
+            for length in range(1, MAX_RUN + 1):
                 runs[(pos[c], pos[c] + length - 1)] = False
                 runs[(pos[c] - length + 1, pos[c])] = False
-        for length in (1, 2, 3):
+        for length in range(1, MAX_RUN + 1):
             runs[(i - length + 1, i)] = True   # ends at the gap
             runs[(i + 1, i + length)] = True   # starts after it
         best = None
