@@ -133,10 +133,10 @@ class ClosedWalk:
         """The walk, every detour between cells that are not neighbours
         spelled out, the closing way back to ``seq[0]`` included, the final
         move itself not (plan format)."""
-        seq = self.seq
+        seq, edge = self.seq, self.edge
         out = [seq[0]]
-        for a, b in zip(seq, seq[1:] + seq[:1]):
-            if not _adjacent(a, b):
+        for i, (a, b) in enumerate(zip(seq, seq[1:] + seq[:1])):
+            if edge[i] != 1:   # a detour (or a walk of one cell, whose edge is 0)
                 out.extend(self.way(a, b))
             out.append(b)
         out.pop()
