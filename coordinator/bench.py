@@ -258,6 +258,28 @@ def mega_bound(free: np.ndarray, starts) -> int:
     return 4 * math.ceil(mega_cells(reach) / len(starts))
 
 
+_CUT_BOUNDS: dict = {}
+
+
+def start_bound(gm: GridMap, starts):
+    """``stc.bounds``' cut bound for these starts (issue 6's Table 2 rows): no
+    plan whose robots own disjoint connected areas has a smaller makespan.  The
+    map's cut structure is kept, so many start sets on one map cost little."""
+    from stc.bounds import CutBound, reachable_vertices
+    from stc.graph import build_graph
+    from stc.roots import assign_roots
+
+    g = build_graph(gm.free)
+    roots = [r.vertex for r in assign_roots(g, list(starts))]
+    reach = reachable_vertices(g, roots)
+    key = (gm.free.shape, gm.free.tobytes(), frozenset(reach))
+    if key not in _CUT_BOUNDS:
+        if len(_CUT_BOUNDS) >= 8:
+            _CUT_BOUNDS.clear()
+        _CUT_BOUNDS[key] = CutBound(g, reach)
+    return _CUT_BOUNDS[key].bound(roots)
+
+
 def check_paper_lb(row: Row, lb: float) -> None:
     paper = row.paper.get("lower_bound")
     if paper is not None and not same_to_4_digits(lb, paper):
@@ -269,7 +291,7 @@ def check_paper_lb(row: Row, lb: float) -> None:
 CSV_COLUMNS = (
     "section", "id", "group", "map", "rows", "cols", "free_cells", "reachable_cells",
     "pockets", "pocket_cells", "robots", "starts", "auctioneer", "mode", "transport",
-    "lower_bound", "mega_bound", "target", "makespan", "ratio", "coverage_rate",
+    "lower_bound", "mega_bound", "start_bound", "target", "makespan", "ratio", "coverage_rate",
     "repeated_coverage", "bias_ratio", "auctions", "messages", "runtime_s", "wall_s",
     "check_ok", "changed_by_improve", "same_as_in_process", "error",
     "paper_lower_bound", "paper_makespan", "paper_rc", "paper_runtime_s",
@@ -319,11 +341,12 @@ def run_row(row: Row, mode: str, transport: str = "in-process") -> tuple[dict, d
     lb = float(reach.sum()) / len(starts)
     check_paper_lb(row, lb)
     mb = mega_bound(gm.free, starts)
+    sb = start_bound(gm, starts).makespan if row.section == "table2" else ""
     rec = {c: "" for c in CSV_COLUMNS}
     rec.update(section=row.section, id=row.id, group=row.group, map=row.name, rows=gm.rows,
                cols=gm.cols, free_cells=int(gm.free.sum()), reachable_cells=int(reach.sum()),
                robots=len(starts), starts=starts_desc, auctioneer=row.auctioneer, mode=mode,
-               transport=transport, lower_bound=round(lb, 6), mega_bound=mb,
+               transport=transport, lower_bound=round(lb, 6), mega_bound=mb, start_bound=sb,
                target=round(max(TARGET_FACTOR * lb, mb), 6),
                paper_lower_bound=row.paper.get("lower_bound", ""),
                paper_makespan=row.paper.get("makespan", ""),
@@ -345,6 +368,9 @@ def run_row(row: Row, mode: str, transport: str = "in-process") -> tuple[dict, d
                error="; ".join(chk.problems)[:300])
     if abs(m["lower_bound"] - lb) > 1e-4:
         rec["error"] = (rec["error"] + f"; plan LB {m['lower_bound']} != {lb:.6f}").strip("; ")
+        rec["check_ok"] = False
+    if sb != "" and m["makespan"] < sb:  # the bound or the plan is wrong
+        rec["error"] = (rec["error"] + f"; makespan under the start bound {sb}").strip("; ")
         rec["check_ok"] = False
     return rec, res.plan
 
@@ -457,6 +483,8 @@ def _sweep_task(task: tuple) -> list[dict]:
                "coverage_rate": m["coverage_rate"], "runtime_s": m["runtime_s"]}
         if kind in ("fig7", "starts"):
             rec["start_seed"] = item
+            if kind == "starts":
+                rec["start_bound"] = start_bound(gm, starts).makespan
         else:
             rec["order"] = " ".join(map(str, order))
             rec["sequential"] = k == 0  # the first is the sequential order 0..n-1
@@ -679,8 +707,12 @@ def _targets(records: list[dict], t3: list[dict]) -> list[tuple[str, str, str]]:
         mk = _mean(t2[(i, "improved")]["makespan"] / t2[(i, "improved")]["paper_makespan"] for i in ids)
         rc_ours = _mean(t2[(i, "improved")]["repeated_coverage"] for i in ids)
         rc_paper = _mean(t2[(i, "improved")]["paper_rc"] for i in ids)
+        beyond = [f"{i} ({t2[(i, 'improved')]['start_bound']} > {t2[(i, 'improved')]['paper_makespan']:.0f})"
+                  for i in worse if _above(t2[(i, "improved")]["start_bound"], t2[(i, "improved")]["paper_makespan"])]
         out.append(("Table 2: makespan and Rc no worse than the paper's A-STC on every row",
-                    f"{len(ids) - len(worse)}/{len(ids)} rows" + (f" (worse: {', '.join(worse)})" if worse else ""),
+                    f"{len(ids) - len(worse)}/{len(ids)} rows" + (f" (worse: {', '.join(worse)})" if worse else "")
+                    + (f"; start bound above the paper's makespan, so out of reach for any plan with "
+                       f"disjoint connected areas from these starts: {', '.join(beyond)}" if beyond else ""),
                     _ok_mark(not worse)))
         out.append(("Table 2: better on average (mean makespan / paper's < 1, mean Rc < paper's)",
                     f"makespan {mk:.3f}x paper's, Rc {rc_ours:.4f} vs {rc_paper:.4f}",
@@ -715,6 +747,12 @@ COLUMN_NOTES = """\
   the paper: 200 for 2 robots on a free 20x20). **ratio** = makespan / LB.
 - **Rc** (repeated coverage, Eq. 17), **Cr** (coverage rate, Eq. 16: 1.000 = complete), **Br**
   (bias ratio of the estimated makespan, Eq. 15).
+- **start bound** (Table 2): no plan whose robots own disjoint connected areas holding their
+  starts (the paper's A-STC included) has a smaller makespan from these starts
+  (`stc.bounds`): where one or two vertices cut a part of the map off, the part and the cut
+  can only be covered by the robots starting in the part and the cut vertices' owners.
+  Where it is above the paper's makespan, the paper's figure is out of reach on our map and
+  starts.
 - **mega bound** = 4 ceil(M / n), M = mega cells (2x2 blocks) holding a reachable free cell; on
   maps whose mega cells are wholly free or wholly blocked (Table 3) no STC plan does better.
   **target** = max(1.05 LB, mega bound) (issue 6); **pass** = every seed of the class is at or
@@ -730,6 +768,10 @@ COLUMN_NOTES = """\
   `RunConfig(improve=True)` (issue 6's improvement phase). *changed* = the improved plan's paths
   differ from the paper mode's.
 - **pockets**: free areas no robot can reach (count and cells): reported, not covered, not failed."""
+
+
+def _above(bound, makespan) -> bool:
+    return bound != "" and makespan != "" and bound > makespan
 
 
 def _loadavg() -> float | None:
@@ -804,11 +846,11 @@ def write_report(out: Path, records: list[dict], fig7: list[dict], fig8: list[di
             a = p or i
             body.append([a["map"], a["id"].split("/")[0], a["robots"], a["starts"],
                          _num(a["paper_lower_bound"], "{:.4g}"), _num(a["lower_bound"], "{:.2f}"),
-                         _num(a["paper_makespan"], "{:.0f}"), _num(a["paper_rc"], "{:.4f}"),
+                         _num(a["start_bound"], "{}"), _num(a["paper_makespan"], "{:.0f}"), _num(a["paper_rc"], "{:.4f}"),
                          *_mode_cells(p, t2_cols=True), *_mode_cells(i, t2_cols=True),
                          "yes" if i and i["changed_by_improve"] is True else ""])
         md += [_md_table(["environment", "map", "robots", "starts", "paper LB", "LB",
-                          "paper makespan", "paper Rc",
+                          "start bound", "paper makespan", "paper Rc",
                           "paper-mode makespan", "ratio", "Rc", "Br", "runtime s", "msgs",
                           "improved makespan", "ratio", "Rc", "Br", "runtime s", "msgs",
                           "changed"], body), ""]
@@ -952,7 +994,9 @@ def _t2_starts_section(starts: list[dict], suite: Suite) -> list[str]:
                 continue
             mk = sorted(r["makespan"] for r in got)
             seed0 = next((r["makespan"] for r in got if r["start_seed"] == TABLE2_START_SEED), "")
+            beyond = sum(_above(r.get("start_bound", ""), paper) for r in got)
             body.append([row.id, mode, _num(paper, "{:.0f}"), f"{sum(m <= paper for m in mk)}/{len(mk)}",
+                         f"{beyond}/{len(mk)}",
                          str(mk[0]), _num(statistics.median(mk), "{:g}"), str(mk[-1]),
                          _num(seed0, "{}"),
                          _num(_mean([r["repeated_coverage"] for r in got]), "{:.4f}"),
@@ -962,8 +1006,10 @@ def _t2_starts_section(starts: list[dict], suite: Suite) -> list[str]:
     return ["### Table 2 rows with random starts: start seeds 0.." f"{n_seeds - 1}", "",
             "The paper does not give its starts. The rows above with random starts are planned "
             f"again from `random_starts(map, n, seed)` for {n_seeds} seeds (min-cost auctioneer): "
-            "how often each mode is at or under the paper's makespan, and the spread.", "",
-            _md_table(["row", "mode", "paper makespan", "seeds at or under it", "min", "median",
+            "how often each mode is at or under the paper's makespan, and the spread. *Out of "
+            "reach*: seeds whose start bound is above the paper's makespan (no plan with disjoint "
+            "connected areas reaches it from those starts).", "",
+            _md_table(["row", "mode", "paper makespan", "seeds at or under it", "out of reach", "min", "median",
                        "max", f"seed {TABLE2_START_SEED} (above)", "mean Rc", "paper Rc"], body), ""]
 
 

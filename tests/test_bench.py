@@ -12,13 +12,13 @@ import pytest
 from PIL import Image
 
 from coordinator import bench
-from coordinator.bench import (CSV_COLUMNS, MODES, PAPER_TABLE2, PAPER_TABLE3, BenchError, Row,
+from coordinator.bench import (_load, CSV_COLUMNS, MODES, PAPER_TABLE2, PAPER_TABLE3, BenchError, Row,
                                Suite, Sweeps, check_paper_lb, default_suite, lower_bound,
                                mega_bound, mega_cells, plan_row, resolve, run_bench,
-                               same_to_4_digits, table2_rows, table3_rows)
+                               same_to_4_digits, start_bound, table2_rows, table3_rows)
 from coordinator.cli import main
 from stc.grid import GridMap
-from stc.maps import builtin_names
+from stc.maps import builtin_names, random_starts
 
 BENCHMARKS = Path(__file__).resolve().parent.parent.parent / "shared" / "benchmarks"
 
@@ -123,10 +123,17 @@ def test_table2_start_seeds_replan_the_random_start_rows(tiny):
     assert len(lines) == len(MODES) and "start seeds 0..1" in md
     for ln in lines:
         cells = [c.strip() for c in ln.strip("|").split("|")]
-        mode, paper, under, lo, hi = cells[1], float(cells[2]), cells[3], int(cells[4]), int(cells[6])
-        mk = [int(r["makespan"]) for r in got if r["mode"] == mode]
+        mode, paper, under, beyond = cells[1], float(cells[2]), cells[3], cells[4]
+        lo, hi = int(cells[5]), int(cells[7])
+        mine = [r for r in got if r["mode"] == mode]
+        mk = [int(r["makespan"]) for r in mine]
         assert (lo, hi) == (min(mk), max(mk))
         assert under == f"{sum(m <= paper for m in mk)}/2"
+        assert beyond == f"{sum(int(r['start_bound']) > paper for r in mine)}/2"
+    for r in got:  # the bound is the one for the seed's starts, and no plan beats it
+        gm = _load(r["map"], None)
+        assert int(r["start_bound"]) == start_bound(gm, random_starts(gm, 4, int(r["start_seed"]))).makespan
+        assert int(r["makespan"]) >= int(r["start_bound"])
 
 
 def test_report_md_has_command_machine_and_tables(tiny):
@@ -140,7 +147,8 @@ def test_report_md_has_command_machine_and_tables(tiny):
     for png in PNGS[:4]:
         assert f"({png})" in md
     t2 = [ln for ln in md.splitlines() if ln.startswith("| free 20x20 |")]
-    assert len(t2) == 1 and t2[0].count("|") == 22  # 21 columns
+    assert len(t2) == 1 and t2[0].count("|") == 23  # 22 columns
+    assert t2[0].split("|")[7].strip() == "200"  # the start bound: no cut beats LB on a free map
     assert any(ln.startswith("| small 16x16, 20 blocked |") for ln in md.splitlines())
     real = [ln for ln in md.splitlines() if ln.startswith("| indoor_real.yaml @ 0.5 m |")]
     assert len(real) == len(MODES) and all(ln.rstrip().endswith("| ok |") for ln in real)
