@@ -10,8 +10,8 @@ vertices (a robot from outside must cross C to reach K), so
 
     makespan >= (cells of K and C) / (robots starting in K + |C|).
 
-``CutBound`` tries every cut of one or two vertices (articulation points of G
-and of G minus each vertex, Hopcroft and Tarjan 1973).  The cut structure
+``CutBound`` tries every cut of one or two vertices (the cut vertices of G
+and of G minus each vertex, ``stc.cuts``).  The cut structure
 depends on the map alone, so it is found once and then scored for many sets
 of starts.  The bound holds for any planner whose robots own disjoint
 connected areas, the paper's A-STC included.
@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .cuts import cut_vertices
 from .graph import StcGraph
 
 
@@ -41,49 +42,26 @@ class Bound:
     robots: int       # robots that can cover them
 
 
-class _Scan:
-    """One depth-first search of the graph minus ``skip``: the order, and for
-    each articulation point b the parts it cuts off, as ranges of the order."""
-
-    def __init__(self, nbr: list[list[int]], vertices: list[int], skip: int):
-        disc = {skip: -1}
-        self.order: list[int] = []
-        self.components: list[tuple[int, int]] = []  # ranges of the order
-        self.cuts: list[tuple[int, list[tuple[int, int]], tuple[int, int]]] = []
-        for s in vertices:
-            if s not in disc:
-                self._component(nbr, s, disc)
-
-    def _component(self, nbr, s, disc):
-        order, low, size = self.order, {}, {}
-        first = len(order)
-        disc[s] = low[s] = first
-        order.append(s)
-        cut_off: dict[int, list[tuple[int, int]]] = {}
-        stack = [(s, -1, iter(nbr[s]))]
-        while stack:
-            v, parent, it = stack[-1]
-            for u in it:
-                if u not in disc:
-                    disc[u] = low[u] = len(order)
-                    order.append(u)
-                    stack.append((u, v, iter(nbr[u])))
-                    break
-                if u != parent and disc[u] >= 0:
-                    low[v] = min(low[v], disc[u])
-            else:
-                stack.pop()
-                size[v] = len(order) - disc[v]
-                if parent >= 0:
-                    low[parent] = min(low[parent], low[v])
-                    if low[v] >= disc[parent]:
-                        cut_off.setdefault(parent, []).append((disc[v], disc[v] + size[v]))
-        self.components.append((first, len(order)))
-        # s cuts only if it has two or more children (then each child is a part)
-        for b, parts in cut_off.items():
-            if b == s and len(parts) < 2:
-                continue
-            self.cuts.append((b, parts, (first, len(order))))
+def _scan(nbr: list[list[int]], owner: list[int], reach: list[int]):
+    """Depth-first searches of the vertices with ``owner`` 0 (the reached part
+    minus any skipped vertex), one per component: the order, each
+    component's range of it, and for each cut vertex b the ranges of the
+    parts b cuts off, with its component's range.  The first child subtree
+    of a search's root is not listed: it is the rest of the component."""
+    order: list[int] = []
+    comps, cuts = [], []
+    seen: set[int] = set()
+    for s in reach:
+        if owner[s] != 0 or s in seen:
+            continue
+        c_cuts, c_order = cut_vertices(set(), nbr, owner, 0, s)
+        lo = len(order)
+        order += c_order
+        seen.update(c_order)
+        comps.append((lo, len(order)))
+        for b, parts in c_cuts.items():
+            cuts.append((b, [(lo + p, lo + q) for p, q in parts], (lo, len(order))))
+    return order, comps, cuts
 
 
 class CutBound:
@@ -94,24 +72,31 @@ class CutBound:
 
     def __init__(self, g: StcGraph, reach: list[int]):
         self.g = g
-        keep = set(reach)
-        nbr = {v: [int(u) for u in g.nbr[v] if u >= 0 and int(u) in keep] for v in reach}
         weight = {v: bin(int(g.cells[v])).count("1") for v in reach}
         self.total = sum(weight.values())
         # per search: its order, and pieces (cells of part and cut, cut, ranges
         # of the order whose roots count, with signs)
         self.scans: list[tuple[list[int], list[tuple[int, tuple, list[tuple[int, int, int]]]]]] = []
+        lists = [[int(u) for u in g.nbr[v]] for v in range(g.size)]
+        owner = [-1] * g.size
+        for v in reach:
+            owner[v] = 0
         for a in [-1, *reach]:
-            sc = _Scan(nbr, reach, a)
-            w = np.zeros(len(sc.order) + 1, dtype=np.int64)
-            w[1:] = np.cumsum([weight[v] for v in sc.order])
-            touch = np.zeros(len(sc.order) + 1, dtype=np.int64)  # neighbours of a
             if a >= 0:
-                touch[1:] = np.cumsum([v in nbr[a] for v in sc.order])
-            pos = {v: i for i, v in enumerate(sc.order)}
+                owner[a] = -1
+            order, comps, cuts = _scan(lists, owner, reach)
+            if a >= 0:
+                owner[a] = 0
+            w = np.zeros(len(order) + 1, dtype=np.int64)
+            w[1:] = np.cumsum([weight[v] for v in order])
+            touch = np.zeros(len(order) + 1, dtype=np.int64)  # neighbours of a
+            if a >= 0:
+                near_a = set(lists[a])
+                touch[1:] = np.cumsum([v in near_a for v in order])
+            pos = {v: i for i, v in enumerate(order)}
             # the starts may reach several components: each is covered by its own robots
-            pieces = [] if a >= 0 else [(int(w[q] - w[p]), (), [(p, q, 1)]) for p, q in sc.components]
-            for b, parts, (lo, hi) in sc.cuts:
+            pieces = [] if a >= 0 else [(int(w[q] - w[p]), (), [(p, q, 1)]) for p, q in comps]
+            for b, parts, (lo, hi) in cuts:
                 cut = (a, b) if a >= 0 else (b,)
                 wc = sum(weight[x] for x in cut)
                 ib = pos[b]
@@ -121,7 +106,7 @@ class CutBound:
                     near = sum(sgn * int(touch[q] - touch[p]) for p, q, sgn in ranges)
                     if cells > 0 and (a < 0 or near > 0):
                         pieces.append((cells + wc, cut, ranges))
-            self.scans.append((sc.order, pieces))
+            self.scans.append((order, pieces))
 
     def bound(self, roots: list[int]) -> Bound:
         n = len(roots)

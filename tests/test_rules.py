@@ -164,7 +164,7 @@ def test_removable_agrees_with_a_full_connectivity_search():
 
 
 def test_cut_vertices_are_exactly_the_non_removable_vertices():
-    from agents.view import cut_vertices
+    from stc.cuts import cut_vertices
     from stc.graph import build_graph
     from stc.tree import GraphTables
 
