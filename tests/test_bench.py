@@ -12,7 +12,7 @@ import pytest
 from PIL import Image
 
 from coordinator import bench
-from coordinator.bench import (_load, CSV_COLUMNS, MODES, PAPER_TABLE2, PAPER_TABLE3, BenchError, Row,
+from coordinator.bench import (_load, _targets, run_row, CSV_COLUMNS, MODES, PAPER_TABLE2, PAPER_TABLE3, BenchError, Row,
                                Suite, Sweeps, check_paper_lb, default_suite, lower_bound,
                                mega_bound, mega_cells, plan_row, resolve, run_bench,
                                same_to_4_digits, start_bound, table2_rows, table3_rows)
@@ -251,6 +251,19 @@ def test_target_on_a_mega_aligned_map():
     assert mega_bound(gm.free, [(0, 0), (7, 7), (0, 7)]) == 24
     assert max(1.05 * 64 / 3, 24) == 24
     assert row.name == "t"
+
+
+def test_a_row_whose_start_bound_is_above_the_papers_makespan_is_named_out_of_reach():
+    """bar-maze/6 from seed 0: one vertex cuts off most of the maze with one
+    start, so no plan of disjoint areas reaches the paper's 138; living-room/4
+    is worse than the paper too, but its start bound is only LB."""
+    rows = {r.id: r for r in table2_rows()}
+    recs = [run_row(rows[i], mode)[0] for i in ("bar-maze/6", "living-room/4") for mode in MODES]
+    bar = [r for r in recs if r["id"] == "bar-maze/6"]
+    assert all(r["start_bound"] == 156 and r["makespan"] >= 156 and r["check_ok"] for r in bar)
+    line = next(t for t in _targets(recs, []) if "on every row" in t[0])
+    assert "worse: bar-maze/6, living-room/4" in line[1]
+    assert line[1].endswith("from these starts: bar-maze/6 (156 > 138)") and line[2] == "FAIL"
 
 
 # -- suites and the command --------------------------------------------------------
