@@ -74,8 +74,7 @@ class CutBound:
         self.g = g
         weight = {v: bin(int(g.cells[v])).count("1") for v in reach}
         self.total = sum(weight.values())
-        # per search: its order, and pieces (cells of part and cut, cut, ranges
-        # of the order whose roots count, with signs)
+        # per search (of G, then of G minus each vertex a): its order and parts
         self.scans: list[tuple[list[int], list[tuple[int, tuple, list[tuple[int, int, int]]]]]] = []
         lists = [[int(u) for u in g.nbr[v]] for v in range(g.size)]
         owner = [-1] * g.size
@@ -87,26 +86,7 @@ class CutBound:
             order, comps, cuts = _scan(lists, owner, reach)
             if a >= 0:
                 owner[a] = 0
-            w = np.zeros(len(order) + 1, dtype=np.int64)
-            w[1:] = np.cumsum([weight[v] for v in order])
-            touch = np.zeros(len(order) + 1, dtype=np.int64)  # neighbours of a
-            if a >= 0:
-                near_a = set(lists[a])
-                touch[1:] = np.cumsum([v in near_a for v in order])
-            pos = {v: i for i, v in enumerate(order)}
-            # the starts may reach several components: each is covered by its own robots
-            pieces = [] if a >= 0 else [(int(w[q] - w[p]), (), [(p, q, 1)]) for p, q in comps]
-            for b, parts, (lo, hi) in cuts:
-                cut = (a, b) if a >= 0 else (b,)
-                wc = sum(weight[x] for x in cut)
-                ib = pos[b]
-                rest = [(lo, hi, 1), (ib, ib + 1, -1)] + [(p, q, -1) for p, q in parts]
-                for ranges in [[(p, q, 1)] for p, q in parts] + [rest]:
-                    cells = sum(sgn * int(w[q] - w[p]) for p, q, sgn in ranges)
-                    near = sum(sgn * int(touch[q] - touch[p]) for p, q, sgn in ranges)
-                    if cells > 0 and (a < 0 or near > 0):
-                        pieces.append((cells + wc, cut, ranges))
-            self.scans.append((order, pieces))
+            self.scans.append((order, _pieces(a, order, comps, cuts, weight, lists)))
 
     def bound(self, roots: list[int]) -> Bound:
         n = len(roots)
@@ -121,6 +101,33 @@ class CutBound:
                 if m > best.makespan:
                     best = Bound(m, tuple(self.g.name(x) for x in cut), cells, robots)
         return best
+
+
+def _pieces(a: int, order: list[int], comps, cuts, weight: dict[int, int], nbr: list[list[int]]):
+    """The parts one search found, as (cells of part and cut, cut, signed
+    ranges of the order whose starts count): with no vertex skipped
+    (``a`` = -1), each component and each part a cut vertex b cuts off;
+    with a skipped, each part of G - {a, b} that touches a."""
+    w = np.zeros(len(order) + 1, dtype=np.int64)
+    w[1:] = np.cumsum([weight[v] for v in order])
+    touch = np.zeros(len(order) + 1, dtype=np.int64)  # a's neighbours
+    if a >= 0:
+        near_a = set(nbr[a])
+        touch[1:] = np.cumsum([v in near_a for v in order])
+    pos = {v: i for i, v in enumerate(order)}
+    # the starts may reach several components: each is covered by its own robots
+    out = [] if a >= 0 else [(int(w[q] - w[p]), (), [(p, q, 1)]) for p, q in comps]
+    for b, parts, (lo, hi) in cuts:
+        cut = (a, b) if a >= 0 else (b,)
+        wc = sum(weight[x] for x in cut)
+        ib = pos[b]
+        rest = [(lo, hi, 1), (ib, ib + 1, -1)] + [(p, q, -1) for p, q in parts]
+        for ranges in [[(p, q, 1)] for p, q in parts] + [rest]:
+            cells = sum(sgn * int(w[q] - w[p]) for p, q, sgn in ranges)
+            near = sum(sgn * int(touch[q] - touch[p]) for p, q, sgn in ranges)
+            if cells > 0 and (a < 0 or near > 0):
+                out.append((cells + wc, cut, ranges))
+    return out
 
 
 def reachable_vertices(g: StcGraph, roots: list[int]) -> list[int]:
