@@ -697,18 +697,18 @@ def _targets(records: list[dict], t3: list[dict]) -> list[tuple[str, str, str]]:
         n_ok = sum(s["pass"] for s in imp3)
         out.append(("Table 3: every class (all seeds) makespan <= max(1.05 LB, mega bound)",
                     f"{n_ok}/{len(imp3)} classes", _ok_mark(n_ok == len(imp3))))
-    t2 = {(r["id"], r["mode"]): r for r in _by(records, section="table2", transport="in-process")
+    # the improved mode's Table 2 rows, by id
+    t2 = {r["id"]: r for r in _by(records, section="table2", transport="in-process", mode="improved")
           if r["makespan"] != ""}
-    ids = [i for (i, m) in t2 if m == "improved"]
+    ids = list(t2)
     if ids:
-        worse = [i for i in ids if t2[(i, "improved")]["makespan"] > t2[(i, "improved")]["paper_makespan"]
-                 or t2[(i, "improved")]["repeated_coverage"]
-                 > t2[(i, "improved")]["paper_rc"] + 0.5 * digits4_unit(max(t2[(i, "improved")]["paper_rc"], 1e-3))]
-        mk = _mean(t2[(i, "improved")]["makespan"] / t2[(i, "improved")]["paper_makespan"] for i in ids)
-        rc_ours = _mean(t2[(i, "improved")]["repeated_coverage"] for i in ids)
-        rc_paper = _mean(t2[(i, "improved")]["paper_rc"] for i in ids)
-        beyond = [f"{i} ({t2[(i, 'improved')]['start_bound']} > {t2[(i, 'improved')]['paper_makespan']:.0f})"
-                  for i in worse if _above(t2[(i, "improved")]["start_bound"], t2[(i, "improved")]["paper_makespan"])]
+        worse = [i for i, r in t2.items() if r["makespan"] > r["paper_makespan"]
+                 or r["repeated_coverage"] > r["paper_rc"] + 0.5 * digits4_unit(max(r["paper_rc"], 1e-3))]
+        mk = _mean(r["makespan"] / r["paper_makespan"] for r in t2.values())
+        rc_ours = _mean(r["repeated_coverage"] for r in t2.values())
+        rc_paper = _mean(r["paper_rc"] for r in t2.values())
+        beyond = [f"{i} ({t2[i]['start_bound']} > {t2[i]['paper_makespan']:.0f})"
+                  for i in worse if _above(t2[i]["start_bound"], t2[i]["paper_makespan"])]
         out.append(("Table 2: makespan and Rc no worse than the paper's A-STC on every row",
                     f"{len(ids) - len(worse)}/{len(ids)} rows" + (f" (worse: {', '.join(worse)})" if worse else "")
                     + (f"; start bound above the paper's makespan, so out of reach for any plan with "

@@ -12,10 +12,10 @@ import pytest
 from PIL import Image
 
 from coordinator import bench
-from coordinator.bench import (_load, _targets, run_row, CSV_COLUMNS, MODES, PAPER_TABLE2, PAPER_TABLE3, BenchError, Row,
-                               Suite, Sweeps, check_paper_lb, default_suite, lower_bound,
-                               mega_bound, mega_cells, plan_row, resolve, run_bench,
-                               same_to_4_digits, start_bound, table2_rows, table3_rows)
+from coordinator.bench import (CSV_COLUMNS, MODES, PAPER_TABLE2, PAPER_TABLE3, BenchError, Row,
+                               Suite, Sweeps, _load, _targets, check_paper_lb, default_suite,
+                               lower_bound, mega_bound, mega_cells, plan_row, resolve, run_bench,
+                               run_row, same_to_4_digits, start_bound, table2_rows, table3_rows)
 from coordinator.cli import main
 from stc.grid import GridMap
 from stc.maps import builtin_names, random_starts
