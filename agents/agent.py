@@ -157,6 +157,10 @@ class Agent:
             self._on_resume(msg, out)
         elif epoch < self.epoch:
             self.stats["stale"] += 1      # from before the last membership change
+        elif not self.started and not isinstance(msg, Begin):
+            # The run has not begun for me (my Begin is late or lost): my view
+            # does not know yet who is in the run, so nothing can be acted on.
+            self.future.append((msg, epoch))
         elif epoch > self.epoch or self.paused:
             self.future.append((msg, epoch))  # after a Resume I have not seen yet
         else:
@@ -225,6 +229,7 @@ class Agent:
                     self.view.release(r)
             if self._first_holder() == self.me:
                 self._take_turn(0, 0, out)
+            self._replay_future(out)
 
     def _act(self, msg: object, out: Out) -> None:
         if not isinstance(msg, Announce):
@@ -451,6 +456,9 @@ class Agent:
         if self.me not in self.members:
             self.dropped = True  # declared dead while I was away: stay out
             return
+        # A Resume starts the run too, if my Begin never came: the robots that
+        # never joined are released by the RELEASE entries it carries.
+        self.started = True
         self.done = False
         self.report = None
         self._learn(msg.entries, out)
@@ -467,6 +475,9 @@ class Agent:
                     self._take_turn(k, 0, out)
                 else:
                     out.append((holder, Turn(k, 0, self._tail())))
+        self._replay_future(out)
+
+    def _replay_future(self, out: Out) -> None:
         later, self.future = self.future, []
         for m, e in later:
             out.extend(self.handle(m, e))

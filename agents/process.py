@@ -34,14 +34,21 @@ from .agent import Agent, AgentConfig
 
 HELLO_EVERY_S = 0.5
 QUIET_CHECK_S = 5.0   # after this long without a message, check the coordinator is there
+COORD_SEEN_S = 10.0   # once the config came, the coordinator's token must show within this
 
 
-def _coordinator_there(session: zenoh.Session, keys: Keys) -> bool:
+def _coordinator_there(session: zenoh.Session, keys: Keys, timeout: float = 5.0) -> bool:
+    """Is the coordinator's liveliness token there?  The hub answers at once
+    (no token: no reply, and the query ends); a query that runs out its
+    timeout (a loaded machine, a slow link) proves nothing, and counts as yes."""
+    t0 = time.monotonic()
     try:
-        return any(r.ok is not None for r in session.liveliness().get(keys.coord_alive,
-                                                                      timeout=2.0))
+        if any(r.ok is not None for r in session.liveliness().get(keys.coord_alive,
+                                                                  timeout=timeout)):
+            return True
     except zenoh.ZError:
         return False
+    return time.monotonic() - t0 >= 0.9 * timeout
 
 
 class AgentExit(Exception):
@@ -116,16 +123,32 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
     try:
         token = session.liveliness().declare_token(keys.alive(robot))
 
-        def on_coord(sample: zenoh.Sample) -> None:
-            if sample.kind == zenoh.SampleKind.DELETE:
-                try:
-                    loop.call_soon_threadsafe(quit_, "the coordinator is gone")
-                except RuntimeError:
-                    pass
+        coord_seen = asyncio.Event()
 
-        live = session.liveliness().declare_subscriber(keys.coord_alive, on_coord)
+        def on_coord(sample: zenoh.Sample) -> None:
+            gone = sample.kind == zenoh.SampleKind.DELETE
+            try:
+                if gone:
+                    loop.call_soon_threadsafe(quit_, "the coordinator is gone")
+                else:
+                    loop.call_soon_threadsafe(coord_seen.set)
+            except RuntimeError:
+                pass
+
+        # history: the coordinator's token is reported (PUT) as soon as this
+        # subscription reaches the hub if it is there then, or when it comes.
+        live = session.liveliness().declare_subscriber(keys.coord_alive, on_coord, history=True)
         spec = await unless_stopped(asyncio.to_thread(
             _fetch_spec, session, keys, time.monotonic() + start_timeout, stopping, key))
+        # The coordinator answered, so its token was there before it did: if
+        # it went before my subscription reached the hub, neither its PUT nor
+        # a DELETE will ever come, and I must not wait for a Begin.  (A
+        # liveliness query here is no test: right after the subscription, it
+        # was seen to miss a token that was there, on a loaded machine.)
+        try:
+            await unless_stopped(asyncio.wait_for(coord_seen.wait(), COORD_SEEN_S))
+        except asyncio.TimeoutError:
+            quit_("the coordinator is gone")
         if not 0 <= robot < spec.robots:
             raise AgentExit(f"robot {robot} is not in this run ({spec.robots} robots)")
         agent, limits = build_agent(spec, robot, key)

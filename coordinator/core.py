@@ -105,26 +105,34 @@ class CoordinatorCore:
             return []
         if self.finished:
             return []
+        # Log entries count only from a member, in the current epoch: a robot
+        # declared dead (or one from before the last change) may hold entries
+        # it decided alone, and they must never reach a survivor.  (What a
+        # member sent in an older epoch comes again in its Paused tail.)
+        current = epoch == self.epoch and sender in self.members
         if isinstance(msg, Batch):
-            self._learn(msg.awards, now)
+            if current:
+                self._learn(msg.awards, now)
         elif isinstance(msg, Done):
-            self._learn(msg.tail, now)
-            if epoch == self.epoch:
+            if current:
+                self._learn(msg.tail, now)
                 self.done_k = max(self.done_k or 0, msg.k)
                 self._progress(now)
         elif isinstance(msg, Report):
-            if epoch == self.epoch and msg.robot in self.members:
+            if current and msg.robot in self.members:
                 self.reports[msg.robot] = msg
                 self._progress(now)
                 if all(r in self.reports for r in self.members) and self.phase == "running":
                     self.phase = "finished"
                     return [(ALL, Exit("plan collected"))]
         elif isinstance(msg, Paused):
+            if msg.epoch != self.epoch or msg.robot not in self.members:
+                return []
             self._learn(msg.tail, None)
-            if self.phase == "pausing" and msg.epoch == self.epoch:
+            if self.phase == "pausing":
                 self._paused[msg.robot] = msg
                 return self._maybe_resume(now)
-            if self.phase == "running" and msg.epoch == self.epoch and msg.robot in self.members:
+            if self.phase == "running":
                 # it missed the Resume: send it again
                 return [(msg.robot, self._resume_msg(msg.applied))]
         return []
@@ -228,7 +236,6 @@ class CoordinatorCore:
             self.log[k] = Award(k, r, RELEASE, 0, -1, 0)
         self.phase = "running"
         self._progress(now)
-        self._resume_base = base
         return [(ALL, self._resume_msg(base))]
 
     def _resume_msg(self, base: int) -> Resume:

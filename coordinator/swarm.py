@@ -192,8 +192,10 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
         def on_query(query: zenoh.Query) -> None:
             query.reply(keys.config, spec_bytes)  # immutable bytes: safe off the loop
 
-        queryable = session.declare_queryable(keys.config, on_query)
+        # The token before the config: an agent that got the config then
+        # asks whether the coordinator is there (agents.process).
         token = session.liveliness().declare_token(keys.coord_alive)
+        queryable = session.declare_queryable(keys.config, on_query)
 
         def on_alive(sample: zenoh.Sample) -> None:
             r = keys.robot_of_alive(str(sample.key_expr))

@@ -11,13 +11,13 @@ import random
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, example, given, settings, strategies as st
 
 from coordinator.inprocess import make_agents, run_in_memory
 from coordinator.plan import RunConfig, build_plan
 from coordinator.sim import Faults, Simulation
 from protocol.codec import Limits
-from protocol.messages import RELEASE
+from protocol.messages import RELEASE, Begin
 from stc.checker import check_plan
 from stc.graph import build_graph
 from stc.grid import GridMap
@@ -158,6 +158,11 @@ def scenarios(draw):
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenarios())
+# found by this test: robot 4's Begin was lost, and it acted on a view that
+# still held the start of robot 2, which never joined (agents/view.py overflowed)
+@example(("random:16x16:0.1:mega:2", 6, 287,
+          Faults(loss=0.05, dup=0.1, latency=0.0005, jitter=0.002,
+                 kills=[(0.08339898551813114, 2)], pauses=[], lease=1.0), True, "round-robin"))
 def test_simulated_faults_keep_every_invariant(scenario):
     spec, n, seed, faults, improve, policy = scenario
     gm, starts, g, res, inv, agents = simulate(spec, n, seed, faults, improve=improve, policy=policy)
@@ -228,3 +233,36 @@ def test_half_the_robots_killed_at_once():
     gm, starts, g, res, inv, _ = simulate("random:16x16:0.1:mega:2", 6, 4, f)
     assert res.dead == {0, 2, 4}
     assert_complete(gm, starts, g, res)
+
+
+class _BeginLostTo(Simulation):
+    """A simulation in which the Begin never reaches one robot."""
+
+    def __init__(self, *args, victim: int, **kw):
+        super().__init__(*args, **kw)
+        self.victim = victim
+
+    def send(self, src, dest, msg, epoch):
+        if isinstance(msg, Begin):
+            for r in self.agents:
+                if r != self.victim:
+                    super().send(src, r, msg, epoch)
+            return
+        super().send(src, dest, msg, epoch)
+
+
+@pytest.mark.parametrize("improve", [False, True])
+def test_a_robot_whose_begin_is_lost_waits_and_is_started_by_the_resume(improve):
+    """Robot 2 never joins (its start is released at Begin) and robot 4 never
+    hears the Begin: it must act on nothing until a Resume starts it, or its
+    view, still holding robot 2's start, parts from everyone else's."""
+    gm, starts, g, agents = make("random:16x16:0.1:mega:2", 6, 287, improve)
+    inv = Invariants(agents)
+    sim = _BeginLostTo(agents, Faults(kills=[(0.0, 2)]), 287, wire=Limits(6, g.size),
+                       check=inv, victim=4)
+    res = sim.run()
+    assert_complete(gm, starts, g, res)
+    inv.full_tree_check()
+    assert res.dead == {2}
+    assert res.recoveries, "robot 4 can only have been started by a Resume"
+    assert agents[4].view.gone >= {2}

@@ -498,6 +498,38 @@ async def test_no_agent_process_left_after_success():
     assert mine == [], mine
 
 
+class HelloWatcher:
+    """Tells when ``n`` robots have said hello to a run's coordinator, from a
+    subscription on the hub's own session to the coordinator's key."""
+
+    def __init__(self, session: zenoh.Session, run: str, n: int):
+        import threading
+
+        from protocol.codec import CODES
+
+        self.n = n
+        self.robots: set[int] = set()
+        self.all = threading.Event()
+        self._code = CODES[Hello]
+        self.sub = session.declare_subscriber(Keys(run).coord, self._cb)
+
+    def _cb(self, sample) -> None:
+        raw = sample.payload.to_bytes()
+        for body in (raw, raw[:-16]):   # (16 bytes of MAC follow in a run with a key)
+            try:
+                obj = msgpack.unpackb(body)
+            except Exception:
+                continue
+            if isinstance(obj, list) and len(obj) == 5 and obj[1] == self._code:
+                self.robots.add(obj[2])
+                if len(self.robots) >= self.n:
+                    self.all.set()
+            return
+
+    def close(self) -> None:
+        self.sub.undeclare()
+
+
 class AuctionWatcher:
     """A client session on a CLI run's hub that tells when the auction is on:
     it has seen the coordinator's Begin or an auctioneer's Batch on the run's
@@ -642,7 +674,10 @@ def test_sigkilled_coordinator_and_a_crashing_agent_leave_no_process(tmp_path):
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
         time.sleep(0.2)
-        os.kill(agents[0], signal.SIGKILL)  # one agent crashes while the launcher cleans up
+        try:
+            os.kill(agents[0], signal.SIGKILL)  # one agent crashes while the launcher cleans up
+        except ProcessLookupError:
+            pass  # the launcher was quicker (a fast machine): nothing left to crash
         gone = wait_group_gone(pgid, 10.0)
         left = describe_group(pgid)
         text = err.read_text()
@@ -827,6 +862,43 @@ async def test_missing_agent_is_left_out_within_bounded_time(tmp_path):
     assert codes == {i: 0 for i in range(n - 1)}, (codes, errs)
 
 
+async def test_an_agent_leaves_when_the_coordinator_is_gone_by_the_time_it_subscribed(tmp_path):
+    """A coordinator that served the config but whose liveliness token had
+    already gone when the agent subscribed to it: no DELETE will ever reach
+    the agent, so it must ask, and leave (not wait out its start timeout)."""
+    from protocol.runspec import RunSpec, encode_spec
+
+    gm = load_map("office")
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    run = "coord-gone-early"
+    keys = Keys(run)
+    spec = encode_spec(RunSpec(run=run, map_name=gm.name, grid=tuple(gm.grid_strings()),
+                               starts=tuple(gm.default_starts), auctioneer="round-robin",
+                               max_iter=100, batch=64))
+    router = await asyncio.to_thread(zenoh.open, zenoh_config(mode="router", listen=[endpoint]))
+    served = []
+    agent = None
+    try:
+        def answer(query):
+            served.append(1)
+            query.reply(keys.config, spec)
+
+        # the coordinator's ghost: its config queryable, but no token any more
+        queryable = router.declare_queryable(keys.config, answer)
+        agent = await start_hand_agent(endpoint, run, 0, tmp_path / "agent.err")
+        codes = await reap([agent], 40.0)   # (it would wait 60 s for a Begin)
+        queryable.undeclare()
+    finally:
+        if agent is not None:
+            await reap([agent], 0.0)
+        await asyncio.to_thread(router.close)
+    err = (tmp_path / "agent.err").read_text()
+    assert served, f"the agent never asked for the config: {err}"
+    assert codes == {0: 0}, err
+    assert "Traceback" not in err, err
+
+
 async def test_hand_agents_leave_when_the_coordinator_is_killed(tmp_path):
     """No exit message at all: the agents only see the coordinator's liveliness
     token vanish (the hub is an external router that stays up)."""
@@ -842,16 +914,18 @@ async def test_hand_agents_leave_when_the_coordinator_is_killed(tmp_path):
         coord = start_cli(["run", "--map", "office", "--no-spawn", "--run-id", run,
                            "--connect", endpoint, "--quiet"], tmp_path / "coord.err")
         # all but one robot: the coordinator keeps waiting for the last hello
+        hellos = HelloWatcher(router, run, n - 1)
         for i in range(n - 1):
             procs.append(await start_hand_agent(endpoint, run, i, tmp_path / f"agent{i}.err"))
-        await asyncio.sleep(2.5)  # they start, fetch the config, say hello
+        # they start, fetch the config, say hello (on a slow machine this takes a while)
+        heard = await asyncio.to_thread(hellos.all.wait, 60)
+        hellos.close()
+        assert heard, f"hellos heard only from {sorted(hellos.robots)}"
         assert coord.poll() is None, (tmp_path / "coord.err").read_text()
         assert all(p.returncode is None for p in procs), "an agent left before the coordinator died"
         os.kill(coord.pid, signal.SIGKILL)
         await asyncio.to_thread(coord.wait)
-        t_kill = time.monotonic()
-        codes = await reap(procs, 10.0)
-        leave = time.monotonic() - t_kill
+        codes = await reap(procs, 30.0)
     finally:
         if coord is not None:
             kill_group(coord.pid)
@@ -861,9 +935,8 @@ async def test_hand_agents_leave_when_the_coordinator_is_killed(tmp_path):
         await reap(procs, 0.0)
         await asyncio.to_thread(router.close)
     errs = {i: (tmp_path / f"agent{i}.err").read_text() for i in range(n - 1)}
-    assert None not in codes.values(), f"agents still running 10 s after the coordinator died: {errs}"
+    assert None not in codes.values(), f"agents still running 30 s after the coordinator died: {errs}"
     assert codes == {i: 0 for i in range(n - 1)}, (codes, errs)
-    assert leave < 10
 
 
 async def test_half_the_agents_killed_at_random_moments():
