@@ -39,8 +39,8 @@ class PsuCache:
         if self.vals and self.seq < len(log):
             moved, signs = [], []
             for a in log[self.seq:]:
-                if a.winner < 0:
-                    continue  # RESET/RESTORE/RELEASE: not moves of one vertex
+                if type(a) is not Award:
+                    continue  # Reset/Restore/Release: not moves of one vertex
                 before = a.loser >= 0 and a.loser != me
                 after = a.winner != me
                 if before != after:

@@ -55,8 +55,39 @@ class Option:
         return self._piece
 
 
-def options(view: OwnershipView, r: int, max_piece: int = 64, full: bool = True
-            ) -> dict[int, list[Option]]:
+class SearchCache:
+    """What the chain search keeps from one search to the next, kept exact by
+    the view (``OwnershipView.watchers``): the pieces each robot could hand
+    over (until an award touches it or its neighbours), what is known of each
+    boundary vertex (until it or its ring changes hands), and the searches
+    that found nothing (until a robot they went through changes)."""
+
+    def __init__(self, view: OwnershipView, watch: bool = True):
+        self.ring = view.t.ring
+        self.reset()
+        if watch:   # (a cache for one call needs no watching)
+            view.watchers.append(self)
+
+    def reset(self) -> None:
+        self.boundary: dict[int, dict] = {}      # robot -> options(), by ``full``
+        self.vx: dict[int, tuple] = {}           # vertex -> (facing, alone)
+        self.no_chain: dict[tuple, dict[int, int]] = {}  # sources -> versions seen
+
+    def moved(self, v: int, touched) -> None:
+        # what options() knows of a vertex depends on who owns it and the
+        # ring round it (a symmetric relation): forget it for v and its ring
+        vx = self.vx
+        if vx:
+            vx.pop(v, None)
+            for w in self.ring[v]:
+                if w >= 0:
+                    vx.pop(w, None)
+        for r in touched:
+            self.boundary.pop(r, None)  # which of its vertices touch whom changed
+
+
+def options(view: OwnershipView, r: int, max_piece: int = 64, full: bool = True,
+            cache: SearchCache | None = None) -> dict[int, list[Option]]:
     """For each robot s next to r (in order), the pieces (of at most
     ``max_piece`` vertices) r could hand to s, smallest first (cached until an award
     touches r or its neighbours).  Sizes and leaf-cost sums come from prefix
@@ -64,9 +95,10 @@ def options(view: OwnershipView, r: int, max_piece: int = 64, full: bool = True
 
     ``full=False`` gives only the vertices that pass the ring test (single
     vertices r can surely give up): they need no search of r's set."""
-    hit = view._boundary.get(r)
+    cache = cache or SearchCache(view, watch=False)
+    hit = cache.boundary.get(r)
     if hit is None:
-        hit = view._boundary[r] = {}
+        hit = cache.boundary[r] = {}
     got = hit.get(full)
     if got is not None:
         return got
@@ -79,7 +111,7 @@ def options(view: OwnershipView, r: int, max_piece: int = 64, full: bool = True
     # r's neighbour set
     inner = {u for y in view.frontier[r] if owner[y] >= 0 for u in nbr[y]
              if u >= 0 and owner[u] == r}
-    vx = view._vx   # per vertex, kept until v or its ring changes hands
+    vx = cache.vx   # per vertex, kept until v or its ring changes hands
     for v in sorted(inner):
         if v == root:
             continue
@@ -134,7 +166,8 @@ def _facing(t: GraphTables, owner: list[int], v: int, r: int) -> dict[int, int]:
 
 
 def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool], *,
-                max_chains: int = 1, max_piece: int = 64, width: int = 3) -> list[list[Transfer]]:
+                max_chains: int = 1, max_piece: int = 64, width: int = 3,
+                cache: SearchCache | None = None) -> list[list[Transfer]]:
     """Candidate chains from r0 (or from any of several robots at the top
     cost, searched at once), fewest vertices moved first, from the view.
 
@@ -150,13 +183,14 @@ def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool]
     valid piece per neighbour; if it finds nothing, a second one tells
     hand-overs apart by the vertex handed over and tries ``width`` of them.
     """
-    t, owner, cost = view.t, view.owner, view.cost
+    cost = view.cost
     sources = [sources] if isinstance(sources, int) else sorted(sources)
     r0 = sources[0]
     cache_key = tuple(sources)
     # A search that found nothing finds nothing again until a robot it went
     # through changes.
-    miss = view._no_chain.get(cache_key)
+    cache = cache or SearchCache(view, watch=False)
+    miss = cache.no_chain.get(cache_key)
     if miss is not None and all(view.version[r] == v for r, v in miss.items()):
         return []
     top = cost[r0]
@@ -175,12 +209,13 @@ def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool]
     # One piece per neighbour first; only if that finds nothing, a few
     # (which vertex a robot gains decides what it can pass on).
     for w in (1, width):
-        found, came, done = _search(view, sources, alive, top, hops, max_chains, max_piece, w)
+        found, came, done = _search(view, sources, alive, top, hops, max_chains, max_piece, w,
+                                    cache)
         if found or w >= width:
             break
     if not found and not bulk_chain:
         seen = {x[0] for x in done} | {x[0] for x in came}
-        view._no_chain[cache_key] = {r: view.version[r] for r in seen}
+        cache.no_chain[cache_key] = {r: view.version[r] for r in seen}
     chains = bulk_chain
     for state in found:
         chain = []
@@ -194,7 +229,8 @@ def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool]
 
 
 def _search(view: OwnershipView, sources: list[int], alive: list[bool], top: int,
-            hops: dict[int, int], max_chains: int, max_piece: int, width: int):
+            hops: dict[int, int], max_chains: int, max_piece: int, width: int,
+            cache: SearchCache):
     """find_chains' A* over hand-overs, taking up to ``width`` of the
     smallest valid single vertices from each robot towards each neighbour."""
     t, owner, cost = view.t, view.owner, view.cost
@@ -249,7 +285,7 @@ def _search(view: OwnershipView, sources: list[int], alive: list[bool], top: int
                         break
             return got
 
-        quick, every = options(view, r, max_piece, full=False), None
+        quick, every = options(view, r, max_piece, full=False, cache=cache), None
         for s in sorted(view.borders[r]):
             if s in on_path or not alive[s] or (width == 1 and (s, r, -1) in done):
                 continue
@@ -259,7 +295,7 @@ def _search(view: OwnershipView, sources: list[int], alive: list[bool], top: int
             picks = valid(quick.get(s, ()), width)
             if not picks:
                 if every is None:
-                    every = options(view, r, max_piece)
+                    every = options(view, r, max_piece, cache=cache)
                 opts = every.get(s, ())
                 pick = _with_gain(view, r, s, opts, p_in, anchors, base, top) if p_in else None
                 if pick is None:
@@ -428,7 +464,7 @@ def _connected(t: GraphTables, area: set[int], root: int) -> bool:
 
 
 def find_moves(view: OwnershipView, alive: list[bool], *, max_moves: int = 8,
-               max_piece: int = 64) -> list[list[Transfer]]:
+               max_piece: int = 64, cache: SearchCache | None = None) -> list[list[Transfer]]:
     """Pairwise moves, when no chain helps the most loaded robot: a robot
     hands a piece to a lighter neighbour that stays below the giver's cost.
     Each such move lowers the sum of squared costs without raising the max,
@@ -437,10 +473,11 @@ def find_moves(view: OwnershipView, alive: list[bool], *, max_moves: int = 8,
     Best estimated gain first."""
     cost = view.cost
     cands = []
+    cache = cache or SearchCache(view, watch=False)
     for r in range(len(cost)):
         if not alive[r]:
             continue
-        for s, opts in options(view, r).items():
+        for s, opts in options(view, r, cache=cache).items():
             if not alive[s] or cost[s] >= cost[r]:
                 continue
             best = None

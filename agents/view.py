@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from protocol.messages import RELEASE, RESET, Award
+from protocol.messages import Award, Entry, Release, Reset
 from stc.cuts import cut_vertices
 from stc.ring import joined_round
 from stc.tree import GraphTables
@@ -26,10 +26,14 @@ class OwnershipView:
         self.t = t
         self.roots = list(roots)
         self.root_costs = list(root_costs)
-        self.log: list[Award] = []
-        self.snapshot: tuple[list[int], list[int]] | None = None  # (owner, cost) at RESET
+        self.log: list[Entry] = []
+        self.snapshot: tuple[list[int], list[int]] | None = None  # (owner, cost) at the Reset
         self.gone: set[int] = set()    # robots that left (released)
-        self.restores = 0              # RESTORE entries so far
+        self.restores = 0              # Restore entries so far
+        # who else keeps state derived from ownership (the chain search's
+        # cache, agents.improver.SearchCache): told of every vertex that
+        # changes hands (``moved(v, robots it touched)``) and of every reset
+        self.watchers: list = []
         # award numbers by robot (as winner or loser), and of the special
         # entries: lets an agent sharing this view skip the awards that do
         # not concern it without looking at each (agents.agent._learn)
@@ -39,11 +43,12 @@ class OwnershipView:
 
     def _init(self) -> None:
         """Every robot owns its start vertex alone."""
+        for w in self.watchers:
+            w.reset()
         t, roots = self.t, self.roots
         n_vertices = len(t.nbr)
         root_costs = self.root_costs
         self.owner: list[int] = [-1] * n_vertices
-        self.owner_np = np.full(n_vertices, -1, dtype=np.int32)
         n = len(roots)
         self.members: list[set[int]] = [set() for _ in range(n)]
         self.unassigned_pairs = [0] * n          # (own vertex, unassigned neighbour) pairs
@@ -60,9 +65,6 @@ class OwnershipView:
         self._asleep: list[bool | None] = [None] * n
         self.version = [0] * n        # bumped whenever a robot's vertex set changes
         self._cuts: dict[int, tuple[int, set[int]]] = {}
-        self._boundary: dict[int, dict] = {}   # improver.options, by robot
-        self._vx: dict[int, tuple] = {}   # improver.options, by vertex (see _move)
-        self._no_chain: dict[int, dict[int, int]] = {}   # improver: searches that failed
         for robot, v in enumerate(roots):
             if robot in self.gone:
                 self.cost[robot] = 0
@@ -74,16 +76,18 @@ class OwnershipView:
         """Number of awards applied (the number of the last auction)."""
         return len(self.log)
 
-    def apply(self, a: Award) -> None:
+    def apply(self, a: Entry) -> None:
         if a.k <= len(self.log):
             return  # already applied (shared view, or a duplicate)
         if a.k != len(self.log) + 1:
-            raise ValueError(f"award {a.k} applied out of order (view at {len(self.log)})")
-        if a.winner < 0:
-            if a.winner == RELEASE:
-                self.release(a.vertex)
+            raise ValueError(f"entry {a.k} applied out of order (view at {len(self.log)})")
+        if type(a) is not Award:
+            if type(a) is Release:
+                self.release(a.robot)
+            elif type(a) is Reset:
+                self._reset()
             else:
-                self._phase(a.winner)
+                self._restore()
             self.log.append(a)
             self.specials.append(a.k)
             return
@@ -116,23 +120,24 @@ class OwnershipView:
         self.n_assigned = len(assigned)
         self.forget_sleep()
 
-    def _phase(self, what: int) -> None:
-        """RESET: keep a copy and release all but the starts; RESTORE: back to
-        the copy, which the first RESTORE keeps (the chains then start from the
-        paper's plan, which may win again)."""
-        if what == RESET:
-            self.snapshot = (list(self.owner), list(self.cost))
-            self._init()
-        else:
-            owner, cost = self.snapshot
-            self._init()
-            for v, o in enumerate(owner):
-                if o >= 0 and self.owner[v] != o:
-                    self._move(v, -1, o)
-            self.cost = list(cost)
-            self.restores += 1
-            if self.restores > 1:
-                self.snapshot = None  # used up: the choice is made
+    def _reset(self) -> None:
+        """Keep a copy, and release all but the roots."""
+        self.snapshot = (list(self.owner), list(self.cost))
+        self._init()
+        self.forget_sleep()
+
+    def _restore(self) -> None:
+        """Back to the copy, which the first Restore keeps (the chains then
+        start from the paper's plan, which may win again)."""
+        owner, cost = self.snapshot
+        self._init()
+        for v, o in enumerate(owner):
+            if o >= 0 and self.owner[v] != o:
+                self._move(v, -1, o)
+        self.cost = list(cost)
+        self.restores += 1
+        if self.restores > 1:
+            self.snapshot = None  # used up: the choice is made
         self.forget_sleep()
 
     def _move(self, v: int, old: int, new: int) -> None:
@@ -164,20 +169,12 @@ class OwnershipView:
         else:
             self.unassigned += 1   # (release: the caller redoes Eq. 10's positions)
         owner[v] = new
-        self.owner_np[v] = new
-        # what improver.options knows of a vertex depends on who owns it and
-        # the ring round it (a symmetric relation): forget it for v and its ring
-        vx = self._vx
-        if vx:
-            vx.pop(v, None)
-            for w in self.t.ring[v]:
-                if w >= 0:
-                    vx.pop(w, None)
+        for w in self.watchers:
+            w.moved(v, touched)
         # Whose sleep could this change?  The two owners, the owners of v's
         # neighbours, and every robot bordering the two owners (their costs
         # and tree shapes changed).
         for r in touched:
-            self._boundary.pop(r, None)  # which of its vertices touch whom changed
             asleep[r] = None
             for b in borders[r]:
                 asleep[b] = None

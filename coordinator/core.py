@@ -10,7 +10,7 @@ the run stalls (a message was lost), it starts a new epoch:
      its log goes and its latest entries (asked again until it answers; a
      robot that never answers is taken for dead);
   2. ``Resume(e, members, entries)``: the log entries the slowest survivor
-     lacks, then a RELEASE entry for each robot that left.  The agents replay
+     lacks, then a Release entry for each robot that left.  The agents replay
      them and the lowest member restarts the phase the log is in, so the dead
      robots' vertices are auctioned again.
 
@@ -23,8 +23,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from protocol.messages import (ALL, RELEASE, Award, Batch, Begin, Done, Exit, Hello, Pause,
-                               Paused, Report, Resume)
+from protocol.messages import (ALL, Batch, Begin, Done, Entry, Exit, Hello, Pause, Paused, Release,
+                               Report, Resume)
 
 Out = list[tuple[int, object]]
 
@@ -49,7 +49,7 @@ class CoordinatorCore:
         self.hello: dict[int, int] = {}  # robot -> pid
         self.members: list[int] = []
         self.dead: set[int] = set()
-        self.log: dict[int, Award] = {}
+        self.log: dict[int, Entry] = {}
         self.reports: dict[int, Report] = {}
         self.done_k: int | None = None
         self.started_at: float | None = None
@@ -229,11 +229,11 @@ class CoordinatorCore:
         k = top
         released = set()
         for a in self.log.values():
-            if a.winner == RELEASE:
-                released.add(a.vertex)
+            if type(a) is Release:
+                released.add(a.robot)
         for r in sorted(self.dead - released):
             k += 1
-            self.log[k] = Award(k, r, RELEASE, 0, -1, 0)
+            self.log[k] = Release(k, r)
         self.phase = "running"
         self._progress(now)
         return [(ALL, self._resume_msg(base))]

@@ -24,7 +24,7 @@ import zenoh
 
 from protocol.codec import Limits, mac
 from protocol.keys import Keys
-from protocol.messages import ALL, COORD, Exit
+from protocol.messages import ALL, COORD, Award, Exit
 from protocol.runspec import RunSpec, encode_spec
 from protocol.zenoh_bus import ZenohBus, zenoh_config
 from stc.graph import build_graph
@@ -288,7 +288,7 @@ class _Progress:
         if self.p is None:
             return
         self.p.update(self.ready, completed=len(core.hello))
-        assigned = sum(1 for a in core.log.values() if a.winner >= 0 and a.loser < 0)
+        assigned = sum(1 for a in core.log.values() if type(a) is Award and a.loser < 0)
         self.p.update(self.assign, completed=min(assigned, self.p.tasks[self.assign].total))
         self.p.update(self.auct, completed=min(core.auctions, self.p.tasks[self.auct].total))
         self.p.update(self.rep, completed=len(core.reports))

@@ -1,20 +1,54 @@
-"""Every message the agents and the coordinator exchange.
+"""Every message the agents and the coordinator exchange, and the one
+registry the codec derives its tables from.
 
 Messages are NamedTuples so they encode as compact msgpack arrays (see
 ``codec``) and cost nothing to build in the hot path.  Robot ids are ints;
 vertices are STC vertex numbers (row-major, see ``stc.graph``).
+
+Each message type is registered with ``@message(code, field kinds...)``: its
+wire code, the kind of each field (what the decoder checks it against), the
+field that names its sender (a bid must come from its bidder) and whether
+only the coordinator may send it.
 """
 from __future__ import annotations
 
-from typing import NamedTuple
+from dataclasses import dataclass
+from typing import NamedTuple, Union
 
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
 
 # Destinations of an outgoing message, besides a robot id (>= 0).
 ALL = -1
 COORD = -2
 
 
+@dataclass(frozen=True)
+class Spec:
+    """How one message type travels: see ``message``."""
+    code: int
+    kinds: tuple[str, ...]       # one field kind per field (protocol.codec.FIELD_KINDS)
+    speaker: str | None = None   # the field that must equal the sender
+    from_coord: bool = False     # only the coordinator may send it
+
+
+REGISTRY: dict[type, Spec] = {}
+
+
+def message(code: int, *kinds: str, speaker: str | None = None, from_coord: bool = False):
+    """Register a message type (a class decorator)."""
+    def register(cls):
+        assert len(kinds) == len(cls._fields), f"{cls.__name__}: one kind per field"
+        assert all(s.code != code for s in REGISTRY.values()), f"code {code} taken"
+        assert speaker is None or speaker in cls._fields
+        REGISTRY[cls] = Spec(code, kinds, speaker, from_coord)
+        return cls
+    return register
+
+
+# -- the log ------------------------------------------------------------------
+# The award log is a run of numbered entries (``k`` from 1): awards, and the
+# few entries that change the phase or the membership.  Entries that are not
+# awards share one layout on the wire (3 fields; an award has 8).
 
 class Award(NamedTuple):
     """The result of auction number ``k`` (1-based): ``vertex`` goes to ``winner``.
@@ -35,27 +69,92 @@ class Award(NamedTuple):
     by: int = -1                # the auctioneer (or -1): where the turn goes on from
 
 
+RESET_TAG, RESTORE_TAG, RELEASE_TAG = 1, 2, 3
+
+
+class Reset(NamedTuple):
+    """Improvement, step 1: every vertex but the roots is released (the
+    partition before it is kept, to be restored)."""
+    k: int
+    robot: int = -1          # (unused: one layout for every entry that is not an award)
+    tag: int = RESET_TAG
+
+
+class Restore(NamedTuple):
+    """Back to the partition from before the Reset (the paper's plan won)."""
+    k: int
+    robot: int = -1
+    tag: int = RESTORE_TAG
+
+
+class Release(NamedTuple):
+    """Robot ``robot`` has left the run: its vertices are unassigned again."""
+    k: int
+    robot: int
+    tag: int = RELEASE_TAG
+
+
+Entry = Union[Award, Reset, Restore, Release]
+SPECIAL_ENTRIES = {RESET_TAG: Reset, RESTORE_TAG: Restore, RELEASE_TAG: Release}
+
+
+# -- the run ------------------------------------------------------------------
+
+@message(9, "robot", "count", speaker="robot")
+class Hello(NamedTuple):
+    """Agent -> coordinator: subscribed, configured and ready."""
+    robot: int
+    pid: int
+
+
+@message(2, "robots", from_coord=True)
 class Begin(NamedTuple):
     """Coordinator -> all: every agent is ready; the first auctioneer starts."""
     robots: tuple[int, ...]  # the members, in id order
 
 
+@message(8, "robot", "cost", "edges", "vertices", "cells", "count", "count", "count",
+         speaker="robot")
+class Report(NamedTuple):
+    """Agent -> coordinator: its final tree, cost and path, and what its
+    transport counted (messages it published, messages it rejected)."""
+    robot: int
+    cost: int
+    edges: tuple[tuple[int, int], ...]
+    vertices: tuple[int, ...]
+    path: tuple[tuple[int, int], ...]
+    sent: int = 0
+    rejected: int = 0
+    k: int = 0     # the log position it reports at
+
+
+@message(10, "reason", from_coord=True)
+class Exit(NamedTuple):
+    """Coordinator -> all: the plan is collected; leave."""
+    reason: str
+
+
+# -- the auction (Algorithms 1-3) -------------------------------------------------
+
+@message(3, "count", "passes", "entries")
 class Turn(NamedTuple):
     """Holder -> next auctioneer: your turn, after ``k`` auctions and ``passes``
     consecutive passes.  ``tail`` holds the awards since the last batch."""
     k: int
     passes: int
-    tail: tuple[Award, ...]
+    tail: tuple[Entry, ...]
 
 
+@message(4, "count", "robot", "vertex", "entries", speaker="auctioneer")
 class Announce(NamedTuple):
     """Auctioneer -> an eligible bidder: auction number ``k + 1`` is for ``vertex``."""
     k: int
     auctioneer: int
     vertex: int
-    tail: tuple[Award, ...]
+    tail: tuple[Entry, ...]
 
 
+@message(5, "count", "robot", "vertex", "bool", "cost", "cost?", speaker="bidder")
 class Bid(NamedTuple):
     """Bidder -> auctioneer (Algorithm 3).
 
@@ -73,30 +172,22 @@ class Bid(NamedTuple):
     cost_if_lose: int
 
 
+@message(6, "entries")
 class Batch(NamedTuple):
     """Auctioneer -> all, every few auctions: the awards since the last batch."""
-    awards: tuple[Award, ...]
+    awards: tuple[Entry, ...]
 
 
+@message(7, "count", "entries")
 class Done(NamedTuple):
     """Holder -> all: every robot is asleep (or maxIter is spent)."""
     k: int
-    tail: tuple[Award, ...]
+    tail: tuple[Entry, ...]
 
 
-class Report(NamedTuple):
-    """Agent -> coordinator: its final tree, cost and path, and what its
-    transport counted (messages it published, messages it rejected)."""
-    robot: int
-    cost: int
-    edges: tuple[tuple[int, int], ...]
-    vertices: tuple[int, ...]
-    path: tuple[tuple[int, int], ...]
-    sent: int = 0
-    rejected: int = 0
-    k: int = 0     # the log position it reports at
+# -- membership changes (fault tolerance) ---------------------------------------
 
-
+@message(17, "count", "count", from_coord=True)
 class Pause(NamedTuple):
     """Coordinator -> all: membership is changing (a robot died, or the run
     stalled); stop, and say how far your log goes, with the entries after
@@ -105,45 +196,47 @@ class Pause(NamedTuple):
     since: int
 
 
+@message(18, "count", "robot", "count", "entries", speaker="robot")
 class Paused(NamedTuple):
     """Agent -> coordinator: stopped at log position ``applied``; ``tail``
     holds its latest log entries."""
     epoch: int
     robot: int
     applied: int
-    tail: tuple[Award, ...]
+    tail: tuple[Entry, ...]
 
 
+@message(19, "count", "robots", "entries", from_coord=True)
 class Resume(NamedTuple):
     """Coordinator -> all: go on with these members, after these log entries
-    (the missing ones, and a RELEASE for each robot that left)."""
+    (the missing ones, and a Release for each robot that left)."""
     epoch: int
     members: tuple[int, ...]
-    entries: tuple[Award, ...]
+    entries: tuple[Entry, ...]
 
 
-RESET = -1    # Award.winner of a log entry that releases every vertex but the starts
-RESTORE = -2  # Award.winner of a log entry that brings back the partition before RESET
-RELEASE = -3  # Award.winner of a log entry that releases robot ``vertex``'s vertices (it died)
+# -- the improvement phase (beyond the paper) -------------------------------------
 
-
+@message(14, "count", "entries")
 class Grow(NamedTuple):
     """The regrowth's turn (improvement phase), to the robot that grows next,
     after ``k`` log entries; or, from the robot growing every tree to
     itself, its next batch of vertices (see Improve)."""
     k: int
-    tail: tuple[Award, ...]
+    tail: tuple[Entry, ...]
 
 
+@message(11, "count", "entries")
 class Improve(NamedTuple):
     """The improvement phase's next step (the next chain search), after
     ``k`` awards: the robot holding the phase sends it to itself, so that
     what came in meanwhile (a pause, above all) is answered between steps.
     ``tail`` holds the awards since the last batch."""
     k: int
-    tail: tuple[Award, ...]
+    tail: tuple[Entry, ...]
 
 
+@message(12, "count", "robot", "count", "vertices", "vertices", "entries", speaker="initiator")
 class Quote(NamedTuple):
     """Initiator -> a robot on a chain: your exact cost if you gain the piece
     ``gains`` and then give away the piece ``gives`` (either may be empty)?"""
@@ -152,9 +245,10 @@ class Quote(NamedTuple):
     attempt: int
     gains: tuple[int, ...]
     gives: tuple[int, ...]
-    tail: tuple[Award, ...]
+    tail: tuple[Entry, ...]
 
 
+@message(13, "count", "robot", "count", "bool", "cost?", "cost?", speaker="robot")
 class QuoteReply(NamedTuple):
     """Robot -> initiator: feasible?, the cost after gaining, the final cost."""
     k: int
@@ -165,14 +259,16 @@ class QuoteReply(NamedTuple):
     cost_final: int
 
 
+@message(15, "count", "robot", "entries", speaker="holder")
 class Measure(NamedTuple):
     """Holder -> all, at the end of the improvement phase: how long are your
     paths, now and in the paper's plan?"""
     k: int
     holder: int
-    tail: tuple[Award, ...]
+    tail: tuple[Entry, ...]
 
 
+@message(16, "count", "robot", "count", "count", speaker="robot")
 class Measured(NamedTuple):
     """Robot -> holder: its path length now and with its tree from before the regrowth."""
     k: int
@@ -180,17 +276,3 @@ class Measured(NamedTuple):
     now: int
     before: int
 
-
-class Hello(NamedTuple):
-    """Agent -> coordinator: subscribed, configured and ready."""
-    robot: int
-    pid: int
-
-
-class Exit(NamedTuple):
-    """Coordinator -> all: the plan is collected; leave."""
-    reason: str
-
-
-MESSAGE_TYPES = (Award, Begin, Turn, Announce, Bid, Batch, Done, Report, Hello, Exit, Improve,
-                 Quote, QuoteReply, Grow, Measure, Measured, Pause, Paused, Resume)

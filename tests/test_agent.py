@@ -9,7 +9,7 @@ from agents.agent import Agent
 from coordinator.inprocess import make_agents, run_in_memory
 from protocol.bus import InMemoryBus
 from protocol.codec import Limits
-from protocol.messages import RESET, RESTORE, Quote
+from protocol.messages import Award, Quote, Reset, Restore
 from stc.graph import build_graph
 from stc.maps import load_map, random_starts
 from stc.roots import assign_roots
@@ -205,7 +205,7 @@ def _end_by_turns(self, k, out):
     """Agent._end as it would be if the regrowth went by turns from the
     start (as it does after a robot dies): each robot grows its own tree."""
     if self.cfg.improve and max(self.view.cost[r] for r in self.members) > self._top_floor():
-        k = self._log_special(k, RESET, out)
+        k = self._log_entry(Reset(k + 1), out)
         self._grow_turn(k, out)
     else:
         self._done(k, out)
@@ -263,10 +263,10 @@ def test_the_improvement_phase_goes_in_steps(monkeypatch):
 
 
 def _plan(spec, n, seed, improve):
-    """(robot -> (tree edges, path), the award log, the positions of its RESTORE entries)."""
+    """(robot -> (tree edges, path), the award log, the positions of its Restore entries)."""
     plan, _, agents = improved(spec, n, seed, "min-cost", improve)
     log = agents[0].view.log
-    restores = [i for i, a in enumerate(log) if a.winner == RESTORE]
+    restores = [i for i, a in enumerate(log) if type(a) is Restore]
     return plan, log, restores
 
 
@@ -281,7 +281,8 @@ def test_when_the_regrown_plan_loses_the_chains_start_from_the_papers_plan():
 
     paper, _, _ = _plan("office", 8, 0, False)
     plan, log, restores = _plan("office", 8, 0, True)
-    assert len(restores) == 1 and any(a.loser >= 0 for a in log[restores[0]:])
+    assert len(restores) == 1 and any(type(a) is Award and a.loser >= 0
+                                      for a in log[restores[0]:])
     assert longest(plan) < longest(paper)
     paper, _, _ = _plan("living-room", 4, 0, False)
     plan, log, restores = _plan("living-room", 4, 0, True)

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from coordinator.core import CoordinatorCore, CoreConfig
-from protocol.messages import (ALL, RELEASE, Award, Batch, Begin, Done, Hello, Pause, Paused,
+from protocol.messages import (ALL, Award, Batch, Begin, Done, Hello, Pause, Paused, Release,
                                Report, Resume)
 
 
@@ -44,7 +44,7 @@ def test_a_robot_declared_dead_cannot_plant_log_entries():
     assert out == [(ALL, Pause(1, 3))]
     res1 = _pause_and_resume(core, {0: 3, 1: 3}, log, 0.3)
     assert res1.members == (0, 1)
-    assert [(a.k, a.winner, a.vertex) for a in res1.entries] == [(4, RELEASE, 2)]
+    assert res1.entries == (Release(4, 2),)
     log.append(res1.entries[0])
     # robot 2 wakes up: a Paused of the current epoch, a Batch and a Done with
     # entries 5 and 6 that give it vertices
@@ -60,7 +60,7 @@ def test_a_robot_declared_dead_cannot_plant_log_entries():
     assert out == [(ALL, Pause(2, 4))]
     res2 = _pause_and_resume(core, {0: 4, 1: 4}, log, 2.1)
     assert res2.members == (0, 1)
-    assert all(a.winner != 2 for a in res2.entries), res2.entries
+    assert all(type(a) is not Award or a.winner != 2 for a in res2.entries), res2.entries
     assert core.auctions == 4
 
 
@@ -74,7 +74,7 @@ def test_entries_from_an_older_epoch_are_not_learnt_from_a_batch():
     assert core.log == {}
     res = _pause_and_resume(core, {0: 2, 1: 0}, list(late), 0.3)
     assert [a.k for a in res.entries] == [1, 2, 3]
-    assert res.entries[2].winner == RELEASE
+    assert res.entries[2] == Release(3, 2)
 
 
 def test_members_entries_of_the_current_epoch_are_learnt():

@@ -25,7 +25,7 @@ CASES = [("random:40x40:0:mega:3", 12, 1), ("random:40x40:0.15:mega:4", 9, 2),
 
 
 def regrown_agents(spec: str, n: int, seed: int):
-    """The agents right after the regrowth (the paper's auction, RESET, the
+    """The agents right after the regrowth (the paper's auction, the Reset, the
     balanced regrowth), before any transfer: unbalanced enough for chains."""
     gm = load_map(spec)
     g = build_graph(gm.free)

@@ -17,7 +17,7 @@ from coordinator.inprocess import make_agents, run_in_memory
 from coordinator.plan import RunConfig, build_plan
 from coordinator.sim import Faults, Simulation
 from protocol.codec import Limits
-from protocol.messages import RELEASE, Begin
+from protocol.messages import Award, Begin, Release
 from stc.checker import check_plan
 from stc.graph import build_graph
 from stc.grid import GridMap
@@ -73,11 +73,11 @@ class Invariants:
             assert len(tree.edges()) == len(tree.mask) - 1
         # a released robot owns nothing, now or later
         live = {k: e for k, by in self.entries.items() for r, e in by.items() if r not in gone}
-        released = {e.vertex for e in live.values() if e.winner == RELEASE}
+        released = {e.robot for e in live.values() if type(e) is Release}
         for k, e in live.items():
-            if e.winner >= 0 and e.winner in released:
+            if type(e) is Award and e.winner in released:
                 rel = min(kk for kk, ee in live.items()
-                          if ee.winner == RELEASE and ee.vertex == e.winner)
+                          if type(ee) is Release and ee.robot == e.winner)
                 assert k < rel, f"entry {k} gives a vertex to robot {e.winner}, released at {rel}"
         for a in self.agents:
             if a.me not in sim.killed and not a.dropped:
