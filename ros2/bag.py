@@ -17,16 +17,33 @@ import shutil
 from collections.abc import Iterable
 from pathlib import Path
 
-from .messages import (GRID, MAP_TOPIC, PATH, POSE, occupancy_grid, plan_paths, plan_topic,
-                       pose_topic, serialize, timeline_poses, typestore)
+from .messages import (
+    GRID,
+    MAP_TOPIC,
+    PATH,
+    POSE,
+    occupancy_grid,
+    plan_paths,
+    plan_topic,
+    pose_topic,
+    serialize,
+    timeline_poses,
+    typestore,
+)
 
 BAG_DIR = "rosbag2"
 METADATA_VERSION = 9  # the version ROS 2 Jazzy's rosbag2 writes
 
 
 def _qos(*, transient_local: bool, depth: int):
-    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
-                                    QosReliability, QosTime)
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
 
     # Deadline, lifespan and lease "infinite", as rosbag2 records them.
     inf = QosTime(sec=9223372036, nsec=854775807)

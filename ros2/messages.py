@@ -6,9 +6,9 @@ messages are that typestore's classes, so that its CDR serializer writes
 them; nothing here lays out bytes by hand.
 
 Geometry comes from coordinator/waypoints.py: waypoints() puts a path cell at
-its centre in the map frame (the points of paths.csv) and nav_path() gives
-each waypoint its heading, so the bag, the live topics and the JSON files
-agree to the bit.
+its centre in the map frame (the points of paths.csv), and each pose heads
+to the next waypoint as in nav_paths/*.json, so the bag, the live topics and
+the JSON files agree.
 
 A plan without a metric frame (a text or MovingAI map with no --cell-size)
 gets DEFAULT_RESOLUTION_M per cell and its lower-left corner at (0, 0): the
@@ -21,7 +21,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from coordinator.waypoints import nav_path, waypoints
+from coordinator.waypoints import waypoints
 
 PATH = "nav_msgs/msg/Path"
 GRID = "nav_msgs/msg/OccupancyGrid"
@@ -81,23 +81,24 @@ class _Build:
         self.OccupancyGrid = t[GRID]
         self.frame_id = frame_id
         self.zero_header = self.header(0)
-        self._quats: dict[tuple[float, float], object] = {}
+        self._quats: dict[float, object] = {}
 
     def header(self, stamp_ns: int):
         sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
         return self.Header(stamp=self.Time(sec=sec, nanosec=nsec), frame_id=self.frame_id)
 
-    def quaternion(self, z: float, w: float):
+    def quaternion(self, yaw: float):
         # A coverage path turns by right angles, so a handful of headings
         # serve every pose; sharing them halves the objects built.
-        q = self._quats.get((z, w))
+        q = self._quats.get(yaw)
         if q is None:
-            q = self._quats[(z, w)] = self.Quaternion(x=0.0, y=0.0, z=z, w=w)
+            q = self._quats[yaw] = self.Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2),
+                                                   w=math.cos(yaw / 2))
         return q
 
-    def pose(self, x: float, y: float, z: float, w: float, header):
+    def pose(self, x: float, y: float, yaw: float, header):
         return self.PoseStamped(header=header, pose=self.Pose(
-            position=self.Point(x=x, y=y, z=0.0), orientation=self.quaternion(z, w)))
+            position=self.Point(x=x, y=y, z=0.0), orientation=self.quaternion(yaw)))
 
 
 def occupancy_grid(plan: dict, stamp_ns: int = 0):
@@ -116,25 +117,25 @@ def occupancy_grid(plan: dict, stamp_ns: int = 0):
     info = b.MapMetaData(map_load_time=b.Time(sec=0, nanosec=0), resolution=float(m["resolution_m"]),
                          width=cols, height=rows,
                          origin=b.Pose(position=b.Point(x=ox, y=oy, z=0.0),
-                                       orientation=b.quaternion(0.0, 1.0)))
+                                       orientation=b.quaternion(0.0)))
     return b.OccupancyGrid(header=b.header(stamp_ns), info=info, data=cells[::-1].ravel().copy())
 
 
 def plan_paths(plan: dict) -> dict[int, object]:
     """Robot id -> nav_msgs/Path of its waypoints (alive robots with a path).
 
-    Stamps are zero, as in nav_paths/*.json: the plan is timeless, and a
-    zero stamp makes a tf lookup on the path take the latest transform.
+    Each pose heads to the next waypoint and the last keeps the heading
+    before it, as in nav_paths/*.json (coordinator/waypoints.nav_path; a
+    path's consecutive cells differ, so _headings gives the same yaws).
+    Stamps are zero, as there: the plan is timeless, and a zero stamp makes
+    a tf lookup on the path take the latest transform.
     """
     b = _Build()
+    h = b.zero_header
     out = {}
     for rid, pts in waypoints(with_frame(plan)).items():
-        d = nav_path(pts, FRAME)
-        h = b.zero_header
-        poses = [b.pose(p["pose"]["position"]["x"], p["pose"]["position"]["y"],
-                        p["pose"]["orientation"]["z"], p["pose"]["orientation"]["w"], h)
-                 for p in d["poses"]]
-        out[rid] = b.Path(header=h, poses=poses)
+        out[rid] = b.Path(header=h, poses=[b.pose(x, y, yaw, h)
+                                           for (x, y), yaw in zip(pts, _headings(pts))])
     return out
 
 
@@ -200,5 +201,5 @@ def timeline_poses(plan: dict, timeline) -> list[tuple[int, int, object]]:
     for rid, ks in by_robot.items():
         for k, (x, y), yaw in zip(ks, pts[rid], _headings(pts[rid])):
             stamp = round(items[k][0] * 1e9)
-            out[k] = (stamp, rid, b.pose(x, y, math.sin(yaw / 2), math.cos(yaw / 2), b.header(stamp)))
+            out[k] = (stamp, rid, b.pose(x, y, yaw, b.header(stamp)))
     return out  # type: ignore[return-value]

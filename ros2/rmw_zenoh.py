@@ -35,8 +35,16 @@ from dataclasses import dataclass
 import zenoh
 import zenoh.ext as zext
 
-from .messages import (GRID, MAP_TOPIC, PATH, occupancy_grid, plan_paths, plan_topic, serialize,
-                       typestore)
+from .messages import (
+    GRID,
+    MAP_TOPIC,
+    PATH,
+    occupancy_grid,
+    plan_paths,
+    plan_topic,
+    serialize,
+    typestore,
+)
 
 ADMIN_SPACE = "@ros2_lv"
 NODE, PUBLISHER = "NN", "MP"
@@ -231,7 +239,7 @@ class PlanPublisher:
         except zenoh.ZError:
             pass
 
-    def __enter__(self) -> PlanPublisher:
+    def __enter__(self):
         return self
 
     def __exit__(self, *exc) -> None:
