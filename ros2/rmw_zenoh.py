@@ -31,6 +31,7 @@ from __future__ import annotations
 import re
 import time
 from dataclasses import dataclass
+from functools import cache
 
 import zenoh
 import zenoh.ext as zext
@@ -94,8 +95,9 @@ def dds_type_name(typename: str) -> str:
     return f"{pkg}::{kind}::dds_::{name}_"
 
 
+@cache
 def type_hash(typename: str) -> str:
-    """REP-2011's RIHS01 hash of the Jazzy type, e.g. `RIHS01_1957a5bb...`."""
+    """The Jazzy type's RIHS01 hash (REP-2016, as rosidl generates it), e.g. `RIHS01_1957a5bb...`."""
     return typestore().hash_rihs01(typename)
 
 
