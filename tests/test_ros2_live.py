@@ -136,6 +136,12 @@ def wait_for_route(session, key: str) -> None:
         probe.undeclare()
 
 
+def alive_tokens(session, pattern: str) -> set[str]:
+    """The liveliness tokens alive now, as a liveliness get sees them."""
+    return {str(r.ok.key_expr) for r in session.liveliness().get(pattern, timeout=TIMEOUT)
+            if r.ok is not None}
+
+
 def expected_keys(plan, domain=0) -> dict[str, tuple[str, int]]:
     """data key -> (topic, robot or -1 for the map)."""
     out = {key_for(domain, "/map", GRID): ("/map", -1)}
@@ -225,10 +231,10 @@ def test_every_robot_plan_reaches_a_ros2_subscriber(plan, net):
             assert abs(stamp - t0) < 3600 * 10**9  # nanoseconds since the epoch
             assert gid == gid_of(pub_tokens[topic])  # the GID a ROS tool derives from the token
 
-        # ros2 topic list's view on a node started now: a liveliness get
-        alive = {str(r.ok.key_expr) for r in sub_s.liveliness().get("@ros2_lv/0/**", timeout=TIMEOUT)
-                 if r.ok is not None}
-        assert alive == set(puts)
+        # ros2 topic list's view on a node started now: a liveliness get from a
+        # new session (a session holding a liveliness subscriber with history
+        # was seen to get no replies at times, Zenoh 1.10.2)
+        assert alive_tokens(net(), "@ros2_lv/0/**") == set(puts)
 
         # closing withdraws every token (and `ros2 topic list` forgets them)
         gone = Collector(lambda items: sum(k == zenoh.SampleKind.DELETE for k, _ in items)
@@ -307,8 +313,7 @@ def test_domain_and_bad_arguments(plan, net):
         with PlanPublisher(pub_s, 7, node_name="fleet_planner") as publisher:
             publisher.publish(plan)
             assert {k for k, _, _ in col.wait()} == set(want)
-            tokens = [str(r.ok.key_expr) for r in
-                      sub_s.liveliness().get("@ros2_lv/7/**", timeout=TIMEOUT) if r.ok is not None]
+            tokens = alive_tokens(net(), "@ros2_lv/7/**")
             assert len(tokens) == 1 + len(want)
             assert all(t.split("/")[1] == "7" and t.split("/")[8] == "fleet_planner" for t in tokens)
         assert publisher.closed
