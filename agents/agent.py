@@ -159,6 +159,8 @@ class Agent(LogKeeper, AuctionRole, MembershipRole, ImprovementRole):
 
     def _act(self, msg: object, out: Out) -> None:
         """A message whose log position my log has reached."""
+        if self.done:
+            return   # (a held copy of a Done, or a step from before it)
         typ = type(msg)
         if typ is not Announce:
             self._flush()

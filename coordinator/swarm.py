@@ -17,7 +17,7 @@ import signal
 import socket
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import zenoh
@@ -147,7 +147,7 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
                           opts: SwarmOptions) -> PlanResult:
     t0 = time.perf_counter()
     g = build_graph(gm.free)
-    roots = assign_roots(g, starts)  # validates the starts before anything is spawned
+    assign_roots(g, starts)  # validates the starts before anything is spawned
     n = len(starts)
     max_iter = cfg.max_iter if cfg.max_iter is not None else default_max_iter(
         int(reachable_cells(gm.free, starts).sum()))
@@ -194,8 +194,9 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
 
         # The token before the config: an agent that got the config then
         # asks whether the coordinator is there (agents.process).
-        token = session.liveliness().declare_token(keys.coord_alive)
-        queryable = session.declare_queryable(keys.config, on_query)
+        # (kept referenced while the run lasts: the session closes them)
+        _token = session.liveliness().declare_token(keys.coord_alive)
+        _queryable = session.declare_queryable(keys.config, on_query)
 
         def on_alive(sample: zenoh.Sample) -> None:
             r = keys.robot_of_alive(str(sample.key_expr))
@@ -210,7 +211,7 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
         bus = ZenohBus(session, keys, Limits(n, g.size, key), loop)
         bus.attach(COORD, lambda sender, msg, epoch: emit(
             core.on_message(sender, msg, epoch, time.monotonic())))
-        live = session.liveliness().declare_subscriber(keys.alive_any, on_alive, history=True)
+        _live = session.liveliness().declare_subscriber(keys.alive_any, on_alive, history=True)
 
         core.start(time.monotonic())
         if procs is not None:

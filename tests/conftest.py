@@ -6,3 +6,12 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 BENCHMARKS = ROOT.parent / "shared" / "benchmarks"
+
+
+def pytest_collection_modifyitems(config, items):
+    """ASTC_TEST_ORDER=reverse runs the tests in the reverse of file order
+    (with ``-p no:randomly``), to flush out order dependence."""
+    import os
+
+    if os.environ.get("ASTC_TEST_ORDER") == "reverse":
+        items.reverse()

@@ -2,7 +2,6 @@
 import random
 from collections import Counter
 
-import numpy as np
 import pytest
 
 from agents.agent import Agent

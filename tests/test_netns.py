@@ -56,6 +56,10 @@ from stc.checker import check_plan
 from stc.maps import load_map, random_starts
 from helpers import pid_alive
 
+# Each test builds network namespaces and runs whole swarms through them (about
+# a minute in all): CI runs them with `pytest -m slow`.
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parent.parent
 COMPOSE = ROOT / "docker" / "compose.yaml"
 PY = sys.executable

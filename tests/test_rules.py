@@ -132,7 +132,6 @@ def test_bids_follow_algorithm_3():
 def test_removable_agrees_with_a_full_connectivity_search():
     """The quick ring test may only ever answer what a full search would."""
     from stc.ring import joined_round
-    from helpers import components
     from stc.graph import build_graph
     from stc.tree import GraphTables
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import random
 
-import numpy as np
 import pytest
 from hypothesis import HealthCheck, example, given, settings, strategies as st
 
@@ -20,7 +19,6 @@ from protocol.codec import Limits
 from protocol.messages import Award, Begin, Release
 from stc.checker import check_plan
 from stc.graph import build_graph
-from stc.grid import GridMap
 from stc.maps import load_map, random_starts
 from stc.roots import assign_roots
 
@@ -156,14 +154,31 @@ def scenarios(draw):
     return spec, n, seed, f, improve, policy
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenarios())
 # found by this test: robot 4's Begin was lost, and it acted on a view that
 # still held the start of robot 2, which never joined (agents/view.py overflowed)
 @example(("random:16x16:0.1:mega:2", 6, 287,
           Faults(loss=0.05, dup=0.1, latency=0.0005, jitter=0.002,
                  kills=[(0.08339898551813114, 2)], pauses=[], lease=1.0), True, "round-robin"))
+# found by agents.phase: two held copies of a Done both acted on ('finish' while done)
+@example(("random:14x14:0.15:unit:3", 5, 512,
+          Faults(loss=0.0, dup=0.1, latency=0.0005, jitter=0.002,
+                 kills=[(0.02128449231066092, 0), (0.13343956032246634, 3)], pauses=[],
+                 lease=1.0), False, "min-cost"))
 def test_simulated_faults_keep_every_invariant(scenario):
+    check_scenario(scenario)
+
+
+@pytest.mark.slow
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scenarios())
+def test_simulated_faults_keep_every_invariant_at_length(scenario):
+    """The same on 300 scenarios (CI runs it: ``pytest -m slow``)."""
+    check_scenario(scenario)
+
+
+def check_scenario(scenario) -> None:
     spec, n, seed, faults, improve, policy = scenario
     gm, starts, g, res, inv, agents = simulate(spec, n, seed, faults, improve=improve, policy=policy)
     assert res.time < 300, "the run did not end in bounded time"

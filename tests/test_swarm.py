@@ -9,7 +9,6 @@ from __future__ import annotations
 import asyncio
 import json
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -22,7 +21,7 @@ import zenoh
 
 from coordinator.plan import RunConfig
 from coordinator.planner import plan_in_process
-from coordinator.swarm import SwarmError, SwarmOptions, free_port, plan_over_zenoh
+from coordinator.swarm import SwarmOptions, free_port, plan_over_zenoh
 from protocol.codec import MAX_MESSAGE, encode
 from protocol.keys import Keys
 from protocol.messages import COORD, PROTOCOL_VERSION, Begin, Done, Exit, Hello
@@ -632,18 +631,15 @@ def test_sigint_stops_everything(tmp_path):
     pgid = proc.pid
     try:
         os.killpg(pgid, signal.SIGINT)  # what Ctrl-C in a terminal does
-        t_int = time.monotonic()
         try:
             rc = proc.wait(timeout=15)
         except subprocess.TimeoutExpired:
             pytest.fail(f"the CLI did not exit within 15 s of SIGINT; "
                         f"stderr: {err.read_text()[-2000:]}; group: {describe_group(pgid)}")
-        elapsed = time.monotonic() - t_int
         text = err.read_text()
         assert rc == 130, f"exit code {rc} after SIGINT; stderr:\n{text}"
         lines = [ln for ln in text.splitlines() if ln.strip()]
         assert lines == ["astc-swarm: interrupted"], text
-        assert elapsed < 15
         assert wait_group_gone(pgid, 10.0), f"left behind: {describe_group(pgid)}"
         assert wait_pids_gone(agents, 1.0) == []
     finally:

@@ -106,7 +106,7 @@ def test_reconstruction_attaches_unchanged_cost_vertices_first():
     g = graph("...... ...... ..#... ..#... ...... ......")
     t = GraphTables(g)
     vid = {tuple(g.mega[v]): v for v in range(g.size)}
-    X, D, G = vid[(0, 1)], vid[(1, 1)], vid[(1, 2)]
+    X, D = vid[(0, 1)], vid[(1, 1)]
     tree = SpanningTree(t, vid[(0, 0)])
     for m in [(0, 1), (0, 2), (1, 2), (1, 0), (2, 0), (2, 1), (2, 2), (1, 1)]:
         _, d = tree.attach_option(vid[m])
