@@ -17,7 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from protocol.messages import (ALL, COORD, Announce, Batch, Begin, Bid, Done, Grow, Improve, Measure,
-                               Measured, Pause, Quote, QuoteReply, Report, Resume, Turn)
+                               Measured, Pause, Quote, QuoteReply, Report, Result, Resume, Round,
+                               Turn)
 from stc.graph import StcGraph
 from stc.roots import Root
 from stc.tree import GraphTables, SpanningTree
@@ -27,6 +28,7 @@ from .improvement import ImprovementRole
 from .log import LogKeeper
 from .membership import MembershipRole
 from .phase import Phase, advance
+from .rounds import RoundRole
 from .view import OwnershipView
 
 Out = list[tuple[int, object]]
@@ -40,17 +42,18 @@ class AgentConfig:
     max_iter: int = 0
     batch: int = 64
     improve: bool = False        # chains of transfers once the auction sleeps
+    concurrent: bool = False     # auctions in rounds (agents.rounds), not one at a time
     max_transfers: int = 1 << 30  # a safety net; the phase ends on its own
 
 
 # Messages that carry a log position ``k``: acted on once my log is at k
 # (held until then; a copy from the past is dropped).
-_AT_K = (Turn, Announce, Done, Improve, Quote, Grow, Measure)
+_AT_K = (Turn, Announce, Done, Improve, Quote, Grow, Measure, Round)
 # Steps taken once per epoch: a duplicate is dropped.
-_ONCE = (Turn, Grow, Improve)
+_ONCE = (Turn, Grow, Improve, Round)
 
 
-class Agent(LogKeeper, AuctionRole, MembershipRole, ImprovementRole):
+class Agent(LogKeeper, AuctionRole, RoundRole, MembershipRole, ImprovementRole):
     def __init__(self, graph: StcGraph, tables: GraphTables, cfg: AgentConfig,
                  view: OwnershipView | None = None):
         if cfg.auctioneer not in POLICIES:
@@ -70,9 +73,10 @@ class Agent(LogKeeper, AuctionRole, MembershipRole, ImprovementRole):
         self.report: Report | None = None
         self.stats = {"auctions": 0, "passes": 0, "skipped": 0, "announces": 0, "bids": 0,
                       "grown": 0, "transfers": 0, "chains_tried": 0, "late_chains": 0,
-                      "stale": 0, "duplicates": 0}
+                      "stale": 0, "duplicates": 0, "rounds": 0}
         self._init_log()
         self._init_auction()
+        self._init_rounds()
         self._init_membership()
         self._init_improvement()
 
@@ -138,9 +142,9 @@ class Agent(LogKeeper, AuctionRole, MembershipRole, ImprovementRole):
             return
         if self.done and typ is not Batch:
             return
-        handler = _HANDLERS.get(typ)
-        if handler is not None:
-            handler(self, msg, out)
+        name = _HANDLERS.get(typ)
+        if name is not None:
+            getattr(self, name)(msg, out)
 
     def _at_k(self, msg, out: Out) -> None:
         self._learn(msg.tail, out)
@@ -150,9 +154,14 @@ class Agent(LogKeeper, AuctionRole, MembershipRole, ImprovementRole):
             self._act(msg, out)
         # else: a stale duplicate of something already acted on
 
+    def _once_key(self, msg) -> tuple:
+        # (a round may start at the log position of the one before, when
+        # that one kept no award: its number tells them apart)
+        return (self.epoch, type(msg).__name__, msg.k,
+                msg.r if type(msg) is Round else getattr(msg, "passes", 0))
+
     def _seen(self, msg) -> bool:
-        key = (self.epoch, type(msg).__name__, msg.k, getattr(msg, "passes", 0))
-        if key in self.acted:
+        if self._once_key(msg) in self.acted:
             self.stats["duplicates"] += 1
             return True
         return False
@@ -167,8 +176,26 @@ class Agent(LogKeeper, AuctionRole, MembershipRole, ImprovementRole):
         if typ in _ONCE:
             if self._seen(msg):   # a copy that was held with the first
                 return
-            self.acted.add((self.epoch, typ.__name__, msg.k, getattr(msg, "passes", 0)))
-        _ACTIONS[typ](self, msg, out)
+            self.acted.add(self._once_key(msg))
+        getattr(self, _ACTIONS[typ])(msg, out)
+
+    def _on_batch(self, msg: Batch, out: Out) -> None:
+        self._learn(msg.awards, out)
+
+    def _on_turn(self, msg: Turn, out: Out) -> None:
+        self._take_turn(msg.k, msg.passes, out)
+
+    def _on_done(self, msg: Done, out: Out) -> None:
+        self._finish(out)
+
+    def _on_grow(self, msg: Grow, out: Out) -> None:
+        self._grow_turn(msg.k, out)
+
+    def _on_improve(self, msg: Improve, out: Out) -> None:
+        self._improve_turn(msg.k, out)
+
+    def _on_measure(self, msg: Measure, out: Out) -> None:
+        out.append((msg.holder, self._measure(msg.k)))
 
     def _on_quote(self, msg: Quote, out: Out) -> None:
         ok, gain, final = self._quote(msg.gains, msg.gives)
@@ -194,24 +221,17 @@ class Agent(LogKeeper, AuctionRole, MembershipRole, ImprovementRole):
         out.append((COORD, self.report))
 
 
-# What each message does once it may be dispatched ...
+# What each message does once it may be dispatched (by method name, so that
+# a method can be replaced on an agent or its class) ...
 _HANDLERS = {
-    Announce: Agent._at_k, Turn: Agent._at_k, Done: Agent._at_k, Improve: Agent._at_k,
-    Quote: Agent._at_k, Grow: Agent._at_k, Measure: Agent._at_k,
-    Batch: lambda self, msg, out: self._learn(msg.awards, out),
-    Bid: Agent._on_bid,
-    QuoteReply: Agent._on_quote_reply,
-    Measured: Agent._on_measured,
-    Begin: Agent._on_begin,
+    Announce: "_at_k", Turn: "_at_k", Done: "_at_k", Improve: "_at_k", Quote: "_at_k",
+    Grow: "_at_k", Measure: "_at_k", Round: "_at_k",
+    Batch: "_on_batch", Bid: "_on_bid", QuoteReply: "_on_quote_reply",
+    Measured: "_on_measured", Begin: "_on_begin", Result: "_on_result",
 }
 # ... and, for those that carry a log position, once my log has reached it.
 _ACTIONS = {
-    Turn: lambda self, msg, out: self._take_turn(msg.k, msg.passes, out),
-    Announce: Agent._on_announce,
-    Done: lambda self, msg, out: self._finish(out),
-    Grow: lambda self, msg, out: self._grow_turn(msg.k, out),
-    Improve: lambda self, msg, out: self._improve_turn(msg.k, out),
-    Measure: lambda self, msg, out: out.append((msg.holder, self._measure(msg.k))),
-    Quote: Agent._on_quote,
+    Turn: "_on_turn", Announce: "_on_announce", Done: "_on_done", Grow: "_on_grow",
+    Improve: "_on_improve", Measure: "_on_measure", Quote: "_on_quote", Round: "_on_round",
 }
 assert set(_ACTIONS) == set(_AT_K)

@@ -150,6 +150,9 @@ class AuctionRole:
         return True
 
     def _on_bid(self, bid: Bid, out) -> None:
+        if self.cfg.concurrent:
+            self._on_round_bid(bid, out)
+            return
         a = self.auction
         if a is None or bid.k != a.k or bid.vertex != a.vertex or bid.bidder not in a.waiting:
             return  # not for the auction in progress
@@ -166,8 +169,16 @@ class AuctionRole:
 
     def _award(self, out) -> int:
         """Line 14 of Algorithm 1: the highest bid wins; apply and log it."""
-        a = self.auction
+        award = self._winner(self.auction)
         self.auction = None
+        self._learn((award,), out)
+        self.stats["auctions"] += 1
+        if award.k % self.cfg.batch == 0:
+            out.append((ALL, self._batch(award.k)))
+        return award.k
+
+    def _winner(self, a: AuctionInProgress) -> Award:
+        """The award of auction ``a``: the highest bid wins."""
         prev = self.view.owner[a.vertex]
 
         def rank(b: Bid):
@@ -181,12 +192,7 @@ class AuctionRole:
             loser_cost = a.bids[prev].cost_if_lose
         else:
             loser_cost = win.cost
-        award = Award(a.k + 1, a.vertex, win.bidder, win.cost, prev, loser_cost, (), self.me)
-        self._learn((award,), out)
-        self.stats["auctions"] += 1
-        if award.k % self.cfg.batch == 0:
-            out.append((ALL, self._batch(award.k)))
-        return award.k
+        return Award(a.k + 1, a.vertex, win.bidder, win.cost, prev, loser_cost, (), self.me)
 
     # -- bidding (Algorithm 3) ---------------------------------------------
     def _bid(self, k: int, v: int) -> Bid:

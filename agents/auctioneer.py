@@ -5,7 +5,7 @@ from collections import deque
 
 import numpy as np
 
-from protocol.messages import Award
+from protocol.messages import Award, Bid
 from stc.ring import joined_round
 from stc.tree import GraphTables, SpanningTree
 
@@ -190,4 +190,25 @@ def choose_rule2(me: int, tree: SpanningTree, view: OwnershipView, t: GraphTable
                 return y
     return None
 
-__all__ = ["PsuCache", "removable", "rule1_candidates", "choose_rule1", "choose_rule2", "Award"]
+def view_bid(view: OwnershipView, j: int, k: int, v: int) -> Bid | None:
+    """Robot j's bid for v (Algorithm 3) from the view alone, when that is
+    exact: v and all of j's area are plain vertices (Fig. 3: their cost does
+    not depend on their edges), so any tree on j's area costs the sum of its
+    vertices, C*_j = C_j + c(v), and losing v costs c(v) unless v is j's
+    start or a cut vertex of j's set (then j bids infinity, as its tree
+    would).  None when only j's tree can tell: j must be asked."""
+    t = view.t
+    if not t.plain[v] or view.nonplain[j]:
+        return None
+    cj, cv = view.cost[j], t.cost[v][0]
+    owner = view.owner[v]
+    if owner == j:
+        if v == view.roots[j] or not view.removable(v):
+            return Bid(k, j, v, True, cj, -1)
+        return Bid(k, j, v, False, cj, cj - cv)
+    if v in view.frontier[j]:
+        return Bid(k, j, v, False, cj + cv, -1)
+    return Bid(k, j, v, False, 0, -1)
+
+
+__all__ = ["PsuCache", "removable", "rule1_candidates", "choose_rule1", "choose_rule2", "view_bid"]

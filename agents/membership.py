@@ -48,7 +48,10 @@ class MembershipRole:
             if r not in self.members:   # never joined: its start is free
                 self.alive[r] = False
                 self.view.release(r)
-        if self._first_holder() == self.me:
+        if self.cfg.concurrent:
+            if self.me == self._leader():
+                self._start_round(0, out)
+        elif self._first_holder() == self.me:
             self._take_turn(0, 0, out)
         self._replay_future(out)
 
@@ -66,6 +69,8 @@ class MembershipRole:
         self.epoch = msg.epoch
         self.pause_since = msg.since
         self.auction = None
+        self.round = None
+        self.my_round = None
         self._stop_improving()
         self.held = []
         self.spec = None
@@ -96,6 +101,9 @@ class MembershipRole:
             self._done(k, out)      # the paper's plan was chosen: that is final
         elif self.regrown:          # (after a death: grow into its area first)
             self._grow_turn(k, out)
+        elif self.cfg.concurrent:
+            self.round_tail = k     # (everyone's log is at k)
+            self._start_round(k, out)
         else:
             holder = self._resume_holder()
             if holder == self.me:

@@ -84,7 +84,8 @@ def build_agent(spec: RunSpec, robot: int, key: bytes | None = None) -> tuple[Ag
     g = build_graph(free)
     roots = assign_roots(g, list(spec.starts))
     cfg = AgentConfig(robot=robot, roots=tuple(roots), auctioneer=spec.auctioneer,
-                      max_iter=spec.max_iter, batch=spec.batch, improve=spec.improve)
+                      max_iter=spec.max_iter, batch=spec.batch, improve=spec.improve,
+                      concurrent=spec.concurrent)
     return Agent(g, GraphTables(g), cfg), Limits(spec.robots, g.size, key)
 
 
@@ -173,7 +174,7 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
         def emit(out) -> None:
             for dest, m in out:
                 if isinstance(m, Report):
-                    m = m._replace(sent=bus.sent + 1, rejected=bus.rejected)
+                    m = m._replace(sent=bus.sent + 1, rejected=bus.rejected, hops=bus.seen)
                 bus.send(robot, dest, m, agent.epoch)
             if agent.dropped:
                 quit_("the others took me for dead")

@@ -57,6 +57,10 @@ class OwnershipView:
         # -> how many of its vertices touch it
         self.frontier: list[dict[int, int]] = [dict() for _ in range(n)]
         self.cost: list[int] = list(root_costs)
+        # each robot's count of vertices that are not plain (whose cost
+        # depends on their edges): while 0, every tree on its area costs the
+        # sum of its vertices, and its bids follow from the view (view_bid)
+        self.nonplain = [0] * n
         # positions (x + iy) of the assigned vertices, in the order assigned
         # (for Eq. 10's sums: see agents.auctioneer.PsuCache)
         self.assigned_z = np.empty(n_vertices, dtype=complex)
@@ -153,10 +157,13 @@ class OwnershipView:
                 touched.add(o)
             self._pair(v, old, u, o, -1)   # drop the pair (v of old, u of o) ...
             self._pair(v, new, u, o, 1)    # ... and add (v of new, u of o)
+        plain = self.t.plain[v]
         if old >= 0:
             self.members[old].discard(v)
             self.version[old] += 1
             touched.add(old)
+            if not plain:
+                self.nonplain[old] -= 1
         else:
             self.unassigned -= 1
             x, y = self.t.g.pos[v]
@@ -166,6 +173,8 @@ class OwnershipView:
             self.members[new].add(v)
             self.version[new] += 1
             touched.add(new)
+            if not plain:
+                self.nonplain[new] += 1
         else:
             self.unassigned += 1   # (release: the caller redoes Eq. 10's positions)
         owner[v] = new
@@ -240,6 +249,20 @@ class OwnershipView:
 
     def forget_sleep(self) -> None:
         self._asleep = [None] * len(self._asleep)
+
+    def mark_asleep(self, j: int) -> None:
+        """Robot j has just passed: it passes again until something round it
+        changes (which forgets this, as for the oracle's own answers)."""
+        self._asleep[j] = True
+
+    def participants(self, v: int) -> set[int]:
+        """Whom an auction of v involves: its owner and the owners of its
+        neighbours (with the auctioneer, who is one of those)."""
+        owner = self.owner
+        out = {owner[u] for u in self.t.nbr[v] if u >= 0 and owner[u] >= 0}
+        if owner[v] >= 0:
+            out.add(owner[v])
+        return out
 
     def surely_asleep(self, j: int, k: int, max_iter: int, alive: list[bool]) -> bool:
         """True only if robot j, holding the turn now, would pass.

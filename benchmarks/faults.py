@@ -104,7 +104,7 @@ def flood(endpoint: str, run: str, n: int, stop: threading.Event, forged: bool) 
             for r in range(n):
                 if forged:
                     body = Bid(rng.randrange(300), r, rng.randrange(300), True, 1, -1)
-                    raw = msgpack.packb((PROTOCOL_VERSION, CODES[Bid], r, 0, body)) + bytes(16)
+                    raw = msgpack.packb((PROTOCOL_VERSION, CODES[Bid], r, 0, 0, body)) + bytes(16)
                 else:
                     raw = rng.randbytes(rng.randrange(1, 400))
                 s.put(keys.inbox(r), raw)

@@ -24,7 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from protocol.messages import (ALL, Batch, Begin, Done, Entry, Exit, Hello, Pause, Paused, Release,
-                               Report, Resume)
+                               Report, Resume, Round)
 
 Out = list[tuple[int, object]]
 
@@ -113,6 +113,10 @@ class CoordinatorCore:
         if isinstance(msg, Batch):
             if current:
                 self._learn(msg.awards, now)
+        elif isinstance(msg, Round):
+            if current:
+                self._learn(msg.tail, now)
+                self._progress(now)   # (a round that keeps no award is progress too)
         elif isinstance(msg, Done):
             if current:
                 self._learn(msg.tail, now)

@@ -23,6 +23,7 @@ class RunConfig:
     transport: str = "in-process"
     batch: int = 64
     improve: bool = False         # run the improvement phase after the paper's auction
+    concurrent: bool = False      # auctions in rounds (agents.rounds), not one at a time
 
 
 def default_max_iter(reachable_free_cells: int) -> int:
@@ -38,7 +39,7 @@ class PlanResult:
 
 def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports: dict[int, Report],
                alive: list[bool], cfg: RunConfig, max_iter: int, *, auctions: int, messages: int,
-               runtime_s: float) -> PlanResult:
+               runtime_s: float, critical_path: int | None = None) -> PlanResult:
     reach = reachable_cells(gm.free, [s for s, a in zip(starts, alive) if a])
     live = [alive[i] and reports.get(i) is not None for i in range(len(starts))]
     walked = retime_lead_ins(gm.free, assign_roots(g, starts),
@@ -70,6 +71,9 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
         "messages": int(messages),
         "runtime_s": round(runtime_s, 4),
     }
+    if critical_path is not None:
+        # the longest chain of messages each sent after the one before arrived
+        metrics["critical_path_hops"] = int(critical_path)
     plan = {
         "format": FORMAT,
         "map": {"name": gm.name, "rows": gm.rows, "cols": gm.cols, "grid": gm.grid_strings(),
@@ -79,7 +83,8 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
         "metrics": metrics,
         "config": {"auctioneer": cfg.auctioneer, "max_iter": int(max_iter), "seed": cfg.seed,
                    "transport": cfg.transport,
-                   "algorithm": "a-stc+improve" if cfg.improve else "a-stc"},
+                   "algorithm": "a-stc+improve" if cfg.improve else "a-stc",
+                   "auctions": "concurrent" if cfg.concurrent else "sequential"},
     }
     return PlanResult(plan, free_pockets(gm.free, reach))
 

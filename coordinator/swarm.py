@@ -155,7 +155,8 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
     keys = Keys(run)
     spec = RunSpec(run=run, map_name=gm.name, grid=tuple(gm.grid_strings()), starts=tuple(starts),
                    auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch,
-                   resolution_m=gm.resolution_m, origin_m=gm.origin_m, improve=cfg.improve)
+                   resolution_m=gm.resolution_m, origin_m=gm.origin_m, improve=cfg.improve,
+                   concurrent=cfg.concurrent)
     # Per-run message authentication: spawned agents get the key on their
     # launcher's stdin (never on a command line); hand-started ones from
     # --key-file.  Without a key (hand-started agents, no --key-file) the run
@@ -252,9 +253,10 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
         reports = core.reports
         messages = bus.sent + sum(r.sent for r in reports.values())
         alive = [r in reports for r in range(n)]
+        hops = max([bus.seen, *(r.hops for r in reports.values())])
         res = build_plan(gm, g, starts, reports, alive, dataclasses.replace(cfg, transport="zenoh"),
                          max_iter, auctions=max((r.k for r in reports.values()), default=0),
-                         messages=messages, runtime_s=runtime)
+                         messages=messages, runtime_s=runtime, critical_path=hops)
         res.stats = {"run": run, "rejected": bus.rejected + sum(r.rejected for r in reports.values()),
                      "pids": dict(core.hello), "phases": phases, "dead": sorted(core.dead),
                      "recoveries": list(core.recoveries)}

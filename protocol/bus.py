@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections import deque
 from typing import Callable, Protocol
 
-from .codec import Limits, decode, encode
+from .codec import Limits, decode_envelope, encode
 from .messages import ALL, COORD
 
 Deliver = Callable[[int, object, int], None]
@@ -51,15 +51,25 @@ class InMemoryBus:
         self.wire = wire
         self.sent = 0
         self.delivered = 0
+        # per endpoint, the longest chain of messages that reached it, each
+        # sent after the one before arrived (a step to oneself is no hop)
+        self.seen: dict[int, int] = {}
 
     def attach(self, endpoint: int, deliver: Deliver) -> None:
         self.endpoints[endpoint] = deliver
+        self.seen.setdefault(endpoint, 0)
+
+    @property
+    def critical_path(self) -> int:
+        return max(self.seen.values(), default=0)
 
     def send(self, src: int, dest: int, msg: object, epoch: int = 0) -> None:
+        hops = self.seen.get(src, 0) + (dest != src)
         if self.wire is not None:
-            _, epoch, msg = decode(encode(msg, src, epoch, self.wire.key), self.wire)
+            _, epoch, hops, msg = decode_envelope(
+                encode(msg, src, epoch, self.wire.key, hops), self.wire)
         self.sent += dest != src   # (to oneself: no message on a wire)
-        self.queue.append((src, dest, msg, epoch))
+        self.queue.append((src, dest, msg, epoch, hops))
 
     def _next(self):
         q = self.queue
@@ -75,16 +85,18 @@ class InMemoryBus:
         """Deliver until nothing is pending."""
         q = self.queue
         eps = self.endpoints
+        seen = self.seen
         while q:
-            src, dest, msg, epoch = self._next()
+            src, dest, msg, epoch, hops = self._next()
             if dest == ALL:
-                targets = [d for e, d in eps.items() if e != src]
+                targets = [e for e in eps if e != src]
             else:
-                d = eps.get(dest)
-                targets = [d] if d is not None else []
-            for deliver in targets:
+                targets = [dest] if dest in eps else []
+            for e in targets:
                 self.delivered += 1
-                deliver(src, msg, epoch)
+                if hops > seen[e]:
+                    seen[e] = hops
+                eps[e](src, msg, epoch)
             if max_deliveries is not None and self.delivered > max_deliveries:
                 raise RuntimeError("in-memory run did not terminate")
 

@@ -2,7 +2,7 @@
 
 On the wire a message is one msgpack array::
 
-    [version, type code, sender, epoch, body]
+    [version, type code, sender, epoch, hops, body]
 
 where ``body`` is the message's NamedTuple as an array (nested log entries
 too), so nothing is converted field by field on the way out.  In an
@@ -10,7 +10,9 @@ authenticated run 16 bytes follow it: HMAC-SHA256 of the array under the
 run's key, so only holders of the key can speak.  ``decode`` checks the MAC,
 the version, the size, the type code, the body's shape, every id's range and
 that a message speaks for its own sender, and raises ``DecodeError`` for
-anything else; transports count those and drop them.
+anything else; transports count those and drop them.  ``hops`` is the length
+of the longest chain of messages, each sent after the one before arrived,
+that ends with this one: the transports keep it, to measure the critical path.
 
 Every table here comes from ``protocol.messages.REGISTRY``: a message's code,
 and one check per field kind.
@@ -50,44 +52,51 @@ def mac(key: bytes, data: bytes) -> bytes:
     return hmac.new(key, data, hashlib.sha256).digest()[:MAC_BYTES]
 
 
-def encode(msg: object, sender: int, epoch: int = 0, key: bytes | None = None) -> bytes:
-    raw = msgpack.packb((PROTOCOL_VERSION, CODES[type(msg)], sender, epoch, msg))
+def encode(msg: object, sender: int, epoch: int = 0, key: bytes | None = None,
+           hops: int = 0) -> bytes:
+    raw = msgpack.packb((PROTOCOL_VERSION, CODES[type(msg)], sender, epoch, hops, msg))
     return raw + mac(key, raw) if key else raw
 
 
 def decode(raw: bytes, limits: Limits) -> tuple[int, int, object]:
     """-> (sender, epoch, message)."""
+    sender, epoch, _, msg = decode_envelope(raw, limits)
+    return sender, epoch, msg
+
+
+def decode_envelope(raw: bytes, limits: Limits) -> tuple[int, int, int, object]:
+    """-> (sender, epoch, hops, message)."""
     if limits.key is not None:
         if len(raw) <= MAC_BYTES:
             raise DecodeError("unauthenticated message")
         raw, tag = raw[:-MAC_BYTES], raw[-MAC_BYTES:]
         if not hmac.compare_digest(tag, mac(limits.key, raw)):
             raise DecodeError("bad message authentication code")
-    sender, epoch, msg = _decode(raw, limits)
+    sender, epoch, hops, msg = _decode(raw, limits)
     spec = REGISTRY[type(msg)]
     if spec.speaker is not None and getattr(msg, spec.speaker) != sender:
         raise DecodeError(f"{type(msg).__name__} for robot {getattr(msg, spec.speaker)} "
                           f"sent by {sender}")
     if spec.from_coord and sender != COORD:
         raise DecodeError(f"{type(msg).__name__} not from the coordinator")
-    return sender, epoch, msg
+    return sender, epoch, hops, msg
 
 
-def _decode(raw: bytes, limits: Limits) -> tuple[int, int, object]:
+def _decode(raw: bytes, limits: Limits) -> tuple[int, int, int, object]:
     if len(raw) > MAX_REPORT:
         raise DecodeError(f"oversize message ({len(raw)} bytes)")
     # Only a report may be big: tell from the envelope's first bytes (a
-    # 5-array, a small version, a small type code) before unpacking it all.
-    if len(raw) > MAX_MESSAGE and not (len(raw) > 2 and raw[0] == 0x95
+    # 6-array, a small version, a small type code) before unpacking it all.
+    if len(raw) > MAX_MESSAGE and not (len(raw) > 2 and raw[0] == 0x96
                                        and raw[2] == CODES[Report]):
         raise DecodeError(f"oversize message ({len(raw)} bytes)")
     try:
         obj = msgpack.unpackb(raw, use_list=True, raw=False, strict_map_key=True)
     except Exception as e:  # msgpack raises several types; all mean garbage
         raise DecodeError(f"malformed msgpack: {type(e).__name__}") from None
-    if not isinstance(obj, list) or len(obj) != 5:
+    if not isinstance(obj, list) or len(obj) != 6:
         raise DecodeError("not a message envelope")
-    version, code, sender, epoch, body = obj
+    version, code, sender, epoch, hops, body = obj
     if version != PROTOCOL_VERSION:
         raise DecodeError(f"unknown protocol version {version!r}")
     typ = TYPES.get(code) if type(code) is int else None
@@ -99,13 +108,15 @@ def _decode(raw: bytes, limits: Limits) -> tuple[int, int, object]:
         raise DecodeError(f"bad sender {sender!r}")
     if type(epoch) is not int or epoch < 0:
         raise DecodeError(f"bad epoch {epoch!r}")
+    if type(hops) is not int or not 0 <= hops < BIG:
+        raise DecodeError(f"bad hop count {hops!r}")
     if not isinstance(body, list):
         raise DecodeError("message body is not an array")
     kinds = REGISTRY[typ].kinds
     if len(body) != len(kinds):
         raise DecodeError(f"bad {typ.__name__}: {len(body)} fields, expected {len(kinds)}")
-    return sender, epoch, typ(*[FIELD_KINDS[kind](x, limits, name)
-                                for kind, x, name in zip(kinds, body, typ._fields)])
+    return sender, epoch, hops, typ(*[FIELD_KINDS[kind](x, limits, name)
+                                      for kind, x, name in zip(kinds, body, typ._fields)])
 
 
 BIG = 1 << 62

@@ -113,7 +113,7 @@ class Begin(NamedTuple):
     robots: tuple[int, ...]  # the members, in id order
 
 
-@message(8, "robot", "cost", "edges", "vertices", "cells", "count", "count", "count",
+@message(8, "robot", "cost", "edges", "vertices", "cells", "count", "count", "count", "count",
          speaker="robot")
 class Report(NamedTuple):
     """Agent -> coordinator: its final tree, cost and path, and what its
@@ -126,6 +126,7 @@ class Report(NamedTuple):
     sent: int = 0
     rejected: int = 0
     k: int = 0     # the log position it reports at
+    hops: int = 0  # the longest chain of messages it received (the critical path)
 
 
 @message(10, "reason", from_coord=True)
@@ -183,6 +184,29 @@ class Done(NamedTuple):
     """Holder -> all: every robot is asleep (or maxIter is spent)."""
     k: int
     tail: tuple[Entry, ...]
+
+
+# -- concurrent auctions in rounds (agents.rounds; beyond the paper) -------------
+
+@message(20, "count", "count", "robots", "entries")
+class Round(NamedTuple):
+    """Leader -> all: round ``r`` of concurrent auctions, on the log at ``k``
+    (``tail``: the entries since the last round); each of ``auctioneers``
+    holds one auction."""
+    k: int
+    r: int
+    auctioneers: tuple[int, ...]
+    tail: tuple[Entry, ...]
+
+
+@message(21, "count", "count", "robot", "entries", speaker="auctioneer")
+class Result(NamedTuple):
+    """Auctioneer -> leader: its auction of round ``r``: the award it decided
+    (one entry, numbered k + 1), or none (it passed)."""
+    k: int
+    r: int
+    auctioneer: int
+    award: tuple[Entry, ...]
 
 
 # -- membership changes (fault tolerance) ---------------------------------------

@@ -24,6 +24,7 @@ class RunSpec:
     resolution_m: float | None = None
     origin_m: tuple[float, float] | None = None
     improve: bool = False
+    concurrent: bool = False
 
     @property
     def robots(self) -> int:
@@ -36,7 +37,7 @@ def encode_spec(s: RunSpec) -> bytes:
         "starts": [list(x) for x in s.starts], "auctioneer": s.auctioneer,
         "max_iter": s.max_iter, "batch": s.batch, "resolution_m": s.resolution_m,
         "origin_m": list(s.origin_m) if s.origin_m is not None else None,
-        "improve": s.improve,
+        "improve": s.improve, "concurrent": s.concurrent,
     })
 
 
@@ -52,7 +53,8 @@ def decode_spec(raw: bytes) -> RunSpec:
                        batch=int(d["batch"]),
                        resolution_m=None if d["resolution_m"] is None else float(d["resolution_m"]),
                        origin_m=None if d["origin_m"] is None else tuple(float(v) for v in d["origin_m"]),
-                       improve=bool(d.get("improve", False)))
+                       improve=bool(d.get("improve", False)),
+                       concurrent=bool(d.get("concurrent", False)))
     except Exception as e:
         raise DecodeError(f"bad run spec: {e}") from None
     if spec.batch < 1 or spec.max_iter < 0:

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import zenoh
 
-from .codec import DecodeError, Limits, decode, encode
+from .codec import DecodeError, Limits, decode_envelope, encode
 from .keys import Keys
 from .messages import ALL, COORD
 
@@ -77,6 +77,7 @@ class ZenohBus:
         self.loop = loop
         self.sent = 0
         self.rejected = 0
+        self.seen = 0   # the longest chain of messages that reached me (see codec)
         self.reasons: dict[str, int] = {}
         self._pubs: dict[int, zenoh.Publisher] = {}
         self._subs: list = []
@@ -106,7 +107,7 @@ class ZenohBus:
         if self.closed:
             return  # queued on the loop before close(): nobody to answer any more
         try:
-            sender, epoch, msg = decode(raw, self.limits)
+            sender, epoch, hops, msg = decode_envelope(raw, self.limits)
             if TRACE is not None:
                 TRACE.append((time.monotonic(), "recv", type(msg).__name__, getattr(msg, "k", -1), sender))
         except DecodeError as e:
@@ -114,6 +115,8 @@ class ZenohBus:
             return
         if sender == self._endpoint:
             return  # our own broadcast
+        if hops > self.seen:
+            self.seen = hops
         self._hand(sender, msg, epoch)
 
     def _hand(self, sender: int, msg: object, epoch: int) -> None:
@@ -150,7 +153,7 @@ class ZenohBus:
             return
         if TRACE is not None:
             TRACE.append((time.monotonic(), "send", type(msg).__name__, getattr(msg, "k", -1), dest))
-        self._publisher(dest).put(encode(msg, src, epoch, self.limits.key))
+        self._publisher(dest).put(encode(msg, src, epoch, self.limits.key, self.seen + 1))
         self.sent += 1
 
     def close(self) -> None:

@@ -68,7 +68,7 @@ def forged_bids(robots: int, vertices: int) -> list[bytes]:
     for k in range(0, 400, 7):
         for r in range(robots):
             body = Bid(k, r, k % vertices, True, 1, -1)
-            raw = msgpack.packb((PROTOCOL_VERSION, CODES[Bid], r, 0, body))
+            raw = msgpack.packb((PROTOCOL_VERSION, CODES[Bid], r, 0, 0, body))
             out.append(raw)
             out.append(raw + bytes(16))
     return out

@@ -23,12 +23,14 @@ from stc.maps import load_map, random_starts
 from stc.roots import assign_roots
 
 
-def make(spec: str, n: int, seed: int, improve: bool = False, policy: str = "round-robin"):
+def make(spec: str, n: int, seed: int, improve: bool = False, policy: str = "round-robin",
+         concurrent: bool = False):
     gm = load_map(spec)
     starts = random_starts(gm, n, seed)
     g = build_graph(gm.free)
     agents = make_agents(g, assign_roots(g, starts), auctioneer=policy,
-                         max_iter=int(0.375 * gm.free.sum()), shared_view=False, improve=improve)
+                         max_iter=int(0.375 * gm.free.sum()), shared_view=False, improve=improve,
+                         concurrent=concurrent)
     return gm, starts, g, agents
 
 
@@ -105,8 +107,9 @@ def plan_of(gm, starts, g, res):
                       runtime_s=0.0).plan
 
 
-def simulate(spec, n, seed, faults, *, improve=False, policy="round-robin", check=True):
-    gm, starts, g, agents = make(spec, n, seed, improve, policy)
+def simulate(spec, n, seed, faults, *, improve=False, policy="round-robin", check=True,
+             concurrent=False):
+    gm, starts, g, agents = make(spec, n, seed, improve, policy, concurrent)
     inv = Invariants(agents) if check else None
     sim = Simulation(agents, faults, seed, wire=Limits(n, g.size), check=inv)
     res = sim.run()
@@ -151,7 +154,8 @@ def scenarios(draw):
         f.kills = [(rng.uniform(0, 0.15), rng.randrange(n))]
     improve = draw(st.booleans())
     policy = draw(st.sampled_from(["round-robin", "min-cost"]))
-    return spec, n, seed, f, improve, policy
+    concurrent = draw(st.booleans())
+    return spec, n, seed, f, improve, policy, concurrent
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -160,12 +164,13 @@ def scenarios(draw):
 # still held the start of robot 2, which never joined (agents/view.py overflowed)
 @example(("random:16x16:0.1:mega:2", 6, 287,
           Faults(loss=0.05, dup=0.1, latency=0.0005, jitter=0.002,
-                 kills=[(0.08339898551813114, 2)], pauses=[], lease=1.0), True, "round-robin"))
+                 kills=[(0.08339898551813114, 2)], pauses=[], lease=1.0), True, "round-robin",
+          False))
 # found by agents.phase: two held copies of a Done both acted on ('finish' while done)
 @example(("random:14x14:0.15:unit:3", 5, 512,
           Faults(loss=0.0, dup=0.1, latency=0.0005, jitter=0.002,
                  kills=[(0.02128449231066092, 0), (0.13343956032246634, 3)], pauses=[],
-                 lease=1.0), False, "min-cost"))
+                 lease=1.0), False, "min-cost", False))
 def test_simulated_faults_keep_every_invariant(scenario):
     check_scenario(scenario)
 
@@ -179,8 +184,9 @@ def test_simulated_faults_keep_every_invariant_at_length(scenario):
 
 
 def check_scenario(scenario) -> None:
-    spec, n, seed, faults, improve, policy = scenario
-    gm, starts, g, res, inv, agents = simulate(spec, n, seed, faults, improve=improve, policy=policy)
+    spec, n, seed, faults, improve, policy, concurrent = scenario
+    gm, starts, g, res, inv, agents = simulate(spec, n, seed, faults, improve=improve, policy=policy,
+                                               concurrent=concurrent)
     assert res.time < 300, "the run did not end in bounded time"
     assert_complete(gm, starts, g, res)
     inv.full_tree_check()
@@ -215,12 +221,13 @@ def test_same_seed_same_result(seed):
 @pytest.mark.parametrize("improve", [False, True])
 @pytest.mark.parametrize("policy", ["round-robin", "min-cost"])
 @pytest.mark.parametrize("seed", range(5))
-def test_duplication_and_reordering_change_nothing(seed, policy, improve):
+@pytest.mark.parametrize("concurrent", [False, True])
+def test_duplication_and_reordering_change_nothing(seed, policy, improve, concurrent):
     spec, n = MAPS[seed % len(MAPS)]
-    gm, starts, g, agents = make(spec, n, seed, improve, policy)
+    gm, starts, g, agents = make(spec, n, seed, improve, policy, concurrent)
     ref = run_in_memory(agents)
     f = Faults(dup=0.3, jitter=0.003)
-    res = simulate(spec, n, seed, f, improve=improve, policy=policy)[3]
+    res = simulate(spec, n, seed, f, improve=improve, policy=policy, concurrent=concurrent)[3]
     assert res.finished and not res.recoveries and not res.dead
     assert {r: (m.edges, m.path) for r, m in res.reports.items()} == \
         {r: (m.edges, m.path) for r, m in ref.items()}

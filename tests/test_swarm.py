@@ -57,7 +57,8 @@ async def cancel(task: asyncio.Future) -> None:
 
 def assert_same_plan(zplan: dict, iplan: dict) -> None:
     """The Zenoh plan equals the in-process one: trees, paths, costs, metrics
-    (but for the message count and the run time) and config (but the transport)."""
+    (but for the message count, the critical path and the run time) and config (but the
+    transport)."""
     assert zplan["map"] == iplan["map"]
     zr, ir = zplan["robots"], iplan["robots"]
     assert len(zr) == len(ir)
@@ -69,7 +70,7 @@ def assert_same_plan(zplan: dict, iplan: dict) -> None:
         assert a["tree"] == b["tree"], f"robot {a['id']}: trees differ"
         assert a["path"] == b["path"], f"robot {a['id']}: paths differ"
     assert zr == ir
-    skip = {"messages", "runtime_s"}
+    skip = {"messages", "runtime_s", "critical_path_hops"}  # (those depend on the transport)
     assert {k: v for k, v in zplan["metrics"].items() if k not in skip} == \
         {k: v for k, v in iplan["metrics"].items() if k not in skip}
     assert {k: v for k, v in zplan["config"].items() if k != "transport"} == \
@@ -305,6 +306,22 @@ async def test_zenoh_improved_plan_equals_in_process(spec, n, seed, auctioneer):
     assert_same_plan(res.plan, ref)
 
 
+@pytest.mark.parametrize("auctioneer", ["round-robin", "min-cost"])
+@pytest.mark.parametrize("spec,n,seed,improve", [("office", 8, 3, True),
+                                                 ("random:40x40:0.2:mega:3", 12, 4, False),
+                                                 ("random:30x30:0.15:unit:2", 6, 7, True)])
+async def test_zenoh_concurrent_plan_equals_in_process(spec, n, seed, improve, auctioneer):
+    """Auctions in rounds (agents.rounds): the same plan on both transports,
+    whatever the order the results reach the leader in."""
+    gm, starts = setup(spec, n, seed)
+    cfg = RunConfig(auctioneer=auctioneer, seed=seed, improve=improve, concurrent=True)
+    ref = plan_in_process(gm, starts, cfg).plan
+    res = await zrun(gm, starts, cfg)
+    assert res.plan["config"]["auctions"] == "concurrent"
+    assert_same_plan(res.plan, ref)
+    assert 0 < res.plan["metrics"]["critical_path_hops"]
+
+
 async def test_zenoh_equals_in_process_with_small_max_iter():
     """A run cut short by maxIter ends the same way on both transports."""
     gm, starts = setup("office", 6, 5)
@@ -375,30 +392,32 @@ def junk_payloads(n_robots: int) -> tuple[list[bytes], list[bytes]]:
     small = [
         b"", b"\x00", os.urandom(7), os.urandom(64), os.urandom(500),
         b"\xdd\xff\xff\xff\xff",                       # array32 header, no elements
-        pk([V, 6, 0, 0, [[]]])[:-1],                   # truncated
+        pk([V, 6, 0, 0, 0, [[]]])[:-1],                   # truncated
         # valid msgpack, wrong shape
         pk(None), pk(42), pk("hello"), pk({"v": V, "type": 6}), pk([1, 2, 3]),
-        pk([V, 6, 0, 0]), pk([V, 6, 0, 0, [[]], 0]), pk([V, 6, 0, 0, "body"]),
-        pk([V, 6, 0, 0, [[[1, 2, 3]]]]),               # an award of 3 fields
-        pk([V, 9, 0, 0, [0]]),                         # a hello without its pid
-        pk([V, 5, 0, 0, [1, 0, 0, "yes", 1, -1]]),     # a bid with a string flag
-        pk([V, 6, n_robots + 5, 0, [[]]]),             # a sender that is not in the run
-        pk([V, 6, 0, -1, [[]]]),                       # a negative epoch
-        pk([V, 6, 0, 0, [[[10 ** 6, 10 ** 9, 0, 1, -1, 0]]]]),  # a vertex out of range
-        pk([V, 7, 0, 0, [1, [[1, 0, n_robots + 3, 1, -1, 0]]]]),  # a winner out of range
-        pk([V, 9, 0, 0, [n_robots + 1, 1234]]),        # a hello of a robot not in the run
+        pk([V, 6, 0, 0, 0]), pk([V, 6, 0, 0, 0, [[]], 0]), pk([V, 6, 0, 0, 0, "body"]),
+        pk([V, 6, 0, 0, 0, [[[1, 2, 3, 4]]]]),            # a log entry of 4 fields
+        pk([V, 6, 0, 0, 0, [[[1, 2, 9]]]]),               # a special entry of an unknown kind
+        pk([V, 9, 0, 0, 0, [0]]),                         # a hello without its pid
+        pk([V, 5, 0, 0, 0, [1, 0, 0, "yes", 1, -1]]),     # a bid with a string flag
+        pk([V, 6, n_robots + 5, 0, 0, [[]]]),             # a sender that is not in the run
+        pk([V, 6, 0, -1, 0, [[]]]),                       # a negative epoch
+        pk([V, 6, 0, 0, -1, [[]]]),                       # a negative hop count
+        pk([V, 6, 0, 0, 0, [[[10 ** 6, 10 ** 9, 0, 1, -1, 0]]]]),  # a vertex out of range
+        pk([V, 7, 0, 0, 0, [1, [[1, 0, n_robots + 3, 1, -1, 0]]]]),  # a winner out of range
+        pk([V, 9, 0, 0, 0, [n_robots + 1, 1234]]),        # a hello of a robot not in the run
         pk(msgpack.ExtType(5, b"xyz")),
         # wrong protocol versions
-        pk([V + 1, 6, 0, 0, [[]]]), pk([0, 10, COORD, 0, ["bye"]]), pk([str(V), 6, 0, 0, [[]]]),
-        pk([V + 1, 10, COORD, 0, ["go away"]]),
+        pk([V + 1, 6, 0, 0, 0, [[]]]), pk([0, 10, COORD, 0, 0, ["bye"]]), pk([str(V), 6, 0, 0, 0, [[]]]),
+        pk([V + 1, 10, COORD, 0, 0, ["go away"]]),
         # well-formed looking, unknown type codes
-        pk([V, 99, 0, 0, []]), pk([V, 0, 0, 0, []]), pk([V, 10 ** 6, COORD, 0, ["x"]]),
-        pk([V, "6", 0, 0, [[]]]), pk([V, 6.0, 0, 0, [[]]]), pk([V, True, 0, 0, [1, 0, 0, 1, -1, 0]]),
+        pk([V, 99, 0, 0, 0, []]), pk([V, 0, 0, 0, 0, []]), pk([V, 10 ** 6, COORD, 0, 0, ["x"]]),
+        pk([V, "6", 0, 0, 0, [[]]]), pk([V, 6.0, 0, 0, 0, [[]]]), pk([V, True, 0, 0, 0, [1, 0, 0, 1, -1, 0]]),
     ]
     # > 1 MiB: a batch of well-formed awards, far too big for a batch; random bytes
-    big_batch = pk([V, 6, 0, 0, [[[10 ** 9 + k, 0, 0, 1, -1, 0] for k in range(110_000)]]])
+    big_batch = pk([V, 6, 0, 0, 0, [[[10 ** 9 + k, 0, 0, 1, -1, 0] for k in range(110_000)]]])
     assert len(big_batch) > (1 << 20) and len(big_batch) > MAX_MESSAGE
-    big_exit = pk([V, 10, COORD, 0, ["x" * ((1 << 20) + 100)]])
+    big_exit = pk([V, 10, COORD, 0, 0, ["x" * ((1 << 20) + 100)]])
     oversize = [big_batch, big_exit, os.urandom((1 << 20) + 4096)]
     return small, oversize
 
@@ -519,7 +538,7 @@ class HelloWatcher:
                 obj = msgpack.unpackb(body)
             except Exception:
                 continue
-            if isinstance(obj, list) and len(obj) == 5 and obj[1] == self._code:
+            if isinstance(obj, list) and len(obj) == 6 and obj[1] == self._code:
                 self.robots.add(obj[2])
                 if len(self.robots) >= self.n:
                     self.all.set()
@@ -553,7 +572,7 @@ class AuctionWatcher:
             obj = msgpack.unpackb(raw[:-16])
         except Exception:
             return
-        if isinstance(obj, list) and len(obj) == 5 and obj[1] in self._codes:
+        if isinstance(obj, list) and len(obj) == 6 and obj[1] in self._codes:
             self.on.set()
 
     def close(self) -> None:
