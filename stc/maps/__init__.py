@@ -17,11 +17,11 @@ from stc.maps.builtin import builtin_info, builtin_names, load_builtin
 from stc.maps.movingai import is_movingai, parse_movingai
 from stc.maps.random_map import load_random
 from stc.maps.ros import is_ros_yaml, load_ros
-from stc.maps.starts import load_starts_file, parse_starts, random_starts
+from stc.maps.starts import docked_starts, load_starts_file, parse_starts, random_starts
 from stc.maps.text import parse_text
 
 __all__ = ["load_map", "builtin_names", "builtin_info", "parse_starts", "random_starts",
-           "load_starts_file"]
+           "load_starts_file", "docked_starts"]
 
 
 def _check_frame(cell_size, origin) -> None:

@@ -6,12 +6,14 @@ two robots in one mega cell would start on the same tree node.
 from __future__ import annotations
 
 import re
+from collections import deque
 from pathlib import Path
 
 import numpy as np
 
 from stc.errors import InputError
 from stc.grid import GridMap
+from stc.metrics import reachable_cells
 
 _CELL = re.compile(r"\s*(-?\d+)\s*,\s*(-?\d+)\s*")
 
@@ -88,3 +90,79 @@ def random_starts(grid: GridMap, n: int, seed: int) -> list[tuple[int, int]]:
         r, c = inside[rng.integers(len(inside))]
         out.append((int(r), int(c)))
     return out
+
+
+def docked_starts(grid: GridMap, n: int, dock: tuple[int, int] | None = None
+                  ) -> list[tuple[int, int]]:
+    """n starts packed round one dock cell: a fleet that starts together.
+
+    The free cells nearest ``dock`` (breadth-first over free cells, ties in
+    the search's fixed N, E, S, W order), one per mega cell while there are
+    mega cells within reach, then the nearest cells left.  ``dock`` defaults
+    to the free cell nearest the top-left corner (smallest r + c, then r) of
+    the largest free area.  Deterministic: the same map and n give the same
+    starts.
+    """
+    if n < 1:
+        raise InputError("--robots: need at least 1 robot")
+    free = grid.free
+    rows, cols = free.shape
+    if dock is None:
+        dock = _default_dock(free)
+    r0, c0 = dock
+    if not (0 <= r0 < rows and 0 <= c0 < cols) or not free[r0, c0]:
+        raise InputError(f"dock [{r0}, {c0}] is not a free cell of the map")
+    order = _bfs_order(free, (int(r0), int(c0)))
+    if n > len(order):
+        raise InputError(f"--robots: {n} robots but only {len(order)} free cells "
+                         f"are reachable from the dock")
+    out: list[tuple[int, int]] = []
+    megas: set[tuple[int, int]] = set()
+    for x in order:
+        m = (x[0] // 2, x[1] // 2)
+        if m not in megas:
+            megas.add(m)
+            out.append(x)
+            if len(out) == n:
+                return out
+    taken = set(out)
+    for x in order:
+        if x not in taken:
+            out.append(x)
+            if len(out) == n:
+                break
+    return out
+
+
+def _bfs_order(free: np.ndarray, s: tuple[int, int]) -> list[tuple[int, int]]:
+    rows, cols = free.shape
+    seen = np.zeros_like(free, dtype=bool)
+    seen[s] = True
+    q = deque([s])
+    order = []
+    while q:
+        x = q.popleft()
+        order.append(x)
+        r, c = x
+        for y in ((r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1)):
+            if 0 <= y[0] < rows and 0 <= y[1] < cols and free[y] and not seen[y]:
+                seen[y] = True
+                q.append(y)
+    return order
+
+
+def _default_dock(free: np.ndarray) -> tuple[int, int]:
+    """The free cell nearest the top-left corner of the largest free area."""
+    left = free.copy()
+    best: np.ndarray | None = None
+    while left.any():
+        r, c = (int(v) for v in np.argwhere(left)[0])
+        comp = reachable_cells(left, [(r, c)])
+        if best is None or comp.sum() > best.sum():
+            best = comp
+        left &= ~comp
+    if best is None:
+        raise InputError("the map has no free cell")
+    cells = np.argwhere(best)
+    k = int(np.lexsort((cells[:, 0], cells[:, 0] + cells[:, 1]))[0])
+    return int(cells[k, 0]), int(cells[k, 1])
