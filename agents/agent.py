@@ -60,6 +60,7 @@ class AgentConfig:
     batch: int = 64
     improve: bool = False        # chains of transfers once the auction sleeps
     max_transfers: int = 1 << 30  # a safety net; the phase ends on its own
+    travel: tuple[int, ...] = ()  # each robot's walk to its root, part of its cost (stc.entries)
 
 
 @dataclass
@@ -101,9 +102,11 @@ class Agent:
         self.me = cfg.robot
         n = len(cfg.roots)
         self.root_vertices = [r.vertex for r in cfg.roots]
-        self.tree = SpanningTree(tables, self.root_vertices[self.me])
+        self.travel = cfg.travel or (0,) * n
+        self.tree = SpanningTree(tables, self.root_vertices[self.me], self.travel[self.me])
         self.view = view if view is not None else OwnershipView(
-            tables, self.root_vertices, [tables.cost[v][0] for v in self.root_vertices])
+            tables, self.root_vertices,
+            [tables.cost[v][0] + o for v, o in zip(self.root_vertices, self.travel)])
         self.psu = PsuCache(graph.pos, self.me)
         self.alive = [True] * n
         self.members = list(range(n))
@@ -607,6 +610,7 @@ class Agent:
         if self.floor is None:
             leaf = self.t.leaf_min
             total = sum(leaf[v] for v, o in enumerate(self.view.owner) if o >= 0)
+            total += sum(self.travel[r] for r in self.members)
             self.floor = -(-total // len(self.members))
         return self.floor
 
@@ -775,7 +779,7 @@ class Agent:
         if a.winner == RESET:
             self.regrown = True
             self.saved_tree = self.tree.copy()
-            self.tree = SpanningTree(self.t, self.root_vertices[self.me])
+            self.tree = SpanningTree(self.t, self.root_vertices[self.me], self.travel[self.me])
             self.geos, self.grow_heaps = {}, {}
         else:
             self.tree = self.saved_tree.copy()
@@ -876,7 +880,8 @@ class Agent:
             # would, with no turn to pass round; each owner grows its own
             # from the awards (and checks the cost each one states).
             k = self._log_special(k, RESET, out)
-            trees = {r: SpanningTree(self.t, self.root_vertices[r]) for r in self.members}
+            trees = {r: SpanningTree(self.t, self.root_vertices[r], self.travel[r])
+                     for r in self.members}
             trees[self.me] = self.tree
             self.regrow_trees = trees
             self._grow_turn(k, out)

@@ -17,14 +17,18 @@ from stc.tree import GraphTables
 
 
 def make_agents(g: StcGraph, roots: list[Root], *, auctioneer: str, max_iter: int,
-                batch: int = 64, shared_view: bool = True, improve: bool = False) -> list[Agent]:
+                batch: int = 64, shared_view: bool = True, improve: bool = False,
+                travel: tuple[int, ...] = ()) -> list[Agent]:
     t = GraphTables(g)
     rv = [r.vertex for r in roots]
-    view = OwnershipView(t, rv, [t.cost[v][0] for v in rv]) if shared_view else None
+    offsets = travel or (0,) * len(roots)
+    view = (OwnershipView(t, rv, [t.cost[v][0] + o for v, o in zip(rv, offsets)])
+            if shared_view else None)
     out = []
     for i in range(len(roots)):
         cfg = AgentConfig(robot=i, roots=tuple(roots), auctioneer=auctioneer,
-                          max_iter=max_iter, batch=batch, improve=improve)
+                          max_iter=max_iter, batch=batch, improve=improve,
+                          travel=tuple(travel))
         out.append(Agent(g, t, cfg, view=view))
     return out
 

@@ -10,7 +10,8 @@ from protocol.messages import Report
 from stc.graph import StcGraph
 from stc.grid import GridMap
 from stc.metrics import compute_metrics, free_pockets, reachable_cells
-from stc.roots import assign_roots, retime_lead_ins
+from stc.roots import Root, assign_roots, retime_lead_ins
+from stc.timing import time_paths
 
 FORMAT = "astc-plan/1"
 
@@ -23,6 +24,13 @@ class RunConfig:
     transport: str = "in-process"
     batch: int = 64
     improve: bool = False         # run the improvement phase after the paper's auction
+    # issue 15: may robots travel to their areas?  "auto" (the default, with the
+    # improvement phase): the better plan of both models when travel may pay;
+    # "never": areas hold their starts; "always": the travel model alone
+    travel: str = "auto"
+
+
+TRAVEL_MODES = ("auto", "never", "always")
 
 
 def default_max_iter(reachable_free_cells: int) -> int:
@@ -38,12 +46,26 @@ class PlanResult:
 
 def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports: dict[int, Report],
                alive: list[bool], cfg: RunConfig, max_iter: int, *, auctions: int, messages: int,
-               runtime_s: float) -> PlanResult:
+               runtime_s: float, roots: list[Root] | None = None) -> PlanResult:
+    """``roots``: the travel model's entries (stc.entries); None: the roots
+    of the paper's model (areas hold their starts)."""
     reach = reachable_cells(gm.free, [s for s, a in zip(starts, alive) if a])
     live = [alive[i] and reports.get(i) is not None for i in range(len(starts))]
-    walked = retime_lead_ins(gm.free, assign_roots(g, starts),
-                             [[tuple(x) for x in reports[i].path] if live[i] else []
-                              for i in range(len(starts))])
+    reported = [[tuple(x) for x in reports[i].path] if live[i] else []
+                for i in range(len(starts))]
+    travel_steps = None
+    if roots is None:
+        walked = retime_lead_ins(gm.free, assign_roots(g, starts), reported)
+    else:
+        # travel: every live robot's tour (after its lead-in), timed afresh
+        ids = [i for i in range(len(starts)) if live[i]]
+        tours = [reported[i][len(roots[i].lead_in):] for i in ids]
+        timed, pre = time_paths(gm.free, [starts[i] for i in ids], tours)
+        walked = [[] for _ in starts]
+        travel_steps = [0] * len(starts)
+        for i, p, k in zip(ids, timed, pre):
+            walked[i] = p
+            travel_steps[i] = k
     robots = []
     paths, est = [], []
     for i, s in enumerate(starts):
@@ -53,8 +75,14 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
             path = [[int(r), int(c)] for r, c in walked[i]]
             paths.append([tuple(x) for x in path])
             est.append(float(rep.cost))
-            robots.append({"id": i, "start": [int(s[0]), int(s[1])], "alive": True, "tree": tree,
-                           "estimated_cost": float(rep.cost), "path": path})
+            rob = {"id": i, "start": [int(s[0]), int(s[1])], "alive": True, "tree": tree,
+                   "estimated_cost": float(rep.cost), "path": path}
+            if roots is not None:
+                # issue 15: the entry vertex (the tree's root) and the steps
+                # (walks and waits) before the tour starts
+                rob["entry"] = g.name(roots[i].vertex)
+                rob["travel"] = int(travel_steps[i])
+            robots.append(rob)
         else:
             robots.append({"id": i, "start": [int(s[0]), int(s[1])], "alive": False, "tree": [],
                            "estimated_cost": 0.0, "path": []})
@@ -79,7 +107,8 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
         "metrics": metrics,
         "config": {"auctioneer": cfg.auctioneer, "max_iter": int(max_iter), "seed": cfg.seed,
                    "transport": cfg.transport,
-                   "algorithm": "a-stc+improve" if cfg.improve else "a-stc"},
+                   "algorithm": "a-stc+improve" if cfg.improve else "a-stc",
+                   "model": "travel" if roots is not None else "start"},
     }
     return PlanResult(plan, free_pockets(gm.free, reach))
 

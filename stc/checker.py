@@ -89,7 +89,8 @@ def _check(plan: dict, max_problems: int) -> CheckResult:
                 fail(f"robot {rid}: step {t} at {[r, c]} is on an obstacle")
         for t in range(1, len(path)):
             a, b = path[t - 1], path[t]
-            if abs(a[0] - b[0]) + abs(a[1] - b[1]) != 1:
+            # a step to a 4-neighbour, or a wait (the same cell again, issue 15)
+            if abs(a[0] - b[0]) + abs(a[1] - b[1]) > 1:
                 fail(f"robot {rid}: jump from {list(a)} to {list(b)} at step {t}")
         paths.append(path)
 

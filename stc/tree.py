@@ -44,11 +44,15 @@ class Removal:
 
 
 class SpanningTree:
-    def __init__(self, t: GraphTables, root: int):
+    """``offset`` (issue 15): what the robot pays before its tour, its travel
+    to the root; ``cost`` is the offset plus the tree's Fig. 3 cost."""
+
+    def __init__(self, t: GraphTables, root: int, offset: int = 0):
         self.t = t
         self.root = root
+        self.offset = offset
         self.mask: dict[int, int] = {root: 0}
-        self.cost: int = t.cost[root][0]
+        self.cost: int = offset + t.cost[root][0]
         self.frontier: dict[int, int] = {}
         for u in t.nbr[root]:
             if u >= 0:
@@ -58,6 +62,7 @@ class SpanningTree:
         other = SpanningTree.__new__(SpanningTree)
         other.t = self.t
         other.root = self.root
+        other.offset = self.offset
         other.mask = dict(self.mask)
         other.cost = self.cost
         other.frontier = dict(self.frontier)
@@ -261,4 +266,4 @@ class SpanningTree:
 
     def recompute_cost(self) -> int:
         """C_i from scratch (for checks)."""
-        return sum(self.t.cost[v][m] for v, m in self.mask.items())
+        return self.offset + sum(self.t.cost[v][m] for v, m in self.mask.items())

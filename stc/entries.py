@@ -1,0 +1,461 @@
+"""Entry vertices: where each robot enters the area it covers (issue 15).
+
+In the paper's model every robot's area holds its start (constraint 8).  A
+fleet that starts docked (every robot in one room) then covers the map badly:
+behind a narrow door only the robots that start there can work.  Here a robot
+may first *travel*, through free cells other robots own, to an *entry
+vertex*, the root of its spanning tree, and cover its tree from there; its
+path is the travel plus the tour, and what it pays is both.
+
+``choose_entries`` decides, from the map and the starts alone (a pure,
+deterministic function, so every agent computes the same), where each robot
+enters and how far it walks to get there:
+
+1. *Distances.*  Walking distances over free cells from the starts
+   (breadth-first search, vectorised over the cell grid), and from them each
+   STC vertex's distance D(v) to the nearest start.
+2. *Parts.*  A shortest-path forest of G_s from the start vertices (each
+   vertex hangs from its neighbour nearest a start) is cut into connected
+   parts bottom-up, the way Kundu and Misra (1977) partition a weighted tree
+   into the fewest connected parts of bounded weight: a vertex keeps its
+   children's remainders while its weight stays within its *capacity*
+   T - D(v), else it cuts off the heaviest children, each one a part entered
+   at its top.  The capacity shrinks with the distance from the starts, so
+   far parts are small and near ones large: each part costs about T to reach
+   and cover.  What is left round the starts is grouped into parts of at most
+   T, adjacent ones merged greedily (smallest unions first).  The smallest T
+   (bisection) with at most n parts is the estimated makespan with travel.
+3. *Who goes where.*  Robot i entering part j pays its walk to the part's
+   nearest cell plus the part's weight; robots go to parts by a bottleneck
+   assignment (the smallest possible largest payment; the threshold by
+   bisection, each test a bipartite matching, Kuhn 1955), and among those by
+   the least total walk (the Hungarian method, Kuhn 1955 / Munkres 1957).
+4. *Entries.*  Each robot enters its part at the part's cell nearest its
+   start; its travel is a shortest walk there (the lead-in of
+   ``stc.roots.Root``).  A robot whose part holds its own start enters at
+   its start and walks nothing.
+
+The parts only place the entries: the auction and the improvement phase then
+grow the areas from them, pricing each robot's tree as its tour cost plus
+its travel (``Entries.travel``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .cost import cost_table
+from .errors import InputError
+from .graph import StcGraph
+from .roots import Root
+
+Cell = tuple[int, int]
+BIG = 1 << 40
+
+
+@dataclass(frozen=True)
+class Entries:
+    roots: tuple[Root, ...]   # per robot: entry vertex, its first cell, the travel to it
+    travel: tuple[int, ...]   # per robot: steps walked before the entry (len of the lead-in)
+    estimate: int             # the makespan the parts promise (travel + tour cost, Fig. 3)
+    parts: int                # how many parts the map was cut into
+
+    @property
+    def travels(self) -> bool:
+        """Does any robot walk to its area?"""
+        return any(self.travel)
+
+
+# -- distances over free cells ---------------------------------------------------
+
+class CellGraph:
+    """The free cells as a graph: cell index <-> (r, c), 4 neighbours each."""
+
+    def __init__(self, free: np.ndarray):
+        rows, cols = free.shape
+        self.shape = (rows, cols)
+        self.index = np.full((rows, cols), -1, dtype=np.int64)
+        rc = np.argwhere(free)
+        self.cells = rc
+        self.index[rc[:, 0], rc[:, 1]] = np.arange(len(rc))
+        pad = np.full((rows + 2, cols + 2), -1, dtype=np.int64)
+        pad[1:-1, 1:-1] = self.index
+        r, c = rc[:, 0] + 1, rc[:, 1] + 1
+        # N, E, S, W (the order of every search in this package)
+        self.nbr = np.stack([pad[r - 1, c], pad[r, c + 1], pad[r + 1, c], pad[r, c - 1]], axis=1)
+
+    def __len__(self) -> int:
+        return len(self.cells)
+
+    def of(self, cell: Cell) -> int:
+        return int(self.index[cell])
+
+    def bfs(self, sources) -> np.ndarray:
+        """Steps from the nearest source to every cell (-1: unreachable)."""
+        return _bfs(self.nbr, np.asarray(sources, dtype=np.int64))
+
+    def walk_back(self, dist: np.ndarray, to: int) -> list[Cell]:
+        """A shortest walk from the sources of ``dist`` to cell ``to``, as
+        cells (first the source, last ``to``): each step back goes to the
+        first neighbour (N, E, S, W) one step nearer."""
+        out = [to]
+        x = to
+        nbr = self.nbr
+        while dist[x] > 0:
+            for y in nbr[x]:
+                if y >= 0 and dist[y] == dist[x] - 1:
+                    x = int(y)
+                    break
+            out.append(x)
+        cells = self.cells
+        return [(int(cells[k, 0]), int(cells[k, 1])) for k in reversed(out)]
+
+
+def _bfs(nbr: np.ndarray, sources: np.ndarray) -> np.ndarray:
+    dist = np.full(len(nbr), -1, dtype=np.int64)
+    frontier = np.unique(sources)
+    dist[frontier] = 0
+    d = 0
+    while frontier.size:
+        d += 1
+        nb = nbr[frontier].ravel()
+        nb = nb[nb >= 0]
+        nb = nb[dist[nb] < 0]
+        if not nb.size:
+            break
+        frontier = np.unique(nb)
+        dist[frontier] = d
+    return dist
+
+
+def walking_bound(free: np.ndarray, starts: list[Cell]) -> int:
+    """E of issue 15: the longest, over the free cells the robots can reach,
+    of the walk from the nearest start.  Some robot must walk to that cell,
+    so no plan's makespan is below E."""
+    cg = CellGraph(free)
+    d = cg.bfs([cg.of(s) for s in starts])
+    return int(d.max()) if len(d) else 0
+
+
+# -- parts --------------------------------------------------------------------------
+
+@dataclass
+class _Parts:
+    label: np.ndarray       # part of each vertex (-1: unreachable)
+    weight: list[int]       # weight (Fig. 3 leaf costs) of each part
+    count: int
+
+
+class _Forest:
+    """The shortest-path forest of G_s from the start vertices."""
+
+    def __init__(self, g: StcGraph, dvert: np.ndarray, weight: np.ndarray):
+        V = g.size
+        self.g = g
+        self.d = dvert
+        self.w = weight
+        nbr = g.nbr
+        dn = np.where(nbr >= 0, dvert[np.maximum(nbr, 0)], BIG)
+        dn = np.where(dn < 0, BIG, dn)
+        key = dn * (V + 1) + np.where(nbr >= 0, nbr, V)
+        best = np.argmin(key, axis=1)
+        parent = nbr[np.arange(V), best]
+        reach = dvert >= 0
+        parent = np.where(reach & (dvert > 0), parent, -1)
+        self.parent = parent.tolist()
+        self.reach = reach
+        ids = np.nonzero(reach)[0]
+        # children before parents: far first, then by id
+        self.order = ids[np.lexsort((ids, -dvert[ids]))].tolist()
+        self.kids: list[list[int]] = [[] for _ in range(V)]
+        for v in self.order[::-1]:
+            p = self.parent[v]
+            if p >= 0:
+                self.kids[p].append(v)
+        self.roots = [v for v in self.order if self.parent[v] < 0]
+        self.dl = dvert.tolist()
+        self.wl = weight.tolist()
+        # edges between reachable vertices, for merging the parts round the starts
+        a = np.repeat(np.arange(V), 2)
+        b = nbr[:, 1:3].ravel()             # E and S: each edge once
+        keep = (b >= 0) & reach[a] & reach[np.maximum(b, 0)]
+        self.edges = (a[keep], b[keep])
+
+    def cut(self, T: int) -> _Parts | None:
+        """Cut the forest into parts of capacity T - D(top); None if some
+        vertex alone is too far for T."""
+        d, w, kids = self.dl, self.wl, self.kids
+        res = [0] * len(d)
+        tops: list[int] = []
+        for v in self.order:
+            cap = T - d[v]
+            wv = w[v]
+            if wv > cap:
+                return None
+            ks = kids[v]
+            tot = wv + sum(res[c] for c in ks)
+            if tot > cap:
+                for c in sorted(ks, key=lambda c: (-res[c], c)):
+                    tops.append(c)
+                    tot -= res[c]
+                    if tot <= cap:
+                        break
+            res[v] = tot
+        top_set = set(tops)
+        label = np.full(len(d), -1, dtype=np.int64)
+        lab = [-1] * len(d)
+        ids: dict[int, int] = {}
+        for v in reversed(self.order):        # parents before children
+            p = self.parent[v]
+            if p < 0 or v in top_set:
+                ids[v] = len(ids)
+                lab[v] = ids[v]
+            else:
+                lab[v] = lab[p]
+        label[:] = lab
+        weight = [0] * len(ids)
+        for v, t in ids.items():
+            weight[t] = res[v]
+        # Round the starts: merge adjacent remainders, smallest unions first.
+        root_parts = {ids[r] for r in self.roots}
+        a, b = self.edges
+        la, lb = label[a], label[b]
+        m = (la != lb) & np.isin(la, list(root_parts)) & np.isin(lb, list(root_parts))
+        pairs = sorted({(int(min(x, y)), int(max(x, y))) for x, y in zip(la[m], lb[m])})
+        up = list(range(len(ids)))
+
+        def find(x: int) -> int:
+            while up[x] != x:
+                up[x] = up[up[x]]
+                x = up[x]
+            return x
+
+        merged = 0
+        pairs.sort(key=lambda p: (weight[p[0]] + weight[p[1]], p))
+        for x, y in pairs:
+            rx, ry = find(x), find(y)
+            if rx != ry and weight[rx] + weight[ry] <= T:
+                lo, hi = min(rx, ry), max(rx, ry)
+                up[hi] = lo
+                weight[lo] += weight[hi]
+                merged += 1
+        if merged:
+            canon = np.array([find(x) for x in range(len(ids))], dtype=np.int64)
+            keep = sorted(set(canon.tolist()))
+            renum = {x: i for i, x in enumerate(keep)}
+            remap = np.array([renum[int(c)] for c in canon], dtype=np.int64)
+            label = np.where(label >= 0, remap[np.maximum(label, 0)], -1)
+            weight = [weight[x] for x in keep]
+        return _Parts(label, weight, len(weight))
+
+
+def _partition(forest: _Forest, n: int) -> tuple[int, _Parts]:
+    """The smallest T (bisection) whose parts number at most n."""
+    reach = forest.reach
+    total = int(forest.w[reach].sum())
+    far = int((forest.d + forest.w)[reach].max())
+    lo = max(far, -(-total // n))
+    hi = lo
+    got = forest.cut(hi)
+    while got is None or got.count > n:
+        lo = hi + 1
+        hi = 2 * hi
+        got = forest.cut(hi)
+    best = (hi, got)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        p = forest.cut(mid)
+        if p is not None and p.count <= n:
+            best = (mid, p)
+            hi = mid
+        else:
+            lo = mid + 1
+    return best
+
+
+# -- assignment -------------------------------------------------------------------
+
+def _matching(ok: np.ndarray) -> list[int] | None:
+    """A matching of every column (part) to a row (robot) along ``ok``
+    (Kuhn's augmenting paths), as part -> robot, or None."""
+    n_rows, n_cols = ok.shape
+    adj = [np.nonzero(ok[:, j])[0].tolist() for j in range(n_cols)]
+    robot_of = [-1] * n_cols
+    part_of = [-1] * n_rows
+    for j in sorted(range(n_cols), key=lambda j: (len(adj[j]), j)):
+        # iterative DFS for an augmenting path from part j
+        seen = set()
+        stack = [(j, iter(adj[j]))]
+        path: list[tuple[int, int]] = []
+        found = False
+        while stack and not found:
+            col, it = stack[-1]
+            for r in it:
+                if r in seen:
+                    continue
+                seen.add(r)
+                if part_of[r] < 0:
+                    path.append((col, r))
+                    found = True
+                    break
+                path.append((col, r))
+                stack.append((part_of[r], iter(adj[part_of[r]])))
+                break
+            else:
+                stack.pop()
+                if path:
+                    path.pop()
+        if not found:
+            return None
+        for col, r in path:
+            robot_of[col] = r
+            part_of[r] = col
+    return robot_of
+
+
+def _hungarian(cost: np.ndarray) -> list[int]:
+    """Minimum-cost assignment of every row to a distinct column (rows <=
+    columns), as row -> column: the shortest augmenting path form of the
+    Hungarian method with potentials, vectorised over the columns."""
+    n, m = cost.shape
+    INF = float("inf")
+    u = np.zeros(n + 1)
+    v = np.zeros(m + 1)
+    p = np.zeros(m + 1, dtype=np.int64)      # column -> row (1-based), 0: free
+    way = np.zeros(m + 1, dtype=np.int64)
+    c = np.zeros((n + 1, m + 1))
+    c[1:, 1:] = cost
+    for i in range(1, n + 1):
+        p[0] = i
+        j0 = 0
+        minv = np.full(m + 1, INF)
+        used = np.zeros(m + 1, dtype=bool)
+        while True:
+            used[j0] = True
+            i0 = p[j0]
+            cur = c[i0, 1:] - u[i0] - v[1:]
+            free = ~used[1:]
+            better = free & (cur < minv[1:])
+            minv[1:][better] = cur[better]
+            way[1:][better] = j0
+            cand = np.where(free, minv[1:], INF)
+            j1 = int(np.argmin(cand)) + 1
+            delta = cand[j1 - 1]
+            u[p[used]] += delta
+            v[used] -= delta
+            minv[1:][free] -= delta
+            j0 = j1
+            if p[j0] == 0:
+                break
+        while True:
+            j1 = way[j0]
+            p[j0] = p[j1]
+            j0 = j1
+            if j0 == 0:
+                break
+    out = [-1] * n
+    for j in range(1, m + 1):
+        if p[j]:
+            out[p[j] - 1] = j - 1
+    return out
+
+
+def assign(pay: np.ndarray, walk: np.ndarray) -> list[int]:
+    """Robots (rows) to parts (columns), rows >= columns: every part gets a
+    robot, the largest payment ``pay`` as small as it can be (bottleneck
+    assignment), and among those the least total ``walk``.  Returns robot ->
+    part (-1: none)."""
+    n, P = pay.shape
+    vals = np.unique(pay)
+    lo, hi = 0, len(vals) - 1
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if _matching(pay <= vals[mid]) is not None:
+            hi = mid
+        else:
+            lo = mid + 1
+    theta = vals[lo]
+    # least total walk under the bottleneck; extra robots take dummy columns
+    cost = np.where(pay <= theta, walk, BIG).astype(float)
+    if n > P:
+        cost = np.hstack([cost, np.zeros((n, n - P))])
+    cols = _hungarian(cost)
+    return [c if c < P else -1 for c in cols]
+
+
+# -- entries ------------------------------------------------------------------------
+
+def choose_entries(g: StcGraph, free: np.ndarray, starts: list[Cell]) -> Entries:
+    """Every robot's entry vertex and travel (see the module's docstring)."""
+    n = len(starts)
+    if n == 0:
+        raise InputError("no robots")
+    if n > g.size:
+        raise InputError(f"{n} robots but the map has only {g.size} free STC vertices")
+    cg = CellGraph(free)
+    src = [cg.of(s) for s in starts]
+    if min(src) < 0:
+        i = src.index(min(src))
+        raise InputError(f"robot {i} at [{starts[i][0]}, {starts[i][1]}] is on an obstacle")
+    vcell = g.vertex_of_cell[cg.cells[:, 0], cg.cells[:, 1]].astype(np.int64)
+    near = cg.bfs(src)
+    dvert = np.full(g.size, BIG, dtype=np.int64)
+    ok = near >= 0
+    np.minimum.at(dvert, vcell[ok], near[ok])
+    dvert[dvert == BIG] = -1
+    table = cost_table(g)
+    leaf = table[:, [1, 2, 4, 8]].min(axis=1).astype(np.int64)
+    forest = _Forest(g, dvert, leaf)
+    T, parts = _partition(forest, n)
+
+    # each robot's walk to each part's nearest cell
+    P = parts.count
+    cell_part = np.where(vcell >= 0, parts.label[vcell], -1)
+    order = np.argsort(cell_part, kind="stable")
+    order = order[cell_part[order] >= 0]
+    bounds = np.searchsorted(cell_part[order], np.arange(P))
+    dists = []
+    walk = np.zeros((n, P), dtype=np.int64)
+    for i in range(n):
+        d = cg.bfs([src[i]])
+        dists.append(d)
+        dd = np.where(d[order] >= 0, d[order], BIG)
+        walk[i] = np.minimum.reduceat(dd, bounds)
+    pay = walk + np.asarray(parts.weight, dtype=np.int64)[None, :]
+    part_of = assign(pay, walk)
+
+    roots: list[Root | None] = [None] * n
+    taken: set[int] = set()
+    for i in range(n):
+        j = part_of[i]
+        if j < 0:
+            continue
+        members = order[bounds[j]:bounds[j + 1] if j + 1 < P else len(order)]
+        d = dists[i]
+        k = members[np.argmin(np.where(d[members] >= 0, d[members], BIG))]
+        k = int(k)
+        way = cg.walk_back(dists[i], k)
+        v = int(vcell[k])
+        roots[i] = Root(v, way[-1], tuple(way[:-1]))
+        taken.add(v)
+    # robots left over (fewer parts than robots): the vertex nearest their
+    # start that is nobody's entry
+    for i in range(n):
+        if roots[i] is not None:
+            continue
+        d = dists[i]
+        cand = np.nonzero((d >= 0) & ~np.isin(vcell, list(taken)))[0]
+        k = int(cand[np.lexsort((cand, d[cand]))[0]])
+        way = cg.walk_back(d, k)
+        v = int(vcell[k])
+        roots[i] = Root(v, way[-1], tuple(way[:-1]))
+        taken.add(v)
+    travel = tuple(len(r.lead_in) for r in roots)
+    est = int(max(pay[i, part_of[i]] for i in range(n) if part_of[i] >= 0))
+    return Entries(tuple(roots), travel, est, P)
+
+
+__all__ = ["Entries", "CellGraph", "choose_entries", "walking_bound", "assign"]
+_ = math
