@@ -57,8 +57,8 @@ BIG = 1 << 40
 
 @dataclass(frozen=True)
 class Entries:
-    roots: tuple[Root, ...]   # per robot: entry vertex, its first cell, the travel to it
-    travel: tuple[int, ...]   # per robot: steps walked before the entry (len of the lead-in)
+    roots: tuple[Root, ...]   # per robot: root vertex, its first cell, a walk to it
+    travel: tuple[int, ...]   # per robot: the walk to its part (the cost offset)
     estimate: int             # the makespan the parts promise (travel + tour cost, Fig. 3)
     parts: int                # how many parts the map was cut into
 
@@ -130,6 +130,36 @@ def _bfs(nbr: np.ndarray, sources: np.ndarray) -> np.ndarray:
     return dist
 
 
+def bfs_from(nbr: np.ndarray, sources: list[int], offsets: list[int]) -> np.ndarray:
+    """Multi-source breadth-first distances where source k starts at
+    ``offsets[k]``: min over k of (offsets[k] + steps from sources[k])."""
+    src = np.asarray(sources, dtype=np.int64)
+    off = np.asarray(offsets, dtype=np.int64)
+    order = np.argsort(off, kind="stable")
+    src, off = src[order], off[order]
+    dist = np.full(len(nbr), -1, dtype=np.int64)
+    d = int(off[0]) if len(off) else 0
+    k = 0
+    frontier = np.empty(0, dtype=np.int64)
+    while True:
+        hi = int(np.searchsorted(off, d, side="right"))
+        if hi > k:
+            new = src[k:hi]
+            new = new[dist[new] < 0]
+            dist[new] = d
+            frontier = np.unique(np.concatenate([frontier, new]))
+            k = hi
+        if not frontier.size and k >= len(src):
+            break
+        nb = nbr[frontier].ravel() if frontier.size else frontier
+        nb = nb[nb >= 0]
+        nb = nb[dist[nb] < 0]
+        d += 1
+        frontier = np.unique(nb)
+        dist[frontier] = d
+    return dist
+
+
 def walking_bound(free: np.ndarray, starts: list[Cell]) -> int:
     """E of issue 15: the longest, over the free cells the robots can reach,
     of the walk from the nearest start.  Some robot must walk to that cell,
@@ -140,6 +170,18 @@ def walking_bound(free: np.ndarray, starts: list[Cell]) -> int:
 
 
 # -- parts --------------------------------------------------------------------------
+
+def vertex_weights(g: StcGraph) -> np.ndarray:
+    """What a vertex adds to a tour, as Fig. 3 costs it with an edge to
+    every neighbour it has: a vertex of a corridor is a branch, not a leaf
+    (a double-obstacle vertex along a 1-cell aisle costs 4 for its 2 cells:
+    the tour goes out and back)."""
+    table = cost_table(g)
+    mask = np.zeros(g.size, dtype=np.int64)
+    for d in range(4):
+        mask |= (g.nbr[:, d] >= 0).astype(np.int64) << d
+    return table[np.arange(g.size), mask].astype(np.int64)
+
 
 @dataclass
 class _Parts:
@@ -387,7 +429,31 @@ def assign(pay: np.ndarray, walk: np.ndarray) -> list[int]:
 
 # -- entries ------------------------------------------------------------------------
 
-def choose_entries(g: StcGraph, free: np.ndarray, starts: list[Cell]) -> Entries:
+def _centres(g: StcGraph, label: np.ndarray, dvert: np.ndarray, P: int) -> list[int]:
+    """Each part's centre: the middle of a longest shortest path inside it
+    (two sweeps of breadth-first search from its vertex nearest a start)."""
+    nbr = g.nbr
+    inside = (nbr >= 0) & (label[np.maximum(nbr, 0)] == label[:, None])
+    sub = np.where(inside, nbr, -1)
+    out = []
+    ids = np.arange(g.size)
+    for j in range(P):
+        vs = ids[label == j]
+        top = int(vs[np.lexsort((vs, dvert[vs]))[0]])
+        d1 = _bfs(sub, np.array([top]))
+        a = int(vs[np.lexsort((vs, -d1[vs]))[0]])
+        d2 = _bfs(sub, np.array([a]))
+        b = int(vs[np.lexsort((vs, -d2[vs]))[0]])
+        # walk back from b towards a, half way
+        x, half = b, d2[b] // 2
+        while d2[x] > d2[b] - half:
+            x = next(int(y) for y in sub[x] if y >= 0 and d2[y] == d2[x] - 1)
+        out.append(x)
+    return out
+
+
+def choose_entries(g: StcGraph, free: np.ndarray, starts: list[Cell],
+                   root_at: str = "centre") -> Entries:
     """Every robot's entry vertex and travel (see the module's docstring)."""
     n = len(starts)
     if n == 0:
@@ -405,9 +471,7 @@ def choose_entries(g: StcGraph, free: np.ndarray, starts: list[Cell]) -> Entries
     ok = near >= 0
     np.minimum.at(dvert, vcell[ok], near[ok])
     dvert[dvert == BIG] = -1
-    table = cost_table(g)
-    leaf = table[:, [1, 2, 4, 8]].min(axis=1).astype(np.int64)
-    forest = _Forest(g, dvert, leaf)
+    forest = _Forest(g, dvert, vertex_weights(g))
     T, parts = _partition(forest, n)
 
     # each robot's walk to each part's nearest cell
@@ -427,15 +491,21 @@ def choose_entries(g: StcGraph, free: np.ndarray, starts: list[Cell]) -> Entries
     part_of = assign(pay, walk)
 
     roots: list[Root | None] = [None] * n
+    offset = [0] * n
     taken: set[int] = set()
+    centre = _centres(g, parts.label, forest.d, P) if root_at == "centre" else None
     for i in range(n):
         j = part_of[i]
         if j < 0:
             continue
         members = order[bounds[j]:bounds[j + 1] if j + 1 < P else len(order)]
         d = dists[i]
-        k = members[np.argmin(np.where(d[members] >= 0, d[members], BIG))]
-        k = int(k)
+        offset[i] = int(walk[i, j])
+        if centre is not None:
+            # the root anchors the tree in the middle of its part; the robot
+            # enters wherever is nearest (stc.timing), which the offset prices
+            members = members[vcell[members] == centre[j]]
+        k = int(members[np.argmin(np.where(d[members] >= 0, d[members], BIG))])
         way = cg.walk_back(dists[i], k)
         v = int(vcell[k])
         roots[i] = Root(v, way[-1], tuple(way[:-1]))
@@ -451,8 +521,9 @@ def choose_entries(g: StcGraph, free: np.ndarray, starts: list[Cell]) -> Entries
         way = cg.walk_back(d, k)
         v = int(vcell[k])
         roots[i] = Root(v, way[-1], tuple(way[:-1]))
+        offset[i] = len(way) - 1
         taken.add(v)
-    travel = tuple(len(r.lead_in) for r in roots)
+    travel = tuple(offset)
     est = int(max(pay[i, part_of[i]] for i in range(n) if part_of[i] >= 0))
     return Entries(tuple(roots), travel, est, P)
 

@@ -28,7 +28,7 @@ import heapq
 
 import numpy as np
 
-from .entries import CellGraph
+from .entries import CellGraph, bfs_from
 from .errors import InputError
 
 Cell = tuple[int, int]
@@ -98,36 +98,63 @@ def _follow(res: Reservations, seq: list[Cell], t0: int, max_wait: int) -> list[
     return out
 
 
+def cut_lengths(tour: list[Cell]) -> list[int]:
+    """For each rotation start k of the closed walk ``tour``: the cells of
+    its shortest prefix that still covers every cell of the walk (what
+    follows the last new cell only repeats: a robot need not come back)."""
+    L = len(tour)
+    nxt: dict[Cell, int] = {}
+    heap: list[tuple[int, Cell]] = []
+    out = [0] * L
+    for j in range(2 * L - 1, -1, -1):
+        x = tour[j % L]
+        nxt[x] = j
+        heapq.heappush(heap, (-j, x))
+        if j < L:
+            while nxt[heap[0][1]] != -heap[0][0]:
+                heapq.heappop(heap)
+            out[j] = -heap[0][0] - j + 1
+    return out
+
+
 def _plan_one(cg: CellGraph, res: Reservations, start: Cell, tour: list[Cell],
-              h: np.ndarray, blocked: set[Cell], max_states: int, max_wait: int
-              ) -> tuple[list[Cell], int] | None:
+              cuts: list[int], h: np.ndarray, blocked: set[Cell], max_states: int,
+              max_wait: int, max_tries: int = 24) -> tuple[list[Cell], int] | None:
+    """The robot's timed path: A* over (cell, step) to one of its own cells
+    x, then its tour from x cut after the last new cell; the entry x and
+    its arrival are chosen for the shortest whole path (``h``: walk to a
+    cell of the area plus the cut tour from there)."""
     first: dict[Cell, int] = {}
     for k, x in enumerate(tour):
-        first.setdefault(x, k)
+        if x not in first or cuts[k] < cuts[first[x]]:
+            first[x] = k
     index = cg.index
     rows, cols = cg.shape
     s0 = (start, 0)
     parent: dict[tuple[Cell, int], tuple[Cell, int] | None] = {s0: None}
     heap = [(int(h[index[start]]), 0, start)]
     closed = set()
-    tried_late = 0
+    best: tuple[int, list[Cell], int] | None = None
+    tries = 0
     while heap and len(parent) < max_states:
         f, t, x = heapq.heappop(heap)
+        if best is not None and (f >= best[0] or tries >= max_tries):
+            break
         if (x, t) in closed:
             continue
         closed.add((x, t))
         if x in first:
             k = first[x]
-            rest = _follow(res, tour[k:] + tour[:k], t, max_wait)
-            if rest is not None:
+            tries += 1
+            rest = _follow(res, (tour[k:] + tour[:k])[:cuts[k]], t, max_wait)
+            if rest is not None and (best is None or t + len(rest) < best[0]):
                 walk = []
                 s = (x, t)
                 while s is not None:
                     walk.append(s[0])
                     s = parent[s]
                 walk.reverse()
-                return walk + rest[1:], len(walk) - 1
-            tried_late += 1
+                best = (t + len(rest), walk + rest[1:], len(walk) - 1)
         r, c = x
         for y in ((r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1), x):
             if not (0 <= y[0] < rows and 0 <= y[1] < cols) or index[y] < 0:
@@ -139,7 +166,7 @@ def _plan_one(cg: CellGraph, res: Reservations, start: Cell, tour: list[Cell],
                 continue
             parent[s] = (x, t)
             heapq.heappush(heap, (t + 1 + int(h[index[y]]), t + 1, y))
-    return None
+    return None if best is None else (best[1], best[2])
 
 
 def time_paths(free: np.ndarray, starts: list[Cell], tours: list[list[Cell]], *,
@@ -154,12 +181,17 @@ def time_paths(free: np.ndarray, starts: list[Cell], tours: list[list[Cell]], *,
     cg = CellGraph(free)
     areas = [set(t) for t in tours]
     owner = {x: i for i, a in enumerate(areas) for x in a}
-    # heuristic: walking distance to the robot's own cells
+    # heuristic: the walk to a cell of the robot's area plus its cut tour from there
+    cuts = [cut_lengths(t) for t in tours]
     hs = []
     for i in range(n):
-        d = cg.bfs([cg.of(x) for x in areas[i]])
+        least: dict[int, int] = {}
+        for x, c in zip(tours[i], cuts[i]):
+            k = cg.of(x)
+            least[k] = min(c, least.get(k, c))
+        d = bfs_from(cg.nbr, list(least), list(least.values()))
         hs.append(np.where(d >= 0, d, 1 << 30))
-    est = [int(hs[i][cg.of(starts[i])]) + len(tours[i]) for i in range(n)]
+    est = [int(hs[i][cg.of(starts[i])]) for i in range(n)]
     # a robot whose area holds another's start goes after that one
     after: list[set[int]] = [set() for _ in range(n)]
     for i, s in enumerate(starts):
@@ -175,9 +207,10 @@ def time_paths(free: np.ndarray, starts: list[Cell], tours: list[list[Cell]], *,
         failed = None
         for k, i in enumerate(order):
             blocked = {starts[j] for j in order[k + 1:]}
-            p = _plan_one(cg, res, starts[i], tours[i], hs[i], blocked, max_states, limit)
+            p = _plan_one(cg, res, starts[i], tours[i], cuts[i], hs[i], blocked, max_states, limit)
             if p is None:
-                p = _plan_one(cg, res, starts[i], tours[i], hs[i], set(), max_states, limit)
+                p = _plan_one(cg, res, starts[i], tours[i], cuts[i], hs[i], set(), max_states,
+                              limit)
             if p is None:
                 failed = i
                 break
