@@ -78,10 +78,12 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
             rob = {"id": i, "start": [int(s[0]), int(s[1])], "alive": True, "tree": tree,
                    "estimated_cost": float(rep.cost), "path": path}
             if roots is not None:
-                # issue 15: the entry vertex (the tree's root) and the steps
-                # (walks and waits) before the tour starts
-                rob["entry"] = g.name(roots[i].vertex)
-                rob["travel"] = int(travel_steps[i])
+                # issue 15: the steps (walks and waits) before the tour, the
+                # vertex the tour starts in, and the tree's root
+                k = int(travel_steps[i])
+                rob["travel"] = k
+                rob["entry"] = g.name(int(g.vertex_of_cell[tuple(walked[i][k])]))
+                rob["root"] = g.name(roots[i].vertex)
             robots.append(rob)
         else:
             robots.append({"id": i, "start": [int(s[0]), int(s[1])], "alive": False, "tree": [],

@@ -4,7 +4,9 @@ It trusts nothing but the map's grid and the robots' starts and paths: it
 re-derives every metric from the paths and fails a plan that misses a free
 cell reachable from a live robot, jumps, leaves the map, enters an obstacle,
 or puts two robots in one cell at one time step (a robot that has finished
-stays parked in its last cell).  It also checks the trees against the STC
+stays parked in its last cell; a robot may wait, repeating a cell).  With
+travel (issue 15), a robot's path after its ``travel`` steps stays in its
+own cells.  It also checks the trees against the STC
 graph: real edges, each tree connected and acyclic, trees disjoint.
 """
 from __future__ import annotations
@@ -109,6 +111,7 @@ def _check(plan: dict, max_problems: int) -> CheckResult:
         fail(f"{len(missed)} reachable free cells not covered, e.g. {missed[0].tolist()}")
 
     _check_trees(free, robots, fail)
+    _check_travel(free, robots, fail)
 
     est = [float(r.get("estimated_cost", 0)) for r in alive]
     res.metrics = compute_metrics(paths, est, int(reach.sum()), len(alive))
@@ -151,6 +154,34 @@ def _check_collisions(ids, paths, fail) -> None:
         other = moves.get((t, b, a))
         if other is not None and other != rid and rid < other:
             fail(f"robots {rid} and {other} swap {list(a)} and {list(b)} at step {t}")
+
+
+def _check_travel(free: np.ndarray, robots: list[dict], fail) -> None:
+    """Issue 15: a robot with ``travel`` walks (and waits) that many steps,
+    through any free cells, then covers its own cells only: from
+    ``path[travel]`` on, the path stays in its tree's vertices, the first of
+    them in its ``entry`` vertex.  (``root``: its tree's root.)"""
+    if not any("travel" in r for r in robots):
+        return
+    g = build_graph(free)
+    for rob in robots:
+        if not rob.get("alive", True) or "travel" not in rob:
+            continue
+        rid, k = rob["id"], int(rob["travel"])
+        path = [tuple(int(v) for v in x) for x in rob.get("path", [])]
+        if not 0 <= k < len(path):
+            fail(f"robot {rid}: travel {k} is not a step of its path")
+            continue
+        verts = {g.vertex_by_name(x) for e in rob.get("tree", []) for x in e}
+        for key in ("entry", "root"):
+            if key in rob:
+                verts.add(g.vertex_by_name(rob[key]))
+        own = {x for v in verts for x in g.unit_cells(v)}
+        out = [x for x in path[k:] if x not in own]
+        if out:
+            fail(f"robot {rid}: after its travel it leaves its own cells, e.g. at {list(out[0])}")
+        elif "entry" in rob and g.vertex_of_cell[path[k]] != g.vertex_by_name(rob["entry"]):
+            fail(f"robot {rid}: its tour starts at {list(path[k])}, not in its entry vertex")
 
 
 def _check_trees(free: np.ndarray, robots: list[dict], fail) -> None:
