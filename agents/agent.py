@@ -904,7 +904,7 @@ class Agent:
             self._decide(k, out)
 
     def _measure(self, k: int) -> Measured:
-        lead = len(self.cfg.roots[self.me].lead_in)
+        lead = len(self.cfg.roots[self.me].lead_in) + self.travel[self.me]
         return Measured(k, self.me, lead + self._walk(self.tree).length,
                         lead + self._walk(self.saved_tree).length)
 

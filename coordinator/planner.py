@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import time
 
-from stc.entries import choose_entries
+from stc.entries import choose_entries, walking_bound
 from stc.graph import build_graph
 from stc.grid import GridMap
 from stc.metrics import reachable_cells
@@ -38,9 +38,19 @@ def _key(res: PlanResult) -> tuple[int, int]:
 
 def plan_in_process(gm: GridMap, starts: list[tuple[int, int]], cfg: RunConfig) -> PlanResult:
     """The paper's model (areas hold their starts); with the improvement
-    phase, also the travel model (``stc.entries``, issue 15) when its parts
-    promise a shorter makespan than the first plan has, and the better plan
-    (makespan, then total length) is kept: ``config.model`` says which."""
+    phase (default ``travel="auto"``) also the travel model (``stc.entries``,
+    issue 15) when it may pay, keeping the better plan (makespan, then total
+    length); ``config.model`` says which.
+
+    When does travel pay?  ``choose_entries`` estimates the travel model's
+    makespan (its parts' largest walk plus Fig. 3 cost; pessimistic, 1.3-1.5
+    LB on scattered starts).  The start model's makespan is at least 2E (the
+    robot covering the cell farthest from every start walks a closed tour
+    from its start through it).  So: no travel in the entries, the start
+    model alone; 2E at least the estimate (a docked fleet), the travel model
+    first, and the start model only if 2E is below its makespan; else the
+    start model first, and the travel model only if the estimate is below
+    that makespan."""
     if cfg.travel not in TRAVEL_MODES:
         raise ValueError(f"unknown travel mode {cfg.travel!r}")
     t0 = time.perf_counter()
@@ -48,26 +58,34 @@ def plan_in_process(gm: GridMap, starts: list[tuple[int, int]], cfg: RunConfig) 
     roots = assign_roots(g, starts)
     max_iter = cfg.max_iter if cfg.max_iter is not None else default_max_iter(
         int(reachable_cells(gm.free, starts).sum()))
-    travel = cfg.improve and cfg.travel != "never"
-    if not travel or cfg.travel == "auto":
-        res = _run(gm, g, starts, cfg, max_iter, roots, None, t0)
-        if not travel:
-            return res
-    else:
-        res = None
+
+    def start_model() -> PlanResult:
+        return _run(gm, g, starts, cfg, max_iter, roots, None, t0)
+
+    if not cfg.improve or cfg.travel == "never":
+        return start_model()
     entries = choose_entries(g, gm.free, starts)
-    if not entries.travels or (res is not None and _key(res)[0] <= entries.estimate):
-        if res is None:
-            res = _run(gm, g, starts, cfg, max_iter, roots, None, t0)
+    if not entries.travels:
+        res = start_model()
         res.stats["travel_estimate"] = entries.estimate
         return res
+    twice_e = 2 * walking_bound(gm.free, starts)
+    first = None
+    if cfg.travel == "auto" and twice_e < entries.estimate:
+        first = start_model()
+        if first.plan["metrics"]["makespan"] <= entries.estimate:
+            first.stats["travel_estimate"] = entries.estimate
+            return first
     other = _run(gm, g, starts, cfg, max_iter, list(entries.roots), entries.travel, t0)
     other.stats["travel_estimate"] = entries.estimate
-    if res is not None:
-        other.stats["start_model_makespan"] = res.plan["metrics"]["makespan"]
-    if res is None or _key(other) < _key(res):
-        other.plan["metrics"]["runtime_s"] = round(time.perf_counter() - t0, 4)
-        return other
-    res.stats["travel_model_makespan"] = other.plan["metrics"]["makespan"]
-    res.plan["metrics"]["runtime_s"] = round(time.perf_counter() - t0, 4)
-    return res
+    if first is None and cfg.travel == "auto" and twice_e < other.plan["metrics"]["makespan"]:
+        first = start_model()
+    best = other
+    if first is not None:
+        other.stats["start_model_makespan"] = first.plan["metrics"]["makespan"]
+        if _key(first) <= _key(other):
+            first.stats.update(travel_estimate=entries.estimate,
+                               travel_model_makespan=other.plan["metrics"]["makespan"])
+            best = first
+    best.plan["metrics"]["runtime_s"] = round(time.perf_counter() - t0, 4)
+    return best

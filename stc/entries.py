@@ -41,7 +41,6 @@ its travel (``Entries.travel``).
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,6 +60,8 @@ class Entries:
     travel: tuple[int, ...]   # per robot: the walk to its part (the cost offset)
     estimate: int             # the makespan the parts promise (travel + tour cost, Fig. 3)
     parts: int                # how many parts the map was cut into
+    part: tuple[int, ...] = ()      # per robot: its part (-1: none, a left-over robot)
+    label: tuple[int, ...] = ()     # per vertex: its part (-1: unreachable)
 
     @property
     def travels(self) -> bool:
@@ -115,6 +116,7 @@ class CellGraph:
 
 def _bfs(nbr: np.ndarray, sources: np.ndarray) -> np.ndarray:
     dist = np.full(len(nbr), -1, dtype=np.int64)
+    slot = np.empty(len(nbr), dtype=np.int64)   # dedupes a level without sorting
     frontier = np.unique(sources)
     dist[frontier] = 0
     d = 0
@@ -125,7 +127,9 @@ def _bfs(nbr: np.ndarray, sources: np.ndarray) -> np.ndarray:
         nb = nb[dist[nb] < 0]
         if not nb.size:
             break
-        frontier = np.unique(nb)
+        at = np.arange(len(nb))
+        slot[nb] = at
+        frontier = nb[slot[nb] == at]
         dist[frontier] = d
     return dist
 
@@ -474,59 +478,97 @@ def choose_entries(g: StcGraph, free: np.ndarray, starts: list[Cell],
     forest = _Forest(g, dvert, vertex_weights(g))
     T, parts = _partition(forest, n)
 
-    # each robot's walk to each part's nearest cell
+    # each robot's walk to each part's nearest cell: the exact walk from
+    # the nearest start, plus two cells per extra mega-cell step for robots
+    # that start farther away (one search over G_s for all robots at once)
     P = parts.count
-    cell_part = np.where(vcell >= 0, parts.label[vcell], -1)
-    order = np.argsort(cell_part, kind="stable")
-    order = order[cell_part[order] >= 0]
-    bounds = np.searchsorted(cell_part[order], np.arange(P))
-    dists = []
-    walk = np.zeros((n, P), dtype=np.int64)
-    for i in range(n):
-        d = cg.bfs([src[i]])
-        dists.append(d)
-        dd = np.where(d[order] >= 0, d[order], BIG)
-        walk[i] = np.minimum.reduceat(dd, bounds)
-    pay = walk + np.asarray(parts.weight, dtype=np.int64)[None, :]
+    weight = np.asarray(parts.weight, dtype=np.int64)
+    vstart = np.array([int(vcell[k]) for k in src], dtype=np.int64)
+    steps = reach_levels(g.nbr, vstart, parts.label, P)
+    nearest = np.full(P, BIG, dtype=np.int64)
+    lab = parts.label
+    np.minimum.at(nearest, lab[forest.reach], forest.d[forest.reach])
+    walk = nearest[None, :] + 2 * (steps - steps.min(axis=0)[None, :])
+    walk[steps >= BIG] = BIG
+    home = lab[vstart]                      # a robot in its own part walks nothing
+    walk[np.arange(n), home] = np.where(home >= 0, 0, walk[np.arange(n), home])
+    pay = walk + weight[None, :]
     part_of = assign(pay, walk)
 
     roots: list[Root | None] = [None] * n
     offset = [0] * n
     taken: set[int] = set()
-    centre = _centres(g, parts.label, forest.d, P) if root_at == "centre" else None
+    centre = (_centres(g, lab, forest.d, P) if root_at == "centre" else
+              [int(v) for v in _tops(lab, forest.d, P)])
     for i in range(n):
         j = part_of[i]
         if j < 0:
             continue
-        members = order[bounds[j]:bounds[j + 1] if j + 1 < P else len(order)]
-        d = dists[i]
         offset[i] = int(walk[i, j])
-        if centre is not None:
-            # the root anchors the tree in the middle of its part; the robot
-            # enters wherever is nearest (stc.timing), which the offset prices
-            members = members[vcell[members] == centre[j]]
-        k = int(members[np.argmin(np.where(d[members] >= 0, d[members], BIG))])
-        way = cg.walk_back(dists[i], k)
-        v = int(vcell[k])
-        roots[i] = Root(v, way[-1], tuple(way[:-1]))
+        # the root anchors the tree in the middle of its part; the robot
+        # enters wherever is nearest (stc.timing), which the offset prices
+        v = int(vstart[i]) if home[i] == j and root_at != "centre" else centre[j]
+        roots[i] = Root(v, g.unit_cells(v)[0], ())
         taken.add(v)
     # robots left over (fewer parts than robots): the vertex nearest their
-    # start that is nobody's entry
+    # start that is nobody's root
     for i in range(n):
         if roots[i] is not None:
             continue
-        d = dists[i]
-        cand = np.nonzero((d >= 0) & ~np.isin(vcell, list(taken)))[0]
-        k = int(cand[np.lexsort((cand, d[cand]))[0]])
-        way = cg.walk_back(d, k)
-        v = int(vcell[k])
-        roots[i] = Root(v, way[-1], tuple(way[:-1]))
-        offset[i] = len(way) - 1
+        d = _bfs(g.nbr, vstart[i:i + 1])
+        cand = np.nonzero((d >= 0) & ~np.isin(np.arange(g.size), list(taken)))[0]
+        v = int(cand[np.lexsort((cand, d[cand]))[0]])
+        roots[i] = Root(v, g.unit_cells(v)[0], ())
+        offset[i] = 2 * int(d[v])
         taken.add(v)
-    travel = tuple(offset)
     est = int(max(pay[i, part_of[i]] for i in range(n) if part_of[i] >= 0))
-    return Entries(tuple(roots), travel, est, P)
+    return Entries(tuple(roots), tuple(offset), est, P, tuple(int(j) for j in part_of),
+                   tuple(lab.tolist()))
 
 
-__all__ = ["Entries", "CellGraph", "choose_entries", "walking_bound", "assign"]
-_ = math
+def _tops(label: np.ndarray, d: np.ndarray, P: int) -> np.ndarray:
+    """Each part's vertex nearest a start (lowest id among equals)."""
+    ids = np.nonzero(label >= 0)[0]
+    order = ids[np.lexsort((ids, d[ids], label[ids]))]
+    first = np.searchsorted(label[order], np.arange(P))
+    return order[first]
+
+
+def reach_levels(nbr: np.ndarray, sources: np.ndarray, label: np.ndarray, P: int) -> np.ndarray:
+    """(robots, parts): the fewest G_s steps from each source vertex to
+    each part (BIG: never).  One breadth-first search for all sources at
+    once, each a bit of a machine word per vertex (bit-parallel)."""
+    n, V = len(sources), len(nbr)
+    W = (n + 63) // 64
+    reached = np.zeros((V + 1, W), dtype=np.uint64)      # row V: "no neighbour"
+    for i, v in enumerate(sources.tolist()):
+        reached[v, i // 64] |= np.uint64(1 << (i % 64))
+    nb = np.where(nbr >= 0, nbr, V)
+    ids = np.nonzero(label >= 0)[0]
+    vorder = ids[np.argsort(label[ids], kind="stable")]
+    vbounds = np.searchsorted(label[vorder], np.arange(P))
+    out = np.full((n, P), BIG, dtype=np.int64)
+    seen = np.zeros((P, W), dtype=np.uint64)
+
+    def record(new: np.ndarray, level: int) -> None:
+        got = np.bitwise_or.reduceat(new[vorder], vbounds, axis=0)
+        fresh = got & ~seen
+        seen[:] |= got
+        bits = np.unpackbits(fresh.view(np.uint8), axis=1, bitorder="little")[:, :n]
+        pj, ri = np.nonzero(bits)
+        out[ri, pj] = level
+
+    record(reached[:V], 0)
+    level = 0
+    while True:
+        cur = reached[:V]
+        new = (reached[nb[:, 0]] | reached[nb[:, 1]] | reached[nb[:, 2]] | reached[nb[:, 3]]) & ~cur
+        if not new.any():
+            break
+        level += 1
+        reached[:V] |= new
+        record(new, level)
+    return out
+
+
+__all__ = ["Entries", "CellGraph", "choose_entries", "walking_bound", "assign", "reach_levels"]

@@ -119,15 +119,17 @@ def test_entries_are_valid_and_reproducible(spec, n, dock):
     assert len({r.vertex for r in e.roots}) == n            # distinct roots
     assert e.travels                                         # docked: someone walks
     assert e.parts <= n
-    for s, r, t in zip(starts, e.roots, e.travel):
-        assert r.entry in g.unit_cells(r.vertex)
-        walk = [s, *r.lead_in[1:], r.entry] if r.lead_in else [r.entry]
-        assert walk[0] == s
-        for a, b in zip(walk, walk[1:]):
-            assert abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 and gm.free[b]
-        # the offset is a walk to the robot's part: never longer than the
-        # walk to the root, which lies in the part
-        assert 0 <= t <= len(r.lead_in)
+    label = np.array(e.label)
+    near = _bfs(gm.free, starts)
+    for s, r, t, j in zip(starts, e.roots, e.travel, e.part):
+        assert r.entry in g.unit_cells(r.vertex) and not r.lead_in
+        assert j >= 0 and label[r.vertex] == j             # the root lies in its part
+        cells = [x for v in np.nonzero(label == j)[0] for x in g.unit_cells(int(v))]
+        # the offset prices a walk to the part: no shorter than the walk
+        # there from the nearest start, nothing if the start is in it
+        assert t >= min(near[x] for x in cells)
+        if label[g.vertex_of_cell[s]] == j:
+            assert t == 0
 
 
 def test_scattered_robots_in_their_own_rooms_do_not_travel():
