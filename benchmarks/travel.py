@@ -1,7 +1,8 @@
 """Issue 15's instances, planned in-process with and without travel.
 
     python benchmarks/travel.py                 # docked, warehouse, real maps, mazes, runtime
-    python benchmarks/travel.py --only docked   # one group (docked|real|mazes|runtime|tables)
+    python benchmarks/travel.py --only docked   # groups: docked real mazes runtime tables
+    python benchmarks/travel.py --only tables   # Table 3 (3 seeds) and Table 2 (20 start seeds)
     python benchmarks/travel.py --seeds 3       # fewer maze seeds
 
 For each instance: LB (reachable free cells / robots), E (the longest walk,
@@ -25,13 +26,19 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from coordinator.bench import BENCHMARKS_DIR  # noqa: E402
-from coordinator.plan import RunConfig  # noqa: E402
-from coordinator.planner import plan_in_process  # noqa: E402
-from stc.checker import check_plan  # noqa: E402
-from stc.entries import walking_bound  # noqa: E402
-from stc.maps import builtin_names, docked_starts, load_map, load_starts_file, random_starts  # noqa: E402
-from stc.metrics import reachable_cells  # noqa: E402
+from coordinator.bench import BENCHMARKS_DIR
+from coordinator.plan import RunConfig
+from coordinator.planner import plan_in_process
+from stc.checker import check_plan
+from stc.entries import walking_bound
+from stc.maps import (
+    builtin_names,
+    docked_starts,
+    load_map,
+    load_starts_file,
+    random_starts,
+)
+from stc.metrics import reachable_cells
 
 WAREHOUSE = ROOT / "benchmarks" / "maps" / "warehouse.map"
 WAREHOUSE_DOCK = (32, 6)      # the middle of its dock room
@@ -69,6 +76,72 @@ def instances(groups, seeds: int):
             yield "runtime", f"{spec.format(s=s)} n={n}", gm, random_starts(gm, n, s)
 
 
+def tables(seeds3: int, seeds2: int) -> bool:
+    """Table 3's classes (``seeds3`` seeds each) against their targets, and
+    Table 2's rows (random-start rows over ``seeds2`` start seeds, their
+    median) against the paper's makespans, in the default mode and today's."""
+    from coordinator.bench import (
+        TARGET_FACTOR,
+        mega_bound,
+        resolve,
+        table2_rows,
+        table3_rows,
+    )
+
+    ok_all = True
+    print(f"{'Table 3 class':24s} {'target':>7s} {'today':>7s} {'default':>7s} {'worst':>6s} "
+          f"{'travel chosen':>13s} {'ok':>3s}")
+    by: dict[str, list] = {}
+    for row in table3_rows(seeds3):
+        gm, starts, _ = resolve(row)
+        lb = float(reachable_cells(gm.free, starts).sum()) / len(starts)
+        target = max(TARGET_FACTOR * lb, mega_bound(gm.free, starts))
+        today, _, _ = plan(gm, starts, "never")
+        dflt, _, _ = plan(gm, starts, "auto")
+        by.setdefault(row.group, []).append((target, today["metrics"]["makespan"],
+                                             dflt["metrics"]["makespan"],
+                                             dflt["config"]["model"] == "travel"))
+    for g, rs in by.items():
+        ok = all(d <= t + 1e-9 for t, _, d, _ in rs)
+        ok_all &= ok
+        print(f"{g:24s} {statistics.mean(r[0] for r in rs):7.1f} "
+              f"{statistics.mean(r[1] for r in rs):7.1f} {statistics.mean(r[2] for r in rs):7.1f} "
+              f"{max(r[2] for r in rs):6d} {sum(r[3] for r in rs):>10d}/{len(rs)} "
+              f"{'ok' if ok else 'NO':>3s}", flush=True)
+    print()
+    print(f"{'Table 2 row':22s} {'paper':>5s} {'seeds':>5s} {'today med':>9s} {'dflt med':>8s} "
+          f"{'dflt worst':>10s} {'travel chosen':>13s} {'ok':>3s}")
+    for row in table2_rows():
+        seeds = [None] if row.starts == "default" else list(range(seeds2))
+        today, dflt, chosen = [], [], 0
+        for sd in seeds:
+            r = row if sd is None else type(row)(**{**row.__dict__, "start_seed": sd})
+            gm, starts, _ = resolve(r)
+            cfg_plan = plan_cfg(gm, starts, row.auctioneer)
+            today.append(cfg_plan("never")["metrics"]["makespan"])
+            d = cfg_plan("auto")
+            dflt.append(d["metrics"]["makespan"])
+            chosen += d["config"]["model"] == "travel"
+        paper = row.paper["makespan"]
+        ok = statistics.median(dflt) <= paper
+        ok_all &= ok
+        print(f"{row.id:22s} {paper:5.0f} {len(seeds):5d} {statistics.median(today):9g} "
+              f"{statistics.median(dflt):8g} {max(dflt):10d} {chosen:>10d}/{len(seeds)} "
+              f"{'ok' if ok else 'NO':>3s}", flush=True)
+    return ok_all
+
+
+def plan_cfg(gm, starts, auctioneer: str):
+    def go(travel: str) -> dict:
+        res = plan_in_process(gm, starts, RunConfig(auctioneer=auctioneer, improve=True,
+                                                    travel=travel))
+        chk = check_plan(res.plan)
+        if not chk.ok:
+            raise SystemExit(f"{gm.name}: {travel} plan fails the check: {chk.problems[:3]}")
+        return res.plan
+    return go
+
+
 def plan(gm, starts, travel: str) -> tuple[dict, float, dict]:
     t0 = time.perf_counter()
     res = plan_in_process(gm, starts, RunConfig(improve=True, travel=travel))
@@ -83,7 +156,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", nargs="*", default=["docked", "real", "mazes", "runtime"])
     ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--table3-seeds", type=int, default=3)
+    ap.add_argument("--table2-seeds", type=int, default=20)
     args = ap.parse_args(argv)
+    if "tables" in args.only:
+        ok = tables(args.table3_seeds, args.table2_seeds)
+        print(f"tables: {'all within targets' if ok else 'some MISSED'}")
+        if args.only == ["tables"]:
+            return 0 if ok else 1
     rows = []
     head = (f"{'instance':44s} {'n':>4s} {'LB':>7s} {'E':>4s} {'LB+E':>7s} | {'today':>5s} "
             f"{'ratio':>5s} | {'travel':>6s} {'ratio':>5s} | {'default':>7s} {'ratio':>5s} "

@@ -3,13 +3,12 @@ from __future__ import annotations
 
 import time
 
+from protocol.bus import InMemoryBus
 from stc.entries import choose_entries, walking_bound
 from stc.graph import build_graph
 from stc.grid import GridMap
 from stc.metrics import reachable_cells
 from stc.roots import Root, assign_roots
-
-from protocol.bus import InMemoryBus
 
 from .inprocess import make_agents, run_in_memory
 from .plan import TRAVEL_MODES, PlanResult, RunConfig, build_plan, default_max_iter
@@ -49,8 +48,9 @@ def plan_in_process(gm: GridMap, starts: list[tuple[int, int]], cfg: RunConfig) 
     from its start through it).  So: no travel in the entries, the start
     model alone; 2E at least the estimate (a docked fleet), the travel model
     first, and the start model only if 2E is below its makespan; else the
-    start model first, and the travel model only if the estimate is below
-    that makespan."""
+    start model first, and the travel model only if that makespan is above
+    a perfect balance of the parts and walks (``Entries.balanced``, its
+    Fig. 3 costs scaled by the start plan's real path length per cost)."""
     if cfg.travel not in TRAVEL_MODES:
         raise ValueError(f"unknown travel mode {cfg.travel!r}")
     t0 = time.perf_counter()
@@ -73,8 +73,11 @@ def plan_in_process(gm: GridMap, starts: list[tuple[int, int]], cfg: RunConfig) 
     first = None
     if cfg.travel == "auto" and twice_e < entries.estimate:
         first = start_model()
-        if first.plan["metrics"]["makespan"] <= entries.estimate:
-            first.stats["travel_estimate"] = entries.estimate
+        robots = first.plan["robots"]
+        scale = (sum(len(r["path"]) for r in robots)
+                 / max(1.0, sum(r["estimated_cost"] for r in robots)))
+        if first.plan["metrics"]["makespan"] <= entries.balanced(scale):
+            first.stats["travel_estimate"] = entries.balanced(scale)
             return first
     other = _run(gm, g, starts, cfg, max_iter, list(entries.roots), entries.travel, t0)
     other.stats["travel_estimate"] = entries.estimate

@@ -60,8 +60,14 @@ class Entries:
     travel: tuple[int, ...]   # per robot: the walk to its part (the cost offset)
     estimate: int             # the makespan the parts promise (travel + tour cost, Fig. 3)
     parts: int                # how many parts the map was cut into
+    weight: int = 0           # the parts' total weight (Fig. 3 costs)
     part: tuple[int, ...] = ()      # per robot: its part (-1: none, a left-over robot)
     label: tuple[int, ...] = ()     # per vertex: its part (-1: unreachable)
+
+    def balanced(self, scale: float = 1.0) -> int:
+        """The makespan of a perfect balance of the parts' weights (times
+        ``scale``: real tours per Fig. 3 cost) and the walks."""
+        return -(-int(scale * self.weight + sum(self.travel)) // len(self.travel))
 
     @property
     def travels(self) -> bool:
@@ -476,7 +482,7 @@ def choose_entries(g: StcGraph, free: np.ndarray, starts: list[Cell],
     np.minimum.at(dvert, vcell[ok], near[ok])
     dvert[dvert == BIG] = -1
     forest = _Forest(g, dvert, vertex_weights(g))
-    T, parts = _partition(forest, n)
+    _, parts = _partition(forest, n)
 
     # each robot's walk to each part's nearest cell: the exact walk from
     # the nearest start, plus two cells per extra mega-cell step for robots
@@ -522,7 +528,8 @@ def choose_entries(g: StcGraph, free: np.ndarray, starts: list[Cell],
         offset[i] = 2 * int(d[v])
         taken.add(v)
     est = int(max(pay[i, part_of[i]] for i in range(n) if part_of[i] >= 0))
-    return Entries(tuple(roots), tuple(offset), est, P, tuple(int(j) for j in part_of),
+    return Entries(tuple(roots), tuple(offset), est, P, int(weight.sum()),
+                   tuple(int(j) for j in part_of),
                    tuple(lab.tolist()))
 
 
@@ -571,4 +578,4 @@ def reach_levels(nbr: np.ndarray, sources: np.ndarray, label: np.ndarray, P: int
     return out
 
 
-__all__ = ["Entries", "CellGraph", "choose_entries", "walking_bound", "assign", "reach_levels"]
+__all__ = ["CellGraph", "Entries", "assign", "choose_entries", "reach_levels", "walking_bound"]

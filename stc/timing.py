@@ -240,4 +240,4 @@ def _order(n: int, after: list[set[int]], est: list[int]) -> list[int]:
     return out
 
 
-__all__ = ["time_paths", "Reservations"]
+__all__ = ["Reservations", "time_paths"]

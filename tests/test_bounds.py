@@ -152,8 +152,10 @@ def test_plans_are_never_under_the_bound(case):
     free, g, starts, roots = case
     gm = GridMap("m", free)
     b = start_bound(g, roots).makespan
+    # (the bound is the start model's: a robot that travels is not bound by it)
     for improve in (False, True):
-        assert plan_in_process(gm, starts, RunConfig(improve=improve)).plan["metrics"]["makespan"] >= b
+        cfg = RunConfig(improve=improve, travel="never")
+        assert plan_in_process(gm, starts, cfg).plan["metrics"]["makespan"] >= b
 
 
 def test_one_cut_structure_scores_many_start_sets():

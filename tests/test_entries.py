@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import grid
 
 from coordinator.plan import RunConfig
 from coordinator.planner import plan_in_process
@@ -18,8 +19,6 @@ from stc.graph import build_graph
 from stc.maps import docked_starts, load_map, random_starts
 from stc.timing import cut_lengths, time_paths
 from stc.trajectory import coverage_path
-
-from helpers import grid
 
 DATA = Path(__file__).parent / "data"
 WAREHOUSE = Path(__file__).resolve().parent.parent / "benchmarks" / "maps" / "warehouse.map"
@@ -301,3 +300,31 @@ def test_docked_starts_are_the_nearest_cells_one_per_mega_cell():
     free = grid("....\n....")
     s = docked_starts(type(gm)(name="tiny", free=free), 5, (0, 0))
     assert len(set(s)) == 5 and s[:2] == [(0, 0), (0, 2)]
+
+
+def test_every_cost_the_agents_compare_includes_the_travel():
+    from agents.improver import plain_quote
+    from coordinator.inprocess import make_agents, run_in_memory
+
+    gm, starts = _docked("free-40", 6)
+    g = build_graph(gm.free)
+    e = choose_entries(g, gm.free, starts)
+    agents = make_agents(g, list(e.roots), auctioneer="round-robin", max_iter=600, improve=True,
+                         travel=e.travel)
+    reports = run_in_memory(agents)
+    view = agents[0].view
+    for a in agents:
+        tree, me = a.tree, a.me
+        fig3 = sum(a.t.cost[v][m] for v, m in tree.mask.items())
+        assert tree.offset == e.travel[me]
+        assert tree.cost == tree.recompute_cost() == fig3 + e.travel[me]
+        assert view.cost[me] == tree.cost == reports[me].cost   # awards stated it so
+        # free-40's vertices are plain: the view quotes exactly, offset included
+        ok, gain, final = plain_quote(view, me, (), ())
+        assert ok and gain == final == tree.cost
+    floor = agents[0]._top_floor()
+    leaf = sum(agents[0].t.leaf_min[v] for v in range(g.size))
+    assert floor == -(-(leaf + sum(e.travel)) // len(agents))
+    # and with no travel, nothing changes: the root alone costs its Fig. 3 cost
+    plain = make_agents(g, list(e.roots), auctioneer="round-robin", max_iter=600)
+    assert [a.tree.cost for a in plain] == [a.t.cost[r.vertex][0] for a, r in zip(plain, e.roots)]
