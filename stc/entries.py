@@ -441,21 +441,19 @@ def assign(pay: np.ndarray, walk: np.ndarray) -> list[int]:
 
 def _centres(g: StcGraph, label: np.ndarray, dvert: np.ndarray, P: int) -> list[int]:
     """Each part's centre: the middle of a longest shortest path inside it
-    (two sweeps of breadth-first search from its vertex nearest a start)."""
+    (two sweeps of breadth-first search from its vertex nearest a start).
+    No edge joins two parts in the searched graph, so each sweep is one
+    search from every part at once."""
     nbr = g.nbr
     inside = (nbr >= 0) & (label[np.maximum(nbr, 0)] == label[:, None])
     sub = np.where(inside, nbr, -1)
+    d1 = _bfs(sub, _tops(label, dvert, P))
+    far = _tops(label, -d1, P)                    # the farthest vertex of each part
+    d2 = _bfs(sub, far)
+    ends = _tops(label, -d2, P)                   # the farthest from that one
     out = []
-    ids = np.arange(g.size)
-    for j in range(P):
-        vs = ids[label == j]
-        top = int(vs[np.lexsort((vs, dvert[vs]))[0]])
-        d1 = _bfs(sub, np.array([top]))
-        a = int(vs[np.lexsort((vs, -d1[vs]))[0]])
-        d2 = _bfs(sub, np.array([a]))
-        b = int(vs[np.lexsort((vs, -d2[vs]))[0]])
-        # walk back from b towards a, half way
-        x, half = b, d2[b] // 2
+    for b in ends.tolist():
+        x, half = b, int(d2[b]) // 2
         while d2[x] > d2[b] - half:
             x = next(int(y) for y in sub[x] if y >= 0 and d2[y] == d2[x] - 1)
         out.append(x)
