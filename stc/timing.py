@@ -132,12 +132,15 @@ def _plan_one(cg: CellGraph, res: Reservations, start: Cell, tour: list[Cell],
     rows, cols = cg.shape
     s0 = (start, 0)
     parent: dict[tuple[Cell, int], tuple[Cell, int] | None] = {s0: None}
+    # among equal estimates the deepest state first (else every cell of
+    # every shortest way is expanded before the goal)
     heap = [(int(h[index[start]]), 0, start)]
     closed = set()
     best: tuple[int, list[Cell], int] | None = None
     tries = 0
     while heap and len(parent) < max_states:
-        f, t, x = heapq.heappop(heap)
+        f, negt, x = heapq.heappop(heap)
+        t = -negt
         if best is not None and (f >= best[0] or tries >= max_tries):
             break
         if (x, t) in closed:
@@ -165,7 +168,7 @@ def _plan_one(cg: CellGraph, res: Reservations, start: Cell, tour: list[Cell],
             if s in parent or res.busy(t + 1, y) or (y != x and res.swap(t + 1, x, y)):
                 continue
             parent[s] = (x, t)
-            heapq.heappush(heap, (t + 1 + int(h[index[y]]), t + 1, y))
+            heapq.heappush(heap, (t + 1 + int(h[index[y]]), -(t + 1), y))
     return None if best is None else (best[1], best[2])
 
 
@@ -207,7 +210,10 @@ def time_paths(free: np.ndarray, starts: list[Cell], tours: list[list[Cell]], *,
         failed = None
         for k, i in enumerate(order):
             blocked = {starts[j] for j in order[k + 1:]}
-            p = _plan_one(cg, res, starts[i], tours[i], cuts[i], hs[i], blocked, max_states, limit)
+            # boxed in by waiting robots, a search would use up its budget:
+            # a small one first (a few states per step of the walk)
+            small = min(max_states, 50 * (est[i] + 20))
+            p = _plan_one(cg, res, starts[i], tours[i], cuts[i], hs[i], blocked, small, limit)
             if p is None:
                 p = _plan_one(cg, res, starts[i], tours[i], cuts[i], hs[i], set(), max_states,
                               limit)
