@@ -299,8 +299,10 @@ CSV_COLUMNS = (
 
 
 def _config(row: Row, mode: str, transport: str) -> RunConfig:
+    # (the bench's modes are issue 6's, areas holding their starts; the travel
+    # model of issue 15 is measured by benchmarks/travel.py)
     return RunConfig(auctioneer=row.auctioneer, seed=row.start_seed, transport=transport,
-                     improve=(mode == "improved"))
+                     improve=(mode == "improved"), travel="never")
 
 
 def plan_row(row: Row, mode: str, transport: str = "in-process"):

@@ -299,7 +299,9 @@ async def test_zenoh_improved_plan_equals_in_process(spec, n, seed, auctioneer):
     """The improvement phase (regrowth, chains, moves, the final measurement)
     runs on the same protocol: same plan on both transports."""
     gm, starts = setup(spec, n, seed)
-    cfg = RunConfig(auctioneer=auctioneer, seed=seed, improve=True)
+    # (plan_over_zenoh plans the start model only, until the travel model is
+    # ported to the swarm: compare that one)
+    cfg = RunConfig(auctioneer=auctioneer, seed=seed, improve=True, travel="never")
     ref = plan_in_process(gm, starts, cfg).plan
     assert ref["config"]["algorithm"] == "a-stc+improve"
     res = await zrun(gm, starts, cfg)
@@ -903,7 +905,7 @@ async def test_duplicated_and_delayed_messages_over_zenoh_change_nothing(monkeyp
     of what it sends and delays everything by up to 3 ms (so messages overtake
     each other): the plan is the fault-free one, with no recovery needed."""
     gm, starts = setup("office", 6, 3)
-    cfg = RunConfig(improve=True)
+    cfg = RunConfig(improve=True, travel="never")   # (the swarm's model, see above)
     ref = plan_in_process(gm, starts, cfg).plan
     monkeypatch.setenv("ASTC_FAULTS", "dup=0.2,jitter=0.003,seed=5")
     res = await zrun(gm, starts, cfg)
