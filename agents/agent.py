@@ -44,6 +44,7 @@ class AgentConfig:
     improve: bool = False        # chains of transfers once the auction sleeps
     concurrent: bool = False     # auctions in rounds (agents.rounds), not one at a time
     max_transfers: int = 1 << 30  # a safety net; the phase ends on its own
+    travel: tuple[int, ...] = ()  # each robot's walk to its root, part of its cost (stc.entries)
 
 
 # Messages that carry a log position ``k``: acted on once my log is at k
@@ -64,9 +65,13 @@ class Agent(LogKeeper, AuctionRole, RoundRole, MembershipRole, ImprovementRole):
         self.me = cfg.robot
         n = len(cfg.roots)
         self.root_vertices = [r.vertex for r in cfg.roots]
-        self.tree = SpanningTree(tables, self.root_vertices[self.me])
+        # (issue 15) a robot pays its walk to its root before its tour: an
+        # offset in its tree's cost, so every cost compared includes it
+        self.travel = cfg.travel or (0,) * n
+        self.tree = self._new_tree(self.me)
         self.view = view if view is not None else OwnershipView(
-            tables, self.root_vertices, [tables.cost[v][0] for v in self.root_vertices])
+            tables, self.root_vertices,
+            [tables.cost[v][0] + o for v, o in zip(self.root_vertices, self.travel)])
         self.alive = [True] * n
         self.members = list(range(n))
         self.phase = Phase.WAITING
@@ -79,6 +84,10 @@ class Agent(LogKeeper, AuctionRole, RoundRole, MembershipRole, ImprovementRole):
         self._init_rounds()
         self._init_membership()
         self._init_improvement()
+
+    def _new_tree(self, r: int) -> SpanningTree:
+        """Robot r's tree as it starts: its root alone (and its travel)."""
+        return SpanningTree(self.t, self.root_vertices[r], self.travel[r])
 
     # -- the phase (agents.phase) -----------------------------------------------
     def _to(self, event: str) -> None:

@@ -86,7 +86,7 @@ class ImprovementRole:
         """A Reset in my log: keep my tree, start again from my root."""
         self.regrown = True
         self.saved_tree = self.tree.copy()
-        self.tree = SpanningTree(self.t, self.root_vertices[self.me])
+        self.tree = self._new_tree(self.me)
         self.geos, self.grow_heaps = {}, {}
 
     def _restore(self) -> None:
@@ -113,6 +113,7 @@ class ImprovementRole:
         if self.floor is None:
             leaf = self.t.leaf_min
             total = sum(leaf[v] for v, o in enumerate(self.view.owner) if o >= 0)
+            total += sum(self.travel[r] for r in self.members)
             self.floor = -(-total // len(self.members))
         return self.floor
 
@@ -351,7 +352,7 @@ class ImprovementRole:
             # would, with no turn to pass round; each owner grows its own
             # from the awards (and checks the cost each one states).
             k = self._log_entry(Reset(k + 1), out)
-            trees = {r: SpanningTree(self.t, self.root_vertices[r]) for r in self.members}
+            trees = {r: self._new_tree(r) for r in self.members}
             trees[self.me] = self.tree
             self.regrow_trees = trees
             self._grow_turn(k, out)
@@ -374,7 +375,7 @@ class ImprovementRole:
             self._decide(k, out)
 
     def _measure(self, k: int) -> Measured:
-        lead = len(self.cfg.roots[self.me].lead_in)
+        lead = len(self.cfg.roots[self.me].lead_in) + self.travel[self.me]
         return Measured(k, self.me, lead + self._walk(self.tree).length,
                         lead + self._walk(self.saved_tree).length)
 
