@@ -156,7 +156,10 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
         bus = ZenohBus(session, keys, limits, loop)
         faults = os.environ.get("ASTC_FAULTS")
         if faults:  # fault injection (tests): drop, double and delay what we send
-            bus = FaultyBus.from_spec(bus, faults, salt=robot, later=loop.call_later)
+            try:
+                bus = FaultyBus.from_spec(bus, faults, salt=robot, later=loop.call_later)
+            except ValueError as e:
+                raise AgentExit(str(e))
         started = asyncio.Event()
         last_msg = [time.monotonic()]
 

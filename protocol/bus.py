@@ -110,25 +110,51 @@ class FaultyBus:
     send (``loop.call_later`` on asyncio); without it nothing is delayed.
 
     Agent processes wrap their Zenoh bus in one when ``ASTC_FAULTS`` is set,
-    e.g. ``loss=0.05,dup=0.1,jitter=0.003,seed=7`` (fault-injection tests).
+    e.g. ``loss=0.05,dup=0.1,jitter=0.003,seed=7`` (fault-injection tests), or
+    ``delay=0.005`` (a fixed one-way delay on every message sent, to measure
+    what latency costs).
     """
 
+    KEYS = {"loss": float, "dup": float, "jitter": float, "delay": float, "seed": int}
+
     def __init__(self, bus, *, loss: float = 0.0, dup: float = 0.0, jitter: float = 0.0,
-                 seed: int = 0, later=None):
+                 delay: float = 0.0, seed: int = 0, later=None):
         import random
 
         self.bus = bus
-        self.loss, self.dup, self.jitter = loss, dup, jitter
+        self.loss, self.dup, self.jitter, self.delay = loss, dup, jitter, delay
         self.rng = random.Random(seed)
         self.later = later
         self.dropped = self.doubled = 0
 
     @classmethod
+    def parse(cls, spec: str) -> dict:
+        """``ASTC_FAULTS``'s value -> keyword arguments; ValueError (one line,
+        naming the item) for an unknown key or a bad value."""
+        kw = {}
+        for item in spec.split(","):
+            item = item.strip()
+            if not item:
+                continue
+            name, eq, value = item.partition("=")
+            conv = cls.KEYS.get(name.strip())
+            if conv is None or not eq:
+                raise ValueError(f"ASTC_FAULTS: unknown item {item!r} "
+                                 f"(known: {', '.join(f'{k}=' for k in cls.KEYS)})")
+            try:
+                v = conv(value)
+            except ValueError:
+                raise ValueError(f"ASTC_FAULTS: bad value in {item!r}") from None
+            if v < 0 or (name in ("loss", "dup") and v > 1):
+                raise ValueError(f"ASTC_FAULTS: out of range: {item!r}")
+            kw[name.strip()] = v
+        return kw
+
+    @classmethod
     def from_spec(cls, bus, spec: str, salt: int = 0, later=None) -> "FaultyBus":
-        kw = dict(item.split("=", 1) for item in spec.split(",") if item.strip())
-        return cls(bus, loss=float(kw.get("loss", 0)), dup=float(kw.get("dup", 0)),
-                   jitter=float(kw.get("jitter", 0)), seed=int(kw.get("seed", 0)) * 7919 + salt,
-                   later=later)
+        kw = cls.parse(spec)
+        kw["seed"] = kw.get("seed", 0) * 7919 + salt
+        return cls(bus, later=later, **kw)
 
     def attach(self, endpoint: int, deliver: Deliver) -> None:
         self.bus.attach(endpoint, deliver)
@@ -147,7 +173,7 @@ class FaultyBus:
         copies = 2 if self.dup and rng.random() < self.dup else 1
         self.doubled += copies - 1
         for _ in range(copies):
-            delay = rng.random() * self.jitter if self.jitter else 0.0
+            delay = self.delay + (rng.random() * self.jitter if self.jitter else 0.0)
             if delay and self.later is not None:
                 self.later(delay, lambda: self.bus.send(src, dest, msg, epoch))
             else:

@@ -195,3 +195,34 @@ def test_a_client_with_the_wrong_password_cannot_join(tmp_path):
         ok.close()
     finally:
         router.close()
+
+
+# -- ASTC_FAULTS ----------------------------------------------------------------
+
+def test_the_fault_spec_knows_its_keys_and_refuses_the_rest():
+    from protocol.bus import FaultyBus
+
+    assert FaultyBus.parse("loss=0.05, dup=0.1,jitter=0.003,delay=0.005,seed=7") == {
+        "loss": 0.05, "dup": 0.1, "jitter": 0.003, "delay": 0.005, "seed": 7}
+    assert FaultyBus.parse("") == {}
+    for bad in ("lose=0.1", "delay", "delay=fast", "loss=2", "jitter=-1", "seed=1.5"):
+        with pytest.raises(ValueError, match="ASTC_FAULTS"):
+            FaultyBus.parse(bad)
+
+
+def test_a_fixed_delay_holds_every_message_that_long():
+    from protocol.bus import FaultyBus
+
+    sent, later = [], []
+
+    class Wire:
+        def send(self, src, dest, msg, epoch=0):
+            sent.append((src, dest, msg))
+
+    bus = FaultyBus.from_spec(Wire(), "delay=0.005", later=lambda d, fn: later.append((d, fn)))
+    bus.send(0, 1, "a")
+    bus.send(0, 0, "to myself")   # a step of its own: no wire, no delay
+    assert sent == [(0, 0, "to myself")]
+    assert [d for d, _ in later] == [0.005]
+    later[0][1]()
+    assert sent[-1] == (0, 1, "a")
