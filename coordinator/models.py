@@ -1,0 +1,86 @@
+"""Which model the coordinator asks the robots to plan, and which plan it keeps
+(issue 15): the paper's model (every area holds its robot's start) or the
+travel model (a robot walks to an area rooted elsewhere, ``stc.entries``).
+
+The same choice serves both transports: ``first()`` names the model to plan,
+``after(model, result)`` the next one (or None), and ``best()`` the plan to
+keep (makespan, then total length).  ``config.model`` in plan.json says which.
+
+When does travel pay?  ``choose_entries`` estimates the travel model's
+makespan (its parts' largest walk plus Fig. 3 cost; pessimistic, 1.3-1.5 LB
+on scattered starts).  The start model's makespan is at least 2E (the robot
+covering the cell farthest from every start walks a closed tour from its
+start through it).  So: no travel in the entries, the start model alone; 2E
+at least the estimate (a docked fleet), the travel model first, and the start
+model only if 2E is below its makespan; else the start model first, and the
+travel model only if that makespan is above a perfect balance of the parts
+and walks (``Entries.balanced``, its Fig. 3 costs scaled by the start plan's
+real path length per cost).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from stc.entries import Entries, choose_entries, walking_bound
+from stc.graph import StcGraph
+
+from .plan import TRAVEL_MODES, PlanResult, RunConfig
+
+START, TRAVEL = "start", "travel"
+
+
+def _key(res: PlanResult) -> tuple[int, int]:
+    """Plans compare by makespan, then total length."""
+    return (res.plan["metrics"]["makespan"], sum(len(r["path"]) for r in res.plan["robots"]))
+
+
+class ModelChoice:
+    def __init__(self, g: StcGraph, free: np.ndarray, starts: list[tuple[int, int]],
+                 cfg: RunConfig):
+        if cfg.travel not in TRAVEL_MODES:
+            raise ValueError(f"unknown travel mode {cfg.travel!r}")
+        self.mode = cfg.travel
+        self.plans: dict[str, PlanResult] = {}
+        self.entries: Entries | None = None
+        self.twice_e = 0
+        self.note: dict = {}
+        if cfg.improve and cfg.travel != "never":   # (--paper never travels)
+            self.entries = choose_entries(g, free, starts)
+            self.note["travel_estimate"] = self.entries.estimate
+            if self.entries.travels:
+                self.twice_e = 2 * walking_bound(free, starts)
+            else:
+                self.entries = None
+
+    def first(self) -> str:
+        if self.entries is None:
+            return START
+        if self.mode == "auto" and self.twice_e < self.entries.estimate:
+            return START   # scattered: the start model, travel only if it falls short
+        return TRAVEL
+
+    def after(self, model: str, res: PlanResult) -> str | None:
+        """``res`` is the plan of ``model``: the next model to plan, or None."""
+        self.plans[model] = res
+        if self.entries is None or self.mode != "auto" or len(self.plans) == 2:
+            return None
+        if model == START:
+            robots = res.plan["robots"]
+            scale = (sum(len(r["path"]) for r in robots)
+                     / max(1.0, sum(r["estimated_cost"] for r in robots)))
+            balanced = self.entries.balanced(scale)
+            if res.plan["metrics"]["makespan"] <= balanced:
+                self.note["travel_estimate"] = balanced
+                return None
+            return TRAVEL
+        # the travel model first: the start model only if it might beat it
+        return START if self.twice_e < res.plan["metrics"]["makespan"] else None
+
+    def best(self) -> PlanResult:
+        # (a tie goes to the paper's model)
+        best = min(self.plans.values(), key=lambda r: (_key(r), r is not self.plans.get(START)))
+        best.stats.update(self.note)
+        for model, res in self.plans.items():
+            if res is not best:
+                best.stats[f"{model}_model_makespan"] = res.plan["metrics"]["makespan"]
+        return best
