@@ -31,7 +31,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from protocol.messages import ALL, Announce, Award, Bid, Result, Round
+from protocol.messages import ALL, Announce, Award, Batch, Bid, Result, Round
 
 from .auction import ROUND_ROBIN, AuctionInProgress
 from .auctioneer import view_bid
@@ -65,6 +65,12 @@ class RoundRole:
                       if not view.surely_asleep(j, k, self.cfg.max_iter, self.alive))
         if not cands:
             self.round = None
+            if k > self.round_tail:
+                # the last round's awards, which no Round will carry: from
+                # here on the log travels in batches and tails, which take
+                # for granted that everyone has it up to here
+                out.append((ALL, Batch(tuple(self.view.log[self.round_tail:k]))))
+                self.round_tail = k
             self._end(k, out)
             return
         r = self.rounds

@@ -48,5 +48,8 @@ def run_in_memory(agents: list[Agent], bus: InMemoryBus | None = None,
         connect_agent(bus, a)
     bus.send(COORD, ALL, Begin(tuple(sorted(a.me for a in agents))))
     bus.run(max_deliveries)
+    missing = sorted(a.me for a in agents if a.me not in reports and not a.dropped)
+    if missing:   # (nothing is lost in one process: a protocol bug)
+        raise RuntimeError(f"the in-process run ended without the reports of robots {missing}")
     return reports
 

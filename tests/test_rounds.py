@@ -20,7 +20,9 @@ from stc.maps import load_map, random_starts
 from stc.roots import assign_roots
 
 CASES = [("office", None, 0), ("random:40x40:0.1:mega:2", 12, 3), ("random:30x30:0.15:unit:2", 6, 7),
-         ("living-room", None, 0)]
+         ("living-room", None, 0),
+         # the last round's awards reach past a batch boundary: they must still reach everyone
+         ("random:48x48:0.1:mega:2", 16, 2)]
 
 
 def _starts(spec, n, seed):
