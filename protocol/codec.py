@@ -170,6 +170,22 @@ def _ids(x, hi: int, what: str) -> tuple[int, ...]:
     return tuple(_int(v, 0, hi, what) for v in x)
 
 
+MAX_REACHED = 4096   # steps in one Progress
+
+
+def _reached(x, L, name):
+    # (step, row, col, t_ms) quadruples: a Progress carries the steps reached.
+    if not isinstance(x, list) or len(x) > MAX_REACHED:
+        raise DecodeError(f"bad {name} list")
+    out = []
+    for q in x:
+        if type(q) is not list or len(q) != 4 or not all(type(v) is int and 0 <= v < BIG
+                                                         for v in q):
+            raise DecodeError(f"bad {name} entry {q!r}"[:80])
+        out.append(tuple(q))
+    return tuple(out)
+
+
 def _bool(x, L, name):
     if type(x) is not bool:
         raise DecodeError(f"bad {name} flag")
@@ -197,5 +213,6 @@ FIELD_KINDS = {
     "edges": lambda x, L, name: _pairs(x, L.vertices, "edge"),
     "cells": lambda x, L, name: _pairs(x, BIG, "cell"),
     "entries": _entries,
+    "reached": _reached,
 }
 assert all(k in FIELD_KINDS for s in REGISTRY.values() for k in s.kinds)

@@ -276,3 +276,53 @@ class Measured(NamedTuple):
     now: int
     before: int
 
+
+
+# -- execution (issue 16): driving the planned paths ----------------------------
+# Mission time travels in whole milliseconds (``t_ms``): a "count", so no
+# float field kind is needed and every agent's clock reads the same on the wire.
+
+@message(40, "count", from_coord=True)
+class Execute(NamedTuple):
+    """Coordinator -> all: start driving; mission time 0 is ``delay_ms`` after
+    this arrives (a short delay lets every agent get it before anyone moves)."""
+    delay_ms: int
+
+
+@message(41, "robot", "count", "count", "count", "count", "count", speaker="robot")
+class Pose(NamedTuple):
+    """Agent -> coordinator, rate-limited: at mission time ``t_ms`` the robot
+    was in ``(row, col)``, the cell of step ``step`` of its path, with
+    ``remaining`` steps still to go (the path's length may change: splices)."""
+    robot: int
+    step: int
+    row: int
+    col: int
+    t_ms: int
+    remaining: int
+
+
+@message(42, "robot", "reached", speaker="robot")
+class Progress(NamedTuple):
+    """Agent -> coordinator: the steps its robot reached, in order, each
+    ``(step, row, col, t_ms)``.  Steps are sent again until acknowledged
+    (ProgressAck), so a receiver keeps the first copy of each step."""
+    robot: int
+    reached: tuple[tuple[int, int, int, int], ...]
+
+
+@message(43, "robot", "count", from_coord=True)
+class ProgressAck(NamedTuple):
+    """Coordinator -> an agent: every step of ``robot`` up to ``step`` is in."""
+    robot: int
+    step: int
+
+
+@message(44, "robot", "count", "count", "reason", speaker="robot")
+class Fault(NamedTuple):
+    """Agent -> coordinator: its robot stopped advancing at step ``step``
+    (``kind`` "stuck": it still reports its pose; "silent": it reports nothing)."""
+    robot: int
+    step: int
+    t_ms: int
+    kind: str

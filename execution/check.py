@@ -1,0 +1,163 @@
+"""An independent check of a mission's timeline (issue 16, "Done when").
+
+It trusts only the map's grid, the robots' starts and the timeline (and the
+failures, when given): every free cell reachable from the starts must be
+entered; each robot starts at its start at t=0, steps only to a free
+4-neighbouring cell (or stays), and never goes back in time; no two robots
+are in one cell at once (a robot is in its last-entered cell until its next
+entry; a robot that stopped, finished or dead, stays there, a dead robot
+being an obstacle where it died); no two robots swap cells at one instant;
+and a robot lost at time t enters nothing after t.  Problems are one line
+each, like ``stc.checker``.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from stc.checker import CheckResult
+from stc.metrics import reachable_cells
+
+from .timeline import Entry, Failure, TimelineError, read_failures, read_timeline
+
+Cell = tuple[int, int]
+
+
+def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int, Cell],
+                   failures: Sequence[Failure] = (), *, tolerance: float = 0.0,
+                   max_problems: int = 20) -> CheckResult:
+    """``starts``: robot id -> start cell, for the robots that executed.
+    ``tolerance`` (s): entries this close in time count as one instant (for
+    clocks of whole milliseconds)."""
+    res = CheckResult()
+    bad = res.problems
+
+    def fail(msg: str) -> None:
+        if len(bad) < max_problems:
+            bad.append(msg)
+
+    free = np.asarray(free, dtype=bool)
+    rows, cols = free.shape
+    died: dict[int, float] = {}
+    for f in failures:
+        died[f.robot] = min(f.t, died.get(f.robot, f.t))
+    by_robot: dict[int, list[Entry]] = {r: [] for r in starts}
+    for e in entries:
+        if e.robot not in by_robot:
+            fail(f"robot {e.robot} is in the timeline but has no start")
+            continue
+        by_robot[e.robot].append(e)
+
+    covered = np.zeros_like(free)
+    for r, es in by_robot.items():
+        start = tuple(starts[r])
+        if not es:
+            fail(f"robot {r} has no entry (its start at t=0)")
+            continue
+        if (es[0].row, es[0].col) != start or es[0].t != 0:
+            fail(f"robot {r}: first entry {[es[0].row, es[0].col]} at t={es[0].t:g}, "
+                 f"not its start {list(start)} at t=0")
+        prev = None
+        for e in es:
+            cell = (e.row, e.col)
+            if not (0 <= e.row < rows and 0 <= e.col < cols):
+                fail(f"robot {r}: t={e.t:g} at {list(cell)} is off the map")
+                prev = None
+                continue
+            if not free[cell]:
+                fail(f"robot {r}: t={e.t:g} at {list(cell)} is on an obstacle")
+            covered[cell] = True
+            if prev is not None:
+                if e.t < prev.t:
+                    fail(f"robot {r}: t={e.t:g} comes after t={prev.t:g}")
+                if abs(e.row - prev.row) + abs(e.col - prev.col) > 1:
+                    fail(f"robot {r}: jump from {[prev.row, prev.col]} to {list(cell)} "
+                         f"at t={e.t:g}")
+            if r in died and e.t > died[r] + tolerance:
+                fail(f"robot {r} was lost at t={died[r]:g} but enters {list(cell)} at t={e.t:g}")
+            prev = e
+
+    reach = reachable_cells(free, [tuple(s) for s in starts.values()
+                                   if 0 <= s[0] < rows and 0 <= s[1] < cols])
+    missed = np.argwhere(reach & ~covered)
+    if len(missed):
+        fail(f"{len(missed)} reachable free cells never entered, e.g. {missed[0].tolist()}")
+
+    _check_occupancy(by_robot, tolerance, fail)
+    n_entries = sum(len(es) for es in by_robot.values())
+    n_cov = int((covered & reach).sum())
+    res.metrics = {
+        "reachable": int(reach.sum()),
+        "covered": n_cov,
+        "coverage_rate": n_cov / int(reach.sum()) if reach.any() else 1.0,
+        "entries": n_entries,
+        "repeated": n_entries - int(covered.sum()),
+        "completion_s": max((e.t for es in by_robot.values() for e in es), default=0.0),
+    }
+    return res
+
+
+def _check_occupancy(by_robot: dict[int, list[Entry]], tol: float, fail) -> None:
+    """Sweep the entries in time order, keeping who is in each cell.  Entries
+    within ``tol`` of each other are one instant: everyone moving then leaves
+    first, then arrives (following a robot out of a cell is no meeting)."""
+    events = sorted((e.t, r, i) for r, es in by_robot.items() for i, e in enumerate(es))
+    where: dict[int, Cell] = {}
+    holder: dict[Cell, int] = {}
+    k = 0
+    while k < len(events):
+        t0 = events[k][0]
+        group: dict[int, list[Cell]] = {}
+        while k < len(events) and events[k][0] <= t0 + tol:
+            _, r, i = events[k]
+            e = by_robot[r][i]
+            group.setdefault(r, []).append((e.row, e.col))
+            k += 1
+        for r in group:
+            if r in where and holder.get(where[r]) == r:
+                del holder[where[r]]
+        moves: dict[tuple[Cell, Cell], int] = {}
+        for r, cells in group.items():
+            prev = where.get(r)
+            for c in cells:
+                if c == prev:
+                    continue
+                o = holder.get(c)
+                if o is not None and o != r:
+                    fail(f"robots {o} and {r} are both in {list(c)} at t={t0:g}")
+                if prev is not None:
+                    moves[(prev, c)] = r
+                prev = c
+            holder.setdefault(prev, r)
+            where[r] = prev
+        for (a, b), r in moves.items():
+            o = moves.get((b, a))
+            if o is not None and o != r and r < o:
+                fail(f"robots {r} and {o} swap {list(a)} and {list(b)} at t={t0:g}")
+
+
+def check_files(timeline_csv: str | Path, plan_json: str | Path,
+                failures_csv: str | Path | None = None, **kw) -> CheckResult:
+    """Read the files and check; a file that cannot be read is a problem, not an exception."""
+    try:
+        plan = json.loads(Path(plan_json).read_text())
+        m = plan["map"]
+        free = np.array([[ch == "." for ch in row] for row in m["grid"]], dtype=bool)
+        if free.shape != (int(m["rows"]), int(m["cols"])):
+            raise ValueError(f"map grid is not {m['rows']}x{m['cols']}")
+        entries = read_timeline(timeline_csv)
+        failures = read_failures(failures_csv) if failures_csv is not None else []
+        in_timeline = {e.robot for e in entries}
+        # The robots that executed: the plan's robots with a path, and any
+        # other plan robot that shows up in the timeline.
+        starts = {int(r["id"]): (int(r["start"][0]), int(r["start"][1]))
+                  for r in plan["robots"] if r.get("path") or int(r["id"]) in in_timeline}
+    except TimelineError as e:
+        return CheckResult(problems=[str(e)])
+    except (OSError, KeyError, IndexError, TypeError, ValueError) as e:
+        what = f"missing field {e}" if isinstance(e, KeyError) else str(e)
+        return CheckResult(problems=[f"{plan_json}: {type(e).__name__}: {what}"[:200]])
+    return check_timeline(entries, free, starts, failures, **kw)

@@ -1,0 +1,74 @@
+"""The live mission display (rich): covered %, robots alive, ETA, failures.
+
+Map names and failure kinds come from users and agents: they go in as
+``rich.text.Text``, never as markup, so "[bold]" in a map's name is shown
+as it is.
+"""
+from __future__ import annotations
+
+from rich.console import Console, Group
+from rich.progress_bar import ProgressBar
+from rich.table import Table
+from rich.text import Text
+
+from .mission import MissionTracker
+
+
+def _clock(s: float | None) -> str:
+    if s is None:
+        return "--:--"
+    s = max(0, round(s))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
+
+
+def mission_view(tracker: MissionTracker, now: float, name: str = "") -> Group:
+    """One renderable of the mission at mission time ``now``."""
+    frac = tracker.covered_fraction
+    alive, n = len(tracker.alive), len(tracker.robots)
+    eta = tracker.eta(now)
+    t = Table.grid(padding=(0, 2))
+    t.add_column(justify="left")
+    t.add_column(justify="left")
+    title = Text("mission ")
+    title.append(Text(name, style="bold"))
+    t.add_row(title, Text(f"t = {_clock(now)}"))
+    bar = Table.grid(padding=(0, 1))
+    bar.add_row(ProgressBar(total=1.0, completed=frac, width=30),
+                Text(f"{100 * frac:5.1f} % covered "
+                     f"({tracker.covered_count}/{tracker.reachable} cells)"))
+    t.add_row(Text("coverage"), bar)
+    t.add_row(Text("robots alive"), Text(f"{alive}/{n}"))
+    left = None if eta is None else max(0.0, eta - now)
+    t.add_row(Text("ETA"), Text(f"{_clock(left)} left (mission t = {_clock(eta)})"
+                                if eta is not None else "unknown yet"))
+    parts = [t]
+    if tracker.failures:
+        f = tracker.failures[-1]
+        line = Text(f"failures: {len(tracker.failures)}; last: robot {f.robot} ", style="red")
+        line.append(Text(f.kind))
+        line.append(f" at t = {f.t:.1f} s")
+        parts.append(line)
+    return Group(*parts)
+
+
+class LiveView:
+    """The display on a terminal, refreshed by ``update``; a no-op when disabled."""
+
+    def __init__(self, enabled: bool, name: str = "", console: Console | None = None):
+        self.name = name
+        self.live = None
+        if not enabled:
+            return
+        from rich.live import Live
+
+        self.live = Live(console=console, transient=True, auto_refresh=False)
+        self.live.start()
+
+    def update(self, tracker: MissionTracker, now: float) -> None:
+        if self.live is not None:
+            self.live.update(mission_view(tracker, now, self.name), refresh=True)
+
+    def close(self) -> None:
+        if self.live is not None:
+            self.live.stop()
+            self.live = None
