@@ -226,7 +226,9 @@ class SimulatedRobot(RobotAdapter):
             at = self.waypoints[self.step + 1].at
             if at is not None and at > t:
                 t = self._out_of_windows(at)
-            self._next = t
+            # Rounded to a nanosecond: sums of 1/speed would drift past the
+            # times they stand for (0.1 + 0.1 + 0.1 > 0.3).
+            self._next = round(t, 9)
         return self._next
 
     def _after_motion(self, t0: float, need: float) -> float:
