@@ -15,10 +15,15 @@ from .mission import MissionTracker
 
 
 def _clock(s: float | None) -> str:
+    """m:ss.s under an hour (test missions last seconds), else h:mm:ss."""
     if s is None:
         return "--:--"
-    s = max(0, round(s))
-    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
+    s = max(0.0, s)
+    if s >= 3600:
+        w = round(s)
+        return f"{w // 3600}:{w // 60 % 60:02d}:{w % 60:02d}"
+    tenths = round(s * 10)
+    return f"{tenths // 600}:{tenths % 600 / 10:04.1f}"
 
 
 def mission_view(tracker: MissionTracker, now: float, name: str = "") -> Group:

@@ -189,5 +189,5 @@ def write_mission_gif(entries: Sequence[Entry], free: np.ndarray, robots: int,
         frames.append(img.quantize(palette=pal, dither=Image.Dither.NONE))
     out_gif = Path(out_gif)
     frames[0].save(str(out_gif), save_all=True, append_images=frames[1:],
-                   duration=max(20, round(1000 / fps)), loop=0, optimize=False)
+                   duration=max(20, round(1000 / fps)), loop=0)
     return len(frames)

@@ -1,0 +1,189 @@
+"""The timeline checker: a real mission's timeline passes, and each kind of
+broken timeline is caught with one line."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from coordinator.plan import RunConfig, write_plan
+from coordinator.planner import plan_in_process
+from execution.check import check_files, check_timeline
+from execution.executor import ExecConfig, Executor
+from execution.robot import SimulatedRobot
+from execution.timeline import Entry, Failure, FailuresWriter, TimelineWriter
+from stc.maps import load_map, random_starts
+
+from test_execution_harness import make_mission, planned
+
+FREE = np.ones((2, 4), dtype=bool)
+STARTS = {0: (0, 0), 1: (1, 3)}
+
+
+def ok_rows():
+    # Robot 0 along row 0 to the right, robot 1 along row 1 to the left.
+    return [Entry(0.0, 0, 0, 0), Entry(0.0, 1, 1, 3),
+            Entry(1.0, 0, 0, 1), Entry(1.0, 1, 1, 2),
+            Entry(2.0, 0, 0, 2), Entry(2.0, 1, 1, 1),
+            Entry(3.0, 0, 0, 3), Entry(3.0, 1, 1, 0)]
+
+
+def problems(rows, failures=(), free=FREE, starts=STARTS, **kw):
+    return check_timeline(rows, free, starts, failures, **kw).problems
+
+
+def test_a_good_timeline_passes_with_its_metrics():
+    res = check_timeline(ok_rows(), FREE, STARTS)
+    assert res.ok, res.problems
+    assert res.metrics["coverage_rate"] == 1.0 and res.metrics["completion_s"] == 3.0
+    assert res.metrics["repeated"] == 0
+
+
+def test_a_missed_cell():
+    rows = [e for e in ok_rows() if (e.row, e.col) != (1, 0)]
+    assert problems(rows) == ["1 reachable free cells never entered, e.g. [1, 0]"]
+
+
+def test_a_jump_an_obstacle_and_off_the_map():
+    rows = ok_rows()[:-1] + [Entry(3.0, 1, 0, 1)]        # (1,1) -> (0,1) fine ...
+    rows2 = ok_rows() + [Entry(4.0, 0, 1, 1)]            # (0,3) -> (1,1): a jump
+    assert any("jump from [0, 3] to [1, 1]" in p for p in problems(rows2))
+    free = FREE.copy()
+    free[1, 1] = False
+    assert any("on an obstacle" in p for p in problems(ok_rows(), free=free))
+    assert any("off the map" in p for p in problems(ok_rows() + [Entry(4.0, 0, 0, 4)]))
+    assert not any("jump" in p for p in problems(rows))
+
+
+def test_two_robots_in_one_cell_and_a_swap():
+    # Robot 1 goes into (1,1) at 3.0, but robot 0 went down there at 2.5 (from (0,1)).
+    rows = [Entry(0.0, 0, 0, 0), Entry(0.0, 1, 1, 3), Entry(1.0, 0, 0, 1),
+            Entry(2.5, 0, 1, 1), Entry(3.0, 1, 1, 2), Entry(3.5, 1, 1, 1)]
+    assert "robots 0 and 1 are both in [1, 1] at t=3.5" in problems(rows)
+    # Following a robot out of a cell at the same instant is no meeting ...
+    follow = [Entry(0.0, 0, 0, 1), Entry(0.0, 1, 0, 0), Entry(1.0, 0, 0, 2), Entry(1.0, 1, 0, 1)]
+    assert not any("both" in p for p in problems(follow, starts={0: (0, 1), 1: (0, 0)}))
+    # ... but swapping cells is passing through each other.
+    swap = [Entry(0.0, 0, 0, 0), Entry(0.0, 1, 0, 1), Entry(1.0, 0, 0, 1), Entry(1.0, 1, 0, 0)]
+    assert "robots 0 and 1 swap [0, 0] and [0, 1] at t=1" in problems(
+        swap, starts={0: (0, 0), 1: (0, 1)})
+    # Two robots on one start.
+    assert any("both in [0, 0] at t=0" in p for p in problems(
+        [Entry(0.0, 0, 0, 0), Entry(0.0, 1, 0, 0)], starts={0: (0, 0), 1: (0, 0)}))
+
+
+def test_a_stopped_robot_stays_where_it_stopped():
+    # Robot 1 is lost at 1.0 in (1,2); robot 0 later drives through (1,2).
+    rows = [Entry(0.0, 0, 0, 0), Entry(0.0, 1, 1, 3), Entry(1.0, 1, 1, 2),
+            Entry(1.0, 0, 0, 1), Entry(2.0, 0, 0, 2), Entry(3.0, 0, 1, 2)]
+    assert "robots 1 and 0 are both in [1, 2] at t=3" in problems(rows, [Failure(1.0, 1, "killed")])
+
+
+def test_a_dead_robot_must_not_move_and_time_must_not_run_back():
+    out = problems(ok_rows(), [Failure(1.5, 1, "killed")])
+    assert "robot 1 was lost at t=1.5 but enters [1, 1] at t=2" in out
+    assert "robot 1 was lost at t=1.5 but enters [1, 0] at t=3" in out
+    # Within the tolerance of the clocks it is no problem.
+    assert problems(ok_rows(), [Failure(1.9995, 1, "killed")], tolerance=0.001) == [
+        "robot 1 was lost at t=1.9995 but enters [1, 0] at t=3"]
+    back = ok_rows()[:4] + [Entry(0.5, 0, 0, 2)] + ok_rows()[5:]
+    assert any("t=0.5 comes after t=1" in p for p in problems(back))
+
+
+def test_a_robot_must_start_at_its_start_at_zero():
+    rows = [Entry(0.5, 0, 0, 0)] + ok_rows()[1:]
+    assert any("robot 0: first entry [0, 0] at t=0.5" in p for p in problems(rows))
+    assert "robot 7 is in the timeline but has no start" in problems(ok_rows() + [Entry(0, 7, 0, 0)])
+
+
+@settings(max_examples=30, deadline=None)
+@given(k=st.integers(0, 10 ** 6), kind=st.sampled_from(["drop", "teleport", "stay-late"]))
+def test_any_broken_step_of_a_real_missions_timeline_is_caught(k, kind):
+    rows = list(MISSION[1])
+    free, starts = MISSION[0], MISSION[2]
+    i = 1 + k % (len(rows) - 1)
+    while rows[i].t == 0:
+        i += 1
+    e = rows[i]
+    if kind == "drop":
+        # Removing an entry makes a jump, a miss, or both.
+        del rows[i]
+        if (e.row, e.col) in {(x.row, x.col) for x in rows} and _neighbours_after_drop(rows, e):
+            return      # a repeated cell whose removal leaves a valid walk: nothing to catch
+    elif kind == "teleport":
+        rows[i] = e._replace(row=(e.row + 2) % free.shape[0])
+    else:
+        # One entry 1000 s late: its robot's next entry runs back in time.
+        rows[i] = e._replace(t=e.t + 1000)
+        if not [x for j, x in enumerate(rows) if x.robot == e.robot and j > i]:
+            return      # its last entry: being late breaks nothing
+    assert check_timeline(rows, free, starts).problems
+
+
+def _neighbours_after_drop(rows, e) -> bool:
+    mine = [x for x in rows if x.robot == e.robot]
+    return all(abs(a.row - b.row) + abs(a.col - b.col) <= 1 for a, b in zip(mine, mine[1:]))
+
+
+def _mission():
+    free, paths = planned("random:12x12:0.1:mega:7", 3, 4)
+    m = make_mission(paths, free, {r: 50.0 for r in paths})
+    m.run(until=30.0)
+    return free, m.rows, {r: p[0] for r, p in paths.items()}
+
+
+MISSION = _mission()
+
+
+def test_the_real_mission_used_above_passes():
+    assert check_timeline(MISSION[1], MISSION[0], MISSION[2]).ok
+
+
+def test_the_files_are_read_and_bad_files_are_one_problem(tmp_path):
+    gm = load_map("living-room")
+    starts = random_starts(gm, 2, 1)
+    plan = plan_in_process(gm, starts, RunConfig()).plan
+    write_plan(plan, tmp_path)
+    wall = 0.0
+    with TimelineWriter(tmp_path / "timeline.csv") as tw:
+        for r in plan["robots"]:
+            ex = Executor(r["id"], [tuple(c) for c in r["path"]], SimulatedRobot(100.0), 100.0,
+                          ExecConfig(resend_after=None))
+            prev = None
+            for k in range(2000):
+                for _, m in ex.on_tick(k * 0.01):
+                    for q in getattr(m, "reached", ()):
+                        if (q[1], q[2]) != prev:
+                            tw.write([Entry(q[3] / 1000, r["id"], q[1], q[2])], wall)
+                            prev = (q[1], q[2])
+                wall += 0.01
+    res = check_files(tmp_path / "timeline.csv", tmp_path / "plan.json")
+    # Each robot alone is fine; together these two never collide on this plan.
+    assert res.ok, res.problems
+    with FailuresWriter(tmp_path / "failures.csv") as fw:
+        fw.write([Failure(0.05, 0, "killed")], 0.0)
+    res = check_files(tmp_path / "timeline.csv", tmp_path / "plan.json", tmp_path / "failures.csv")
+    assert any("robot 0 was lost at t=0.05" in p for p in res.problems)
+    (tmp_path / "bad.csv").write_text("t,robot,row,col\n1,2\n")
+    res = check_files(tmp_path / "bad.csv", tmp_path / "plan.json")
+    assert len(res.problems) == 1 and "bad.csv:2:" in res.problems[0]
+    spoilt = dict(plan, map=dict(plan["map"], rows=3))
+    (tmp_path / "spoilt.json").write_text(json.dumps(spoilt))
+    res = check_files(tmp_path / "timeline.csv", tmp_path / "spoilt.json")
+    assert len(res.problems) == 1 and "spoilt.json" in res.problems[0]
+    res = check_files(tmp_path / "timeline.csv", tmp_path / "missing.json")
+    assert len(res.problems) == 1
+
+
+@pytest.mark.parametrize("tol,meetings", [(0.0, 1), (0.001, 0)])
+def test_tolerance_makes_near_instants_one(tol, meetings):
+    # Robot 1 follows robot 0 out of (0,1), its clock a millisecond ahead.
+    rows = [Entry(0.0, 0, 0, 1), Entry(0.0, 1, 0, 0), Entry(1.0, 1, 0, 1), Entry(1.001, 0, 0, 2),
+            Entry(2.0, 0, 0, 3), Entry(2.0, 1, 1, 1), Entry(3.0, 1, 1, 0), Entry(3.0, 0, 1, 3),
+            Entry(4.0, 0, 1, 2)]
+    out = problems(rows, starts={0: (0, 1), 1: (0, 0)}, tolerance=tol)
+    assert len([p for p in out if "both" in p]) == meetings
+    assert len(out) == meetings
