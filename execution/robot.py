@@ -130,12 +130,21 @@ class SimulatedRobot(RobotAdapter):
     Events are generated at the times they happen, so what is reported does
     not depend on how often ``update`` is called: a step reached at ``t``
     is reported by the first update with ``now >= t``.
+
+    ``watchdog`` (s, optional): like a robot base that stops when its
+    controller goes quiet, it moves for at most this long after the last
+    update; a longer gap (the agent's process stopped: SIGSTOP) is a pause
+    from then until the next update.  Without it a frozen process would
+    find, on waking, its robot far along the path.
     """
 
-    def __init__(self, speed: float):
+    def __init__(self, speed: float, watchdog: float | None = None):
         if not speed > 0:
             raise ValueError(f"speed must be positive, not {speed!r}")
+        if watchdog is not None and not watchdog > 0:
+            raise ValueError(f"watchdog must be positive, not {watchdog!r}")
         self.speed = speed
+        self.watchdog = watchdog
         self.listener: RobotListener | None = None
         self.waypoints: list[Waypoint] = []
         self.step = 0
@@ -171,6 +180,8 @@ class SimulatedRobot(RobotAdapter):
         self._next = None
 
     def update(self, now: float) -> None:
+        if self.watchdog is not None and now - self._now > self.watchdog:
+            self._add(_Window(self._now + self.watchdog, now, reports=False))
         self._now = max(self._now, now)
         if self.listener is None or not self.waypoints:
             return

@@ -282,11 +282,15 @@ class Measured(NamedTuple):
 # Mission time travels in whole milliseconds (``t_ms``): a "count", so no
 # float field kind is needed and every agent's clock reads the same on the wire.
 
-@message(40, "count", from_coord=True)
+@message(40, "robot", "count", "cells", from_coord=True)
 class Execute(NamedTuple):
-    """Coordinator -> all: start driving; mission time 0 is ``delay_ms`` after
-    this arrives (a short delay lets every agent get it before anyone moves)."""
+    """Coordinator -> one agent: drive ``path``, your final timed path (as in
+    plan.json: lead-ins re-timed, so not quite the path you reported); mission
+    time 0 is ``delay_ms`` after this arrives (a short delay lets every agent
+    get its own before anyone moves)."""
+    robot: int
     delay_ms: int
+    path: tuple[tuple[int, int], ...]
 
 
 @message(41, "robot", "count", "count", "count", "count", "count", speaker="robot")

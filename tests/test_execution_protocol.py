@@ -13,7 +13,7 @@ KEY = bytes(range(32))
 L = Limits(4, 100, KEY)
 
 SAMPLES = [
-    (COORD, Execute(250)),
+    (COORD, Execute(1, 250, ((0, 0), (0, 1), (1, 1)))),
     (2, Pose(2, 17, 3, 9, 1234, 40)),
     (1, Progress(1, ((5, 0, 1, 500), (6, 0, 2, 600)))),
     (COORD, ProgressAck(3, 6)),
@@ -32,7 +32,7 @@ def test_pose_progress_and_fault_must_speak_for_their_robot():
     for msg in (Pose(2, 0, 0, 0, 0, 0), Progress(2, ()), Fault(2, 0, 0, "silent")):
         with pytest.raises(DecodeError, match="sent by 1"):
             decode(encode(msg, 1, 0, KEY), L)
-    for msg in (Execute(0), ProgressAck(1, 0)):
+    for msg in (Execute(1, 0, ()), ProgressAck(1, 0)):
         with pytest.raises(DecodeError, match="not from the coordinator"):
             decode(encode(msg, 1, 0, KEY), L)
 
@@ -68,7 +68,9 @@ def test_malformed_progress_is_rejected(reached):
     (Fault, 1, [1, 0, 0, "x" * 201]),          # kind too long
     (Fault, 1, [1, 0, 0, 5]),                  # kind not a string
     (ProgressAck, COORD, [1, "3"]),
-    (Execute, COORD, [-5]),
+    (Execute, COORD, [1, -5, []]),
+    (Execute, COORD, [1, 5, [[0, 1, 2]]]),              # a cell of three
+    (Execute, COORD, [9, 5, []]),                       # no such robot
 ])
 def test_other_malformed_execution_messages_are_rejected(typ, sender, body):
     with pytest.raises(DecodeError):
@@ -85,6 +87,16 @@ def test_a_full_progress_batch_fits_in_one_message():
     data = encode(msg, 3, 0, KEY)
     assert len(data) < MAX_MESSAGE // 4
     assert decode(data, L)[2] == msg
+
+
+def test_a_long_path_fits_in_one_execute():
+    from protocol.codec import MAX_MESSAGE
+
+    path = tuple((r, c) for r in range(250) for c in (range(250) if r % 2 == 0
+                                                      else range(249, -1, -1)))[:20000]
+    data = encode(Execute(2, 500, path), COORD, 0, KEY)
+    assert len(data) < MAX_MESSAGE
+    assert decode(data, L)[2].path == path
 
 
 def test_the_hand_built_envelope_decodes_when_well_formed():

@@ -119,6 +119,26 @@ def test_follow_replaces_the_tail_and_refuses_to_go_back():
     assert log.reached[2][2] == pytest.approx(0.3)
 
 
+def test_with_a_watchdog_a_long_gap_between_updates_stops_it():
+    path = [(0, c) for c in range(40)]
+    rob, log = sim(path, 10.0)
+    rob.watchdog = 0.3
+    run(rob, 1.0)                      # steps 1-10, polled every 10 ms
+    rob.update(3.0)                    # the process was stopped from 1.0 to 3.0
+    for k in range(1, 60):
+        rob.update(3.0 + k * 0.01)
+    times = [t for _, _, t in log.reached]
+    # It moved for 0.3 s after the last update (steps at 1.1, 1.2, 1.3), stood
+    # still until 3.0 and went on: step 14 at 3.1.
+    assert times[:13] == pytest.approx([0.1 * k for k in range(1, 14)])
+    assert times[13] == pytest.approx(3.1)
+    # Without a watchdog it would have been at step 30 by 3.0.
+    free_run, log2 = sim(path, 10.0)
+    run(free_run, 1.0)
+    free_run.update(3.0)
+    assert log2.reached[-1][0] == 30
+
+
 def test_halted_it_goes_no_further():
     rob, log = sim(LINE, 10.0)
     run(rob, 0.2)
@@ -135,6 +155,8 @@ def test_bad_speeds_and_fault_windows_are_refused():
         SimulatedRobot(float("nan"))
     with pytest.raises(ValueError):
         SimulatedRobot(1.0).pause(1.0, 0.0)
+    with pytest.raises(ValueError):
+        SimulatedRobot(1.0, watchdog=0.0)
 
 
 def test_the_metric_frame_puts_cell_centres_in_the_map_frame():
