@@ -161,3 +161,27 @@ def check_files(timeline_csv: str | Path, plan_json: str | Path,
         what = f"missing field {e}" if isinstance(e, KeyError) else str(e)
         return CheckResult(problems=[f"{plan_json}: {type(e).__name__}: {what}"[:200]])
     return check_timeline(entries, free, starts, failures, **kw)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m execution.check timeline.csv plan.json [failures.csv]``:
+    one line per problem, exit code 1 if any (2 for bad usage)."""
+    import sys
+
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) not in (2, 3):
+        print("usage: python -m execution.check timeline.csv plan.json [failures.csv]",
+              file=sys.stderr)
+        return 2
+    res = check_files(*args)
+    for p in res.problems:
+        print(p)
+    if res.ok:
+        m = res.metrics
+        print(f"ok: {m['covered']}/{m['reachable']} reachable cells entered, "
+              f"done at t={m['completion_s']:g} s")
+    return 0 if res.ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

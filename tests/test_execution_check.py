@@ -142,7 +142,7 @@ def test_the_real_mission_used_above_passes():
     assert check_timeline(MISSION[1], MISSION[0], MISSION[2]).ok
 
 
-def test_the_files_are_read_and_bad_files_are_one_problem(tmp_path):
+def test_the_files_are_read_and_bad_files_are_one_problem(tmp_path, capsys):
     gm = load_map("living-room")
     starts = random_starts(gm, 2, 1)
     plan = plan_in_process(gm, starts, RunConfig()).plan
@@ -176,6 +176,16 @@ def test_the_files_are_read_and_bad_files_are_one_problem(tmp_path):
     assert len(res.problems) == 1 and "spoilt.json" in res.problems[0]
     res = check_files(tmp_path / "timeline.csv", tmp_path / "missing.json")
     assert len(res.problems) == 1
+    # The command line: a line per problem and the exit code.
+    from execution.check import main
+
+    capsys.readouterr()
+    assert main([str(tmp_path / "timeline.csv"), str(tmp_path / "plan.json")]) == 0
+    assert capsys.readouterr().out.startswith("ok: ")
+    assert main([str(tmp_path / "timeline.csv"), str(tmp_path / "plan.json"),
+                 str(tmp_path / "failures.csv")]) == 1
+    assert "robot 0 was lost at t=0.05" in capsys.readouterr().out
+    assert main([]) == 2
 
 
 @pytest.mark.parametrize("tol,meetings", [(0.0, 1), (0.001, 0)])

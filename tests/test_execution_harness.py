@@ -103,6 +103,7 @@ class Mission:
     sent: list = field(default_factory=list)     # (now, robot, message) as the executors sent them
     gone: set[int] = field(default_factory=set)  # agents no longer ticked (their process died)
     now: float = 0.0
+    ticks: int = 0
 
     def step(self, now: float) -> None:
         self.now = now
@@ -123,16 +124,21 @@ class Mission:
         self.rows.extend(self.tracker.take_rows())
 
     def run(self, until: float, dt: float = 0.01,
-            events: list[tuple[float, Callable[[], None]]] = (), stop_when_done: bool = True) -> float:
-        """Tick every ``dt`` s of mission time until every live robot is done
-        (and its steps are in) or ``until``; ``events`` run at their times."""
+            events: list[tuple[float, Callable[[], None]]] = (), stop_when_done: bool = True,
+            stop: Callable[[], bool] | None = None) -> float:
+        """Tick every ``dt`` s of mission time, on from where the last run
+        stopped, until every live robot is done (and its steps are in),
+        ``stop()`` holds, or ``until``; ``events`` run at their times."""
         todo = deque(sorted(events, key=lambda e: e[0]))
-        k = 0
+        k = 0 if not self.ticks else round(self.now / dt) + 1
         while True:
             now = k * dt
+            self.ticks += 1
             while todo and todo[0][0] <= now:
                 todo.popleft()[1]()
             self.step(now)
+            if stop is not None and stop():
+                return now
             if stop_when_done and not todo and self.tracker.finished and all(
                     ex.finished for r, ex in self.executors.items()
                     if r not in self.gone and r in self.tracker.alive):
@@ -215,3 +221,71 @@ def test_a_lossy_reordering_channel_still_gives_the_whole_timeline():
     # Lost messages were made up for: steps went out more than once.
     steps_sent = sum(len(msg.reached) for _, _, msg in m.sent if hasattr(msg, "reached"))
     assert steps_sent > sum(len(p) for p in paths.values())
+
+
+def test_the_same_seed_gives_the_same_mission():
+    free, paths = planned("random:16x16:0.1:mega:3", 3, 2)
+
+    def once():
+        rng = random.Random(5)
+        m = make_mission(paths, free, {0: 30.0, 1: 60.0, 2: 45.0},
+                         up=Channel(rng, loss=0.1, dup=0.1, delay=0.01, jitter=0.03),
+                         down=Channel(rng, loss=0.1, delay=0.01, jitter=0.03))
+        m.run(until=2.0, stop_when_done=False)
+        m.drivers[1].pause(m.now, 1.5)
+        m.run(until=60.0)
+        return m.rows, [(t, r, msg) for t, r, msg in m.sent]
+
+    assert once() == once()
+
+
+def nearest_tour(free: np.ndarray, start: Cell, todo: set[Cell], avoid: set[Cell]) -> list[Cell]:
+    """A simple tail for a survivor: again and again, the shortest way to the
+    nearest cell still to do (breadth-first, around ``avoid``)."""
+    rows, cols = free.shape
+    tour, todo = [start], set(todo) - {start}
+    while todo:
+        prev = {tour[-1]: None}
+        q = deque([tour[-1]])
+        goal = None
+        while q and goal is None:
+            a = q.popleft()
+            for b in ((a[0] - 1, a[1]), (a[0], a[1] + 1), (a[0] + 1, a[1]), (a[0], a[1] - 1)):
+                if 0 <= b[0] < rows and 0 <= b[1] < cols and free[b] and b not in avoid \
+                        and b not in prev:
+                    prev[b] = a
+                    if b in todo:
+                        goal = b
+                        break
+                    q.append(b)
+        if goal is None:
+            break                   # the rest is out of reach
+        way = []
+        while goal != tour[-1]:
+            way.append(goal)
+            goal = prev[goal]
+        tour += way[::-1]
+        todo -= set(way)
+    return tour
+
+
+def test_a_survivor_spliced_onto_a_dead_robots_cells_completes_the_coverage():
+    # Takeover (the issue's baseline), built from the pieces: the failure is
+    # seen (a Fault), the survivor's path is spliced at its end with a tour of
+    # the cells nobody covered, around the dead robot where it stands.
+    free, paths = planned("office", 2, 4)
+    speeds = {0: 50.0, 1: 50.0}
+    m = make_mission(paths, free, speeds, cfg=ExecConfig(stuck_after=0.3))
+    m.run(until=1.0, stop_when_done=False)
+    m.drivers[1].kill(m.now)
+    m.run(until=30.0, stop=lambda: bool(m.tracker.failures))
+    tr, ex = m.tracker, m.executors[0]
+    assert [f.robot for f in tr.failures] == [1]
+    dead_at = tr.robots[1].cell
+    todo = set(map(tuple, np.argwhere(tr.reach & ~tr.covered).tolist())) - set(ex.path[ex.step:])
+    tail = nearest_tour(free, ex.path[-1], todo, avoid={dead_at})
+    ex.splice(len(ex.path) - 1, tail)
+    m.run(until=120.0)
+    assert tr.finished and tr.covered_fraction == 1.0
+    res = check_timeline(m.rows, free, {r: p[0] for r, p in paths.items()}, tr.failures)
+    assert res.ok, res.problems
