@@ -110,9 +110,8 @@ class Executor:
 
     @property
     def finished(self) -> bool:
-        """Done, and the coordinator has every step (or acks are not used)."""
-        return self.done and (not self._unacked if self.cfg.resend_after is not None
-                              else self._sent == len(self._unacked))
+        """Done, and every step is acknowledged (without acks: sent)."""
+        return self.done and not self._unacked
 
     def due(self, step: int) -> float:
         """The mission time the schedule has the robot at ``step``."""

@@ -23,7 +23,7 @@ import numpy as np
 from protocol.messages import Fault, Pose, Progress, ProgressAck
 from stc.metrics import reachable_cells
 
-from .speeds import _speed
+from .speeds import check_speed
 from .timeline import Entry, Failure
 
 Cell = tuple[int, int]
@@ -69,7 +69,7 @@ class MissionTracker:
         self.robots: dict[int, RobotState] = {}
         for r in ids:
             s = (int(starts[r][0]), int(starts[r][1]))
-            self.robots[r] = RobotState(_speed(speeds[r]), s)
+            self.robots[r] = RobotState(check_speed(speeds[r]), s)
             if paths is not None:
                 self.robots[r].last_step = len(paths[r]) - 1
         self.reach = reachable_cells(self.free, [st.cell for st in self.robots.values()])

@@ -13,7 +13,7 @@ from __future__ import annotations
 from typing import Sequence
 
 
-def _speed(v: float) -> float:
+def check_speed(v: float) -> float:
     if not v > 0:
         raise ValueError(f"speed must be positive, not {v!r}")
     return float(v)
@@ -21,12 +21,12 @@ def _speed(v: float) -> float:
 
 def path_time(path: Sequence, speed: float) -> float:
     """The path's length in cells over the speed: the makespan's unit, in s."""
-    return len(path) / _speed(speed)
+    return len(path) / check_speed(speed)
 
 
 def arrival_time(path: Sequence, speed: float) -> float:
     """Mission time at which the robot enters the path's last cell."""
-    return max(0, len(path) - 1) / _speed(speed)
+    return max(0, len(path) - 1) / check_speed(speed)
 
 
 def makespan_time(paths: Sequence[Sequence], speeds: Sequence[float]) -> float:
@@ -41,12 +41,12 @@ def speed_weighted_lower_bound(free_cells: int, speeds: Sequence[float]) -> floa
     free cells / total speed (s).  With unit speeds, the paper's LB."""
     if not speeds:
         raise ValueError("no robots")
-    return free_cells / sum(_speed(v) for v in speeds)
+    return free_cells / sum(check_speed(v) for v in speeds)
 
 
 def fair_shares(free_cells: int, speeds: Sequence[float]) -> list[float]:
     """Cells each robot covers when all finish together: in proportion to speed."""
-    total = sum(_speed(v) for v in speeds)
+    total = sum(check_speed(v) for v in speeds)
     return [free_cells * v / total for v in speeds]
 
 
