@@ -6,8 +6,7 @@ import msgpack
 import pytest
 
 from protocol.codec import CODES, MAX_REACHED, DecodeError, Limits, decode, encode
-from protocol.messages import (COORD, PROTOCOL_VERSION, REGISTRY, Execute, Fault, Pose, Progress,
-                               ProgressAck)
+from protocol.messages import COORD, REGISTRY, Execute, Fault, Pose, Progress, ProgressAck
 
 KEY = bytes(range(32))
 L = Limits(4, 100, KEY)
@@ -38,10 +37,16 @@ def test_pose_progress_and_fault_must_speak_for_their_robot():
 
 
 def raw(typ, sender: int, body) -> bytes:
-    """An envelope with any body, correctly keyed: only the codec's field checks stand."""
+    """A good envelope of ``typ`` with any body swapped in, correctly keyed:
+    only the codec's field checks stand (the envelope's layout is the codec's;
+    the body is its last item)."""
     from protocol.codec import mac
 
-    data = msgpack.packb((PROTOCOL_VERSION, CODES[typ], sender, 0, body))
+    sample = next(m for _, m in SAMPLES if type(m) is typ)
+    env = msgpack.unpackb(encode(sample, sender, 0), use_list=True)
+    assert env[1] == CODES[typ] and env[2] == sender
+    env[-1] = body
+    data = msgpack.packb(env)
     return data + mac(KEY, data)
 
 
