@@ -151,8 +151,9 @@ def _resolve(args):
 def cmd_run(args) -> int:
     from rich.console import Console
 
-    from .plan import RunConfig, write_plan
-    from .summary import print_summary
+    from outputs.summary import print_summary
+
+    from .plan import RunConfig
 
     gm, starts = _resolve(args)
     seed = args.seed if args.robots is not None else None
@@ -195,7 +196,9 @@ def cmd_run(args) -> int:
     chk = check_plan(plan)
     written = []
     if args.out is not None:
-        written = _write_outputs(plan, args.out, animate=args.animate)
+        from outputs.files import write_outputs
+
+        written = write_outputs(plan, args.out, animate=args.animate)
     if not args.quiet:
         print_summary(plan, res.pockets, Console(), res.stats.get("recoveries"))
         if written:
@@ -205,30 +208,6 @@ def cmd_run(args) -> int:
             print(f"astc-swarm: plan check failed: {p}", file=sys.stderr)
         return 1
     return 0
-
-
-def _write_outputs(plan: dict, out: Path, *, animate: bool) -> list[Path]:
-    """plan.json, plan.png; paths in metres when the map has a metric frame
-    (paths.csv and one nav_msgs/Path JSON per robot); plan.gif on request."""
-    from .plan import write_plan
-    from .plot import render_plan
-
-    written = [write_plan(plan, out)]
-    render_plan(plan, out / "plan.png")
-    written.append(out / "plan.png")
-    if plan["map"]["resolution_m"] is not None and plan["map"]["origin_m"] is not None:
-        from .waypoints import write_nav_paths, write_paths_csv
-
-        written.append(write_paths_csv(plan, out / "paths.csv"))
-        navs = write_nav_paths(plan, out / "nav_paths")
-        if navs:
-            written.append(out / "nav_paths")
-    if animate:
-        from .animate import write_gif
-
-        write_gif(plan, out / "plan.gif")
-        written.append(out / "plan.gif")
-    return written
 
 
 def cmd_maps(args) -> int:

@@ -1,10 +1,10 @@
-"""Assembling, writing and reading ``plan.json`` (format ``astc-plan/1``)."""
+"""Assembling ``plan.json`` (format ``astc-plan/1``) from the robots' reports.
+
+Writing it is ``outputs.files.write_plan``'s job."""
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from protocol.messages import Report
 from stc.graph import StcGraph
@@ -83,16 +83,3 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
     }
     return PlanResult(plan, free_pockets(gm.free, reach))
 
-
-def write_plan(plan: dict, out_dir: Path) -> Path:
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / "plan.json"
-    tmp = path.with_suffix(".json.tmp")
-    # Written whole then renamed, so a reader never sees half a plan.
-    tmp.write_text(json.dumps(plan, separators=(",", ":")) + "\n")
-    tmp.replace(path)
-    return path
-
-
-def read_plan(path: Path) -> dict:
-    return json.loads(Path(path).read_text())

@@ -21,6 +21,7 @@ COPY stc ./stc
 COPY agents ./agents
 COPY protocol ./protocol
 COPY coordinator ./coordinator
+COPY outputs ./outputs
 # A regular (not editable) install: the source tree can go afterwards.
 RUN pip install . \
  && cd / && rm -rf /src \

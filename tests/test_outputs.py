@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from PIL import Image, ImageSequence
 
-from coordinator.animate import write_gif
-from coordinator.plot import DEAD_RGB, render_plan, robot_colours, vertex_cells, vertex_centre
-from coordinator.waypoints import waypoints, write_nav_paths, write_paths_csv
+from outputs.animate import write_gif
+from outputs.plot import DEAD_RGB, render_plan, robot_colours, vertex_cells, vertex_centre
+from outputs.waypoints import waypoints, write_nav_paths, write_paths_csv
 
 # Closed STC tour of a 4x4 free map around the U-shaped tree
 # (0,0)-(0,1)-(1,1)-(1,0) of mega cells; every cell once, 4-neighbour steps.

@@ -21,7 +21,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from PIL import Image
 
-from coordinator.plot import BLOCKED_RGB, DEAD_RGB, FREE_RGB, free_mask, map_rgb, robot_colours
+from outputs.plot import BLOCKED_RGB, DEAD_RGB, FREE_RGB, free_mask, map_rgb, robot_colours
 
 DPI = 100
 MAX_SIDE = 600  # px, longest side of the GIF
