@@ -5,7 +5,7 @@ complete plans.
     python benchmarks/faults.py --runs 2   # quicker
 
 Real processes over Zenoh on loopback for kills, pauses, floods, forged bids
-and side-by-side runs; the deterministic simulation (coordinator.sim) for
+and side-by-side runs; the deterministic simulation (the sim package) for
 message loss, duplication and reordering, where a seed fixes everything.  A
 plan is complete when the checker passes it and it covers every free cell
 reachable from the surviving robots.
@@ -32,12 +32,12 @@ import zenoh  # noqa: E402
 from coordinator.inprocess import make_agents  # noqa: E402
 from coordinator.plan import RunConfig, build_plan  # noqa: E402
 from coordinator.planner import plan_in_process  # noqa: E402
-from coordinator.sim import Faults, Simulation  # noqa: E402
 from coordinator.swarm import SwarmOptions, free_port, plan_over_zenoh  # noqa: E402
 from protocol.codec import CODES, Limits  # noqa: E402
 from protocol.keys import Keys  # noqa: E402
 from protocol.messages import PROTOCOL_VERSION, Bid  # noqa: E402
 from protocol.zenoh_bus import zenoh_config  # noqa: E402
+from sim import Faults, Simulation  # noqa: E402
 from stc.checker import check_plan  # noqa: E402
 from stc.graph import build_graph  # noqa: E402
 from stc.maps import load_map, random_starts  # noqa: E402

@@ -22,6 +22,7 @@ COPY agents ./agents
 COPY protocol ./protocol
 COPY coordinator ./coordinator
 COPY outputs ./outputs
+COPY sim ./sim
 # A regular (not editable) install: the source tree can go afterwards.
 RUN pip install . \
  && cd / && rm -rf /src \

@@ -1,7 +1,7 @@
 """Deterministic simulation of the swarm under faults (issue 4, item 7).
 
 All agents and the coordinator's core in one process, a seeded scheduler and
-a fake clock (coordinator.sim); kills, pauses past the lease, loss,
+a fake clock (the sim package); kills, pauses past the lease, loss,
 duplication, delays and reordering.  The invariants are checked after every
 step; a failing example is a seed and a fault list, and replays exactly.
 """
@@ -9,18 +9,16 @@ from __future__ import annotations
 
 import random
 
-import numpy as np
 import pytest
 from hypothesis import HealthCheck, example, given, settings, strategies as st
 
 from coordinator.inprocess import make_agents, run_in_memory
 from coordinator.plan import RunConfig, build_plan
-from coordinator.sim import Faults, Simulation
 from protocol.codec import Limits
 from protocol.messages import RELEASE, Begin
+from sim import Faults, Simulation
 from stc.checker import check_plan
 from stc.graph import build_graph
-from stc.grid import GridMap
 from stc.maps import load_map, random_starts
 from stc.roots import assign_roots
 

@@ -1,39 +1,30 @@
 """A deterministic simulation of the swarm: every agent and the coordinator's
-core in one process, a seeded scheduler, a fake clock, and injected faults.
+core in one process, a seeded scheduler, a fake clock, and injected faults
+(``sim.faults.Faults``).
 
 Messages take a random time to arrive (so they overtake each other), may be
 lost or duplicated; robots may be killed (they stop; the coordinator hears
 of it as from a liveliness token) or paused (they stop reading, their token
 goes after the lease, and later they read everything that queued up).
-Everything comes from one ``random.Random(seed)``, so a seed replays exactly:
-
-    python -m coordinator.sim --map living-room --seed 17 --loss 0.1 --kill 1
+Every time here is simulated (the fake clock ``Simulation.now``): nothing
+sleeps.  Everything comes from one ``random.Random(seed)``, so a seed
+replays exactly (``python -m sim --help``).
 """
 from __future__ import annotations
 
 import heapq
 import random
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from agents.agent import Agent
+from coordinator.core import CoordinatorCore, CoreConfig
 from protocol.codec import Limits, decode, encode
-from protocol.messages import ALL, COORD, Report
+from protocol.messages import ALL, COORD, Hello, Report
 
-from .core import CoordinatorCore, CoreConfig
+from .faults import Faults
 
 TICK = 0.05       # how often agents and coordinator see the clock
 DETECT = 0.01     # a killed process's token goes this fast (the kernel closes its socket)
-
-
-@dataclass
-class Faults:
-    loss: float = 0.0         # chance a delivery is lost
-    dup: float = 0.0          # chance a delivery is doubled
-    latency: float = 0.0005   # base one-way delay (s)
-    jitter: float = 0.0       # extra random delay up to this (s): reordering
-    kills: list[tuple[float, int]] = field(default_factory=list)            # (time, robot)
-    pauses: list[tuple[float, float, int]] = field(default_factory=list)    # (from, to, robot)
-    lease: float = 1.0        # a paused robot's token goes after this long
 
 
 @dataclass
@@ -107,7 +98,6 @@ class Simulation:
             self._at(t, "kill", r)
         for t0, t1, r in self.faults.pauses:
             self._at(t0, "pause", r, t1)
-        from protocol.messages import Hello
         for r in self.agents:
             self._at(self.rng.random() * 0.01, "hello", r)
         self._at(TICK, "tick")
@@ -180,41 +170,3 @@ class Simulation:
         a = self.agents[dest]
         self._out(dest, a.handle(msg, epoch, self.now), a.epoch)
 
-
-def main(argv=None) -> int:
-    """Replay one simulated run from its seed and print what happened."""
-    import argparse
-
-    from stc.graph import build_graph
-    from stc.maps import load_map, random_starts
-    from stc.roots import assign_roots
-
-    from .inprocess import make_agents
-
-    ap = argparse.ArgumentParser(description=main.__doc__)
-    ap.add_argument("--map", default="living-room")
-    ap.add_argument("--robots", type=int, default=4)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--loss", type=float, default=0.0)
-    ap.add_argument("--dup", type=float, default=0.0)
-    ap.add_argument("--jitter", type=float, default=0.0)
-    ap.add_argument("--kill", type=int, default=0, help="robots to kill at random moments")
-    ap.add_argument("--improve", action="store_true")
-    args = ap.parse_args(argv)
-    rng = random.Random(args.seed)
-    gm = load_map(args.map)
-    starts = random_starts(gm, args.robots, args.seed)
-    g = build_graph(gm.free)
-    agents = make_agents(g, assign_roots(g, starts), auctioneer="round-robin",
-                         max_iter=int(0.375 * gm.free.sum()), shared_view=False,
-                         improve=args.improve)
-    kills = [(rng.uniform(0, 0.5), r) for r in rng.sample(range(args.robots), args.kill)]
-    res = Simulation(agents, Faults(loss=args.loss, dup=args.dup, jitter=args.jitter, kills=kills),
-                     args.seed).run()
-    print(f"finished={res.finished} dead={sorted(res.dead)} time={res.time:.3f}s "
-          f"reports={sorted(res.reports)} recoveries={res.recoveries} failure={res.failure}")
-    return 0 if res.finished else 1
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
