@@ -148,7 +148,7 @@ async def side_by_side(seed: int) -> dict:
 def coordinator_killed(seed: int) -> bool:
     """SIGKILL of `astc-swarm run` mid-auction: every process of its group is
     gone within 10 s."""
-    p = subprocess.Popen([sys.executable, "-m", "coordinator.cli", "run", "--map", MAP,
+    p = subprocess.Popen([sys.executable, "-m", "cli", "run", "--map", MAP,
                           "--robots", "12", "--seed", str(seed), "--quiet"], cwd=ROOT,
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                          start_new_session=True)

@@ -43,7 +43,7 @@ CASES = [
 
 def run_cli(args: list[str], out: Path, env: dict | None = None) -> float:
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "coordinator.cli", "run", *args, "--quiet",
+    subprocess.run([sys.executable, "-m", "cli", "run", *args, "--quiet",
                     "--out", str(out)], cwd=ROOT, check=True, env=env)
     return time.perf_counter() - t0
 

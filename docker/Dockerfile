@@ -23,6 +23,8 @@ COPY protocol ./protocol
 COPY coordinator ./coordinator
 COPY outputs ./outputs
 COPY sim ./sim
+COPY bench ./bench
+COPY cli ./cli
 # A regular (not editable) install: the source tree can go afterwards.
 RUN pip install . \
  && cd / && rm -rf /src \

@@ -11,12 +11,15 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from coordinator import bench
-from coordinator.bench import (CSV_COLUMNS, MODES, PAPER_TABLE2, PAPER_TABLE3, BenchError, Row,
-                               Suite, Sweeps, _load, _targets, check_paper_lb, default_suite,
-                               lower_bound, mega_bound, mega_cells, plan_row, resolve, run_bench,
-                               run_row, same_to_4_digits, start_bound, table2_rows, table3_rows)
-from coordinator.cli import main
+from bench.bounds import lower_bound, mega_bound, mega_cells, start_bound
+from bench.command import command_line
+from bench.paper import PAPER_TABLE2, PAPER_TABLE3, BenchError, check_paper_lb, same_to_4_digits
+from bench.rows import MODES, Row, load, real_rows, resolve, table2_rows, table3_rows
+from bench.runner import CSV_COLUMNS, plan_row, run_row, run_rows, zenoh_fits
+from bench.suite import Suite, default_suite, run_bench
+from bench.summary import targets
+from bench.sweeps import Sweeps, fig8_orders
+from cli import main
 from stc.grid import GridMap
 from stc.maps import builtin_names, random_starts
 
@@ -35,7 +38,7 @@ PNGS = ("fig7_bias_ratio.png", "makespan_vs_robots.png", "fig8_decision_orders.p
 def tiny_suite() -> Suite:
     t2 = [r for r in table2_rows() if r.id in ("free/2", "living-room/4")]
     t3 = table3_rows(1, (2,))  # 16x16, 5 robots, 20 blocked cells
-    real = bench.real_rows(("indoor_real.yaml",), BENCHMARKS)
+    real = real_rows(BENCHMARKS, ("indoor_real.yaml",))
     sweeps = Sweeps(fig7_maps=("random:12x12:0.1:unit:1",), fig7_robots=(1, 2), fig7_start_sets=2,
                     fig8_maps=("random:12x12:0.1:unit:1",), fig8_robots=(2, 3), fig8_orders=3,
                     table2_start_seeds=2)
@@ -131,7 +134,7 @@ def test_table2_start_seeds_replan_the_random_start_rows(tiny):
         assert under == f"{sum(m <= paper for m in mk)}/2"
         assert beyond == f"{sum(int(r['start_bound']) > paper for r in mine)}/2"
     for r in got:  # the bound is the one for the seed's starts, and no plan beats it
-        gm = _load(r["map"], None)
+        gm = load(r["map"], None)
         assert int(r["start_bound"]) == start_bound(gm, random_starts(gm, 4, int(r["start_seed"]))).makespan
         assert int(r["makespan"]) >= int(r["start_bound"])
 
@@ -204,7 +207,7 @@ def test_table3_lower_bounds_are_the_papers_for_every_class():
 def test_a_wrong_lower_bound_stops_the_bench():
     row = dataclasses.replace(table2_rows()[0], paper={"lower_bound": 201.0})
     with pytest.raises(BenchError, match="lower bound"):
-        bench.run_row(row, "paper")
+        run_row(row, "paper")
 
 
 def test_same_to_4_digits():
@@ -261,7 +264,7 @@ def test_a_row_whose_start_bound_is_above_the_papers_makespan_is_named_out_of_re
     recs = [run_row(rows[i], mode)[0] for i in ("bar-maze/6", "living-room/4") for mode in MODES]
     bar = [r for r in recs if r["id"] == "bar-maze/6"]
     assert all(r["start_bound"] == 156 and r["makespan"] >= 156 and r["check_ok"] for r in bar)
-    line = next(t for t in _targets(recs, []) if "on every row" in t[0])
+    line = next(t for t in targets(recs, []) if "on every row" in t[0])
     assert "worse: bar-maze/6, living-room/4" in line[1]
     assert line[1].endswith("from these starts: bar-maze/6 (156 > 138)") and line[2] == "FAIL"
 
@@ -269,28 +272,28 @@ def test_a_row_whose_start_bound_is_above_the_papers_makespan_is_named_out_of_re
 # -- suites and the command --------------------------------------------------------
 
 def test_default_suites():
-    full = default_suite()
+    full = default_suite(BENCHMARKS)
     assert len(full.table2) == 15
     assert len(full.table3) == 16 * 3 and len({r.group for r in full.table3}) == 16
     assert len(full.real) == 9
     assert {r.auctioneer for r in full.table2} == {"min-cost"}
     assert {r.auctioneer for r in full.table3} == {"round-robin"}
     assert full.sweeps.fig7_robots == tuple(range(1, 11)) and full.sweeps.fig8_orders == 200
-    quick = default_suite(quick=True)
+    quick = default_suite(BENCHMARKS, quick=True)
     assert len(quick.table3) < len(full.table3) and len(quick.real) == 3
     assert {r.id for r in quick.real} == {"floor_large", "terrain_large", "indoor_real"}
-    assert len(default_suite(seeds=2).table3) == 32
+    assert len(default_suite(BENCHMARKS, seeds=2).table3) == 32
     for row in full.real:
         if row.starts not in ("default", "random"):
             assert Path(row.starts).name.endswith(".starts")
 
 
 def test_fig8_orders_are_permutations_with_the_sequential_first():
-    orders = bench.fig8_orders(6, 10)
+    orders = fig8_orders(6, 10)
     assert orders[0] == tuple(range(6)) and len(orders) == 11
     assert all(sorted(o) == list(range(6)) for o in orders)
     assert len(set(orders)) > 5
-    assert orders == bench.fig8_orders(6, 10)
+    assert orders == fig8_orders(6, 10)
 
 
 def test_bench_command_rejects_bad_seeds(tmp_path, capsys):
@@ -301,20 +304,20 @@ def test_bench_command_rejects_bad_seeds(tmp_path, capsys):
 
 
 def test_command_line_is_rebuilt_from_the_arguments(tmp_path):
-    from coordinator.cli import build_parser
+    from cli import build_parser
 
     args = build_parser().parse_args(["bench", "--out", "docs/bench", "--quick",
                                       "--transport", "zenoh", "--seeds", "2"])
-    assert bench.command_line(args) == \
+    assert command_line(args) == \
         "astc-swarm bench --out docs/bench --quick --transport zenoh --seeds 2"
     args = build_parser().parse_args(["bench", "--out", "d"])
-    assert bench.command_line(args) == "astc-swarm bench --out d"
+    assert command_line(args) == "astc-swarm bench --out d"
 
 
 def test_a_missing_map_is_reported_not_fatal(tmp_path):
     row = Row("real", "nope", "nope", str(tmp_path / "nope.map"), 0,
               starts=str(tmp_path / "nope.starts"), label="nope.map")
-    recs = bench.run_rows([row])
+    recs = run_rows([row])
     assert [r["mode"] for r in recs] == list(MODES)
     for r in recs:
         assert r["check_ok"] is False and "no such file" in r["error"]
@@ -327,8 +330,8 @@ def test_a_missing_map_is_reported_not_fatal(tmp_path):
 def test_zenoh_rows_run_over_zenoh_too():
     row = next(r for r in table2_rows() if r.id == "free/2")
     big = table3_rows(1, (11,))[0]  # 60 robots: too many for Zenoh on this machine
-    assert bench.zenoh_fits(row) and not bench.zenoh_fits(big)
-    recs = bench.run_rows([row], modes=("paper",), transport="zenoh")
+    assert zenoh_fits(row) and not zenoh_fits(big)
+    recs = run_rows([row], modes=("paper",), transport="zenoh")
     assert [(r["mode"], r["transport"]) for r in recs] == [("paper", "in-process"),
                                                           ("paper", "zenoh")]
     ip, z = recs

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from coordinator.cli import main
+from cli import main
 from stc.checker import check_plan
 from stc.maps import builtin_names
 
@@ -368,7 +368,7 @@ def test_module_entry_point_bad_input_exits_2_without_traceback(tmp_path):
     missing = tmp_path / "missing.map"
     for argv in (["run", "--map", str(missing), "--in-process"],
                  ["run", "--map", "living-room", "--max-iter", "-1"]):
-        p = subprocess.run([sys.executable, "-m", "coordinator.cli", *argv], cwd=root,
+        p = subprocess.run([sys.executable, "-m", "cli", *argv], cwd=root,
                            capture_output=True, text=True, timeout=120)
         assert p.returncode == 2, (argv, p.stderr)
         assert "Traceback" not in p.stderr + p.stdout

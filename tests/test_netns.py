@@ -49,7 +49,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from coordinator.cli import build_parser
+from cli import build_parser
 from coordinator.plan import RunConfig
 from coordinator.planner import plan_in_process
 from stc.checker import check_plan
@@ -251,12 +251,12 @@ def make_net(netns_ok):
 
 
 def _agent_argv(run: str, robot: int, *extra: str, endpoint: str = ENDPOINT) -> list[str]:
-    return [PY, "-m", "coordinator.cli", "agent", "--connect", endpoint, "--run", run,
+    return [PY, "-m", "cli", "agent", "--connect", endpoint, "--run", run,
             "--robot", str(robot), *extra]
 
 
 def _coordinator_argv(run: str, out: Path, map_args: list[str], *extra: str) -> list[str]:
-    return [PY, "-m", "coordinator.cli", "run", *map_args, "--no-spawn", "--run-id", run,
+    return [PY, "-m", "cli", "run", *map_args, "--no-spawn", "--run-id", run,
             "--listen", ENDPOINT, "--out", str(out), "--quiet", *extra]
 
 
@@ -365,7 +365,7 @@ def _compose_argv(svc: dict, out: Path) -> list[str]:
     entry = _as_list(svc.get("entrypoint", ["astc-swarm"]))
     cmd = _as_list(svc.get("command", []))
     if entry == ["astc-swarm"]:
-        head = [PY, "-m", "coordinator.cli"]
+        head = [PY, "-m", "cli"]
     else:
         script = next(a for a in entry if a.endswith("router.py"))
         head = [PY, str(ROOT / "docker" / Path(script).name)]

@@ -118,7 +118,7 @@ async def test_forged_bids_are_rejected_and_change_nothing():
 # -- hand-started agents need the key ---------------------------------------------
 
 def _agent(endpoint: str, run: str, robot: int, key_file: Path | None, err: Path):
-    cmd = [sys.executable, "-m", "coordinator.cli", "agent", "--connect", endpoint, "--run", run,
+    cmd = [sys.executable, "-m", "cli", "agent", "--connect", endpoint, "--run", run,
            "--robot", str(robot)]
     if key_file is not None:
         cmd += ["--key-file", str(key_file)]
@@ -135,10 +135,10 @@ async def test_agents_with_the_key_file_join_and_one_without_is_turned_away(tmp_
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     run = "keyed"
-    from coordinator.cli import _key
+    from cli.commands import read_key
     task = asyncio.ensure_future(plan_over_zenoh(gm, starts, RunConfig(), SwarmOptions(
         spawn=False, run_id=run, listen=[endpoint], ready_timeout=20,
-        key=_key(key_file, create=False))))
+        key=read_key(key_file, create=False))))
     await asyncio.sleep(0.3)
     good = [_agent(endpoint, run, i, key_file, tmp_path / f"a{i}.err") for i in range(len(starts))]
     intruder = _agent(endpoint, run, 0, wrong, tmp_path / "intruder.err")

@@ -173,7 +173,7 @@ def launcher_agents(sid: int) -> tuple[int | None, list[int]]:
 def start_cli(args: list[str], err_path: Path) -> subprocess.Popen:
     err = open(err_path, "wb")
     try:
-        return subprocess.Popen([PY, "-m", "coordinator.cli", *args], cwd=ROOT,
+        return subprocess.Popen([PY, "-m", "cli", *args], cwd=ROOT,
                                 stdout=subprocess.DEVNULL, stderr=err, stdin=subprocess.DEVNULL,
                                 start_new_session=True)
     finally:
@@ -202,7 +202,7 @@ async def start_hand_agent(endpoint: str, run: str, robot: int, err_path: Path):
     err = open(err_path, "wb")
     try:
         return await asyncio.create_subprocess_exec(
-            PY, "-m", "coordinator.cli", "agent", "--connect", endpoint, "--run", run,
+            PY, "-m", "cli", "agent", "--connect", endpoint, "--run", run,
             "--robot", str(robot), cwd=ROOT, stdin=asyncio.subprocess.DEVNULL,
             stdout=asyncio.subprocess.DEVNULL, stderr=err)
     finally:

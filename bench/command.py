@@ -1,0 +1,53 @@
+"""``astc-swarm bench``: the command's arguments turned into a run."""
+from __future__ import annotations
+
+import os
+import sys
+
+from stc.errors import InputError
+
+from .paper import BenchError
+from .rows import MODES, QUICK_REAL, benchmarks_dir
+from .runner import Progress
+from .suite import default_suite, run_bench
+
+
+def command_line(args) -> str:
+    parts = ["astc-swarm", "bench", "--out", str(args.out)]
+    if getattr(args, "maps", None) is not None:
+        parts += ["--maps", str(args.maps)]
+    if args.quick:
+        parts.append("--quick")
+    if args.transport != "in-process":
+        parts += ["--transport", args.transport]
+    if args.seeds is not None:
+        parts += ["--seeds", str(args.seeds)]
+    if getattr(args, "jobs", None) is not None:
+        parts += ["--jobs", str(args.jobs)]
+    return " ".join(parts)
+
+
+def main_from_args(args) -> int:
+    """Run the bench for parsed ``astc-swarm bench`` arguments; bad input
+    raises InputError (one line, exit code 2) before anything runs."""
+    if args.seeds is not None and args.seeds < 1:
+        raise InputError("--seeds: need at least 1")
+    jobs = args.jobs if getattr(args, "jobs", None) is not None else min(2, os.cpu_count() or 1)
+    if jobs < 1:
+        raise InputError("--jobs: need at least 1")
+    maps = benchmarks_dir(getattr(args, "maps", None), QUICK_REAL if args.quick else None)
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError(f"--out: {args.out} is a file, not a directory")
+    progress = Progress(True)
+    suite = default_suite(maps, args.quick, args.seeds)
+    progress(f"{len(suite.rows)} rows x {len(MODES)} modes"
+             + (" (+ Zenoh where they fit)" if args.transport == "zenoh" else "")
+             + f", then the sweeps; maps from {maps}; writing to {args.out}")
+    try:
+        res = run_bench(args.out, suite, transport=args.transport, jobs=jobs,
+                        command=command_line(args), progress=progress)
+    except BenchError as e:
+        print(f"astc-swarm: bench: {e}", file=sys.stderr)
+        return 1
+    progress(f"done in {res.wall_s:.1f} s" + ("" if res.ok else ": some plans FAILED (see report.md)"))
+    return 0 if res.ok else 1

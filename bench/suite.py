@@ -1,0 +1,66 @@
+"""A whole bench: the suite of rows and sweeps, run and written out."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .paper import QUICK_TABLE3
+from .report import loadavg, write_report
+from .rows import MODES, QUICK_REAL, Row, real_rows, table2_rows, table3_rows
+from .runner import Progress, run_rows
+from .sweeps import QUICK_SWEEPS, Sweeps, run_sweeps
+
+
+@dataclass
+class Suite:
+    table2: list[Row] = field(default_factory=list)
+    table3: list[Row] = field(default_factory=list)
+    real: list[Row] = field(default_factory=list)
+    sweeps: Sweeps | None = None
+
+    @property
+    def rows(self) -> list[Row]:
+        return self.table2 + self.table3 + self.real
+
+
+def default_suite(maps: Path, quick: bool = False, seeds: int | None = None) -> Suite:
+    """The bench's suite (``--quick``: a small subset); ``maps`` holds the
+    shared benchmark maps (``rows.benchmarks_dir``)."""
+    seeds = seeds if seeds is not None else (1 if quick else 3)
+    return Suite(table2=table2_rows(),
+                 table3=table3_rows(seeds, QUICK_TABLE3 if quick else None),
+                 real=real_rows(maps, QUICK_REAL if quick else None),
+                 sweeps=QUICK_SWEEPS if quick else Sweeps())
+
+
+@dataclass
+class BenchResult:
+    records: list[dict]
+    fig7: list[dict]
+    fig8: list[dict]
+    files: list[Path]
+    ok: bool
+    wall_s: float
+    starts: list[dict] = field(default_factory=list)   # Table 2 start seeds
+
+
+def run_bench(out: Path, suite: Suite, *, transport: str = "in-process", jobs: int = 1,
+              command: str = "astc-swarm bench", progress: Progress | None = None,
+              modes=MODES) -> BenchResult:
+    """Run a suite and write its report into ``out``."""
+    progress = progress or Progress(False)
+    t0 = time.perf_counter()
+    load0 = loadavg()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    records = run_rows(suite.rows, modes, transport, progress)
+    fig7, fig8, starts = (run_sweeps(suite.sweeps, modes, jobs, progress, suite.table2)
+                          if suite.sweeps else ([], [], []))
+    wall = time.perf_counter() - t0
+    files = write_report(out, records, fig7, fig8, command=command, wall_s=wall,
+                         transport=transport, suite=suite, load=(load0, loadavg()),
+                         starts=starts)
+    ok = all(r["check_ok"] is True and r["coverage_rate"] == 1.0 for r in records)
+    progress(f"wrote {', '.join(str(f) for f in files)}")
+    return BenchResult(records, fig7, fig8, files, ok, wall, starts)

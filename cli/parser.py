@@ -1,0 +1,135 @@
+"""The ``astc-swarm`` command line: the parser (options, their types and
+help), in one place so that the tests and the docs read the same thing."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line and exit code 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        sub = self.prog.split(" ", 1)[1] if " " in self.prog else ""
+        where = f" ({sub})" if sub else ""
+        print(f"astc-swarm: error: {message}{where}", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def _origin(text: str) -> tuple[float, float]:
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"bad origin {text!r} (expected X,Y in metres)")
+    return (x, y)
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}")
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
+    return v
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}")
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must not be negative: {text!r}")
+    return v
+
+
+def _add_map_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--map", default="office",
+                   help="built-in name (see `astc-swarm maps`), random[:RxC[:DENSITY[:mega|unit[:SEED]]]], "
+                        "or a file: plain text, MovingAI .map or ROS map_server .yaml")
+    p.add_argument("--cell-size", type=_positive_float, metavar="METRES",
+                   help="the robot's coverage size D: resamples a ROS map; with --origin gives "
+                        "any map a metric frame")
+    p.add_argument("--origin", type=_origin, metavar="X,Y",
+                   help="metres of the grid's lower-left corner (with --cell-size)")
+    p.add_argument("--starts", nargs="+", metavar="R,C",
+                   help="start cells (unit cells), or @FILE with 'r,c;r,c;...'")
+    p.add_argument("--robots", "--agents", dest="robots", type=int, metavar="N",
+                   help="number of robots at random free cells in distinct mega cells")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
+
+
+def _add_zenoh_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--connect", action="append", metavar="ENDPOINT",
+                   help="use an external Zenoh router at ENDPOINT (e.g. tcp/10.0.0.5:7447)")
+    p.add_argument("--listen", action="append", metavar="ENDPOINT",
+                   help="where the embedded hub listens (default tcp/127.0.0.1:<free port>)")
+    p.add_argument("--zenoh-config", type=Path, metavar="FILE",
+                   help="a Zenoh JSON5 config file (TLS, user/password, ...)")
+    p.add_argument("--lease-ms", type=_nonneg_int, metavar="MS",
+                   help="Zenoh lease of the agents' sessions")
+    p.add_argument("--key-file", type=Path, metavar="FILE",
+                   help="the run's message key (hex); `run` creates it if missing.  Local agents "
+                        "get a fresh key anyway; agents started by hand need this file")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="astc-swarm", description="Multi-robot coverage planning with A-STC.")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    run = sub.add_parser("run", help="plan a coverage of a map")
+    _add_map_args(run)
+    run.add_argument("--in-process", action="store_true",
+                     help="run every agent in this process (in-memory transport)")
+    run.add_argument("--auctioneer", choices=("round-robin", "min-cost"), default="round-robin")
+    run.add_argument("--max-iter", type=_nonneg_int, metavar="N",
+                     help="auction budget (default 0.375 x reachable free cells)")
+    run.add_argument("--out", type=Path, metavar="DIR", help="write plan.json and plan.png here")
+    run.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    run.add_argument("--paper", action="store_true",
+                     help="the paper's A-STC alone, without the improvement phase")
+    run.add_argument("--animate", action="store_true",
+                     help="also write plan.gif: the robots covering the map step by step")
+    _add_zenoh_args(run)
+    run.add_argument("--no-spawn", action="store_true",
+                     help="do not start agents here: wait for `astc-swarm agent` processes")
+    run.add_argument("--run-id", help="run id (default: made up); agents need it to join")
+
+    ag = sub.add_parser("agent", help="run one robot's agent process (joins a coordinator's run)")
+    ag.add_argument("--connect", action="append", required=True, metavar="ENDPOINT",
+                    help="Zenoh endpoint of the hub, e.g. tcp/10.0.0.5:7447")
+    ag.add_argument("--run", required=True, help="the run id")
+    ag.add_argument("--robot", type=_nonneg_int, required=True, help="this robot's id")
+    ag.add_argument("--zenoh-config", type=Path, metavar="FILE")
+    ag.add_argument("--lease-ms", type=_nonneg_int, metavar="MS")
+    ag.add_argument("--key-file", type=Path, metavar="FILE",
+                    help="the run's message key, as given to the coordinator")
+
+    sub.add_parser("maps", help="list the built-in maps")
+
+    chk = sub.add_parser("check", help="check a plan.json from its paths alone")
+    chk.add_argument("plan", type=Path)
+    chk.add_argument("--quiet", action="store_true")
+
+    bench = sub.add_parser("bench", help="reproduce the paper's experiments and plan the real "
+                                         "maps: report.md, report.csv and PNG plots")
+    bench.add_argument("--out", type=Path, default=Path("out/bench"), metavar="DIR",
+                       help="where report.md, report.csv and the plots go (default out/bench; "
+                            "docs/bench to refresh the docs)")
+    bench.add_argument("--maps", type=Path, metavar="DIR",
+                       help="the shared benchmark maps (default: $ASTC_BENCHMARKS, else "
+                            "../shared/benchmarks beside the source tree)")
+    bench.add_argument("--quick", action="store_true",
+                       help="a small subset (about a minute on the 2-core development machine)")
+    bench.add_argument("--transport", choices=("in-process", "zenoh"), default="in-process",
+                       help="zenoh: also run the rows that fit the machine over Zenoh")
+    bench.add_argument("--seeds", type=int, metavar="N",
+                       help="seeds per Table 3 class (default 3; --quick: 1)")
+    bench.add_argument("--jobs", type=int, metavar="N",
+                       help="worker processes for the Fig. 7/8 sweeps (default 2; "
+                            "the tables always run one at a time)")
+    return ap
