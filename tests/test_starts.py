@@ -65,7 +65,27 @@ def test_at_file_errors(tmp_path, grid40):
     assert err([f"@{missing}"], grid40) == f"--starts: {missing}: no such file"
     bad = tmp_path / "bad.starts"
     bad.write_text("1,2;3\n")
-    assert err([f"@{bad}"], grid40) == f"--starts: {bad}:1: bad cell '3' (expected ROW,COL)"
+    assert err([f"@{bad}"], grid40) == f"--starts: {bad}:1:5: bad cell '3' (expected ROW,COL)"
+    assert err([f"@{tmp_path}"], grid40) == f"--starts: {tmp_path}: is a directory, not a starts file"
+    empty = tmp_path / "empty.starts"
+    empty.write_text("\n ;\n")
+    assert err([f"@{empty}"], grid40) == f"--starts: {empty}: no starts in file"
+
+
+def test_a_bad_start_from_a_file_names_its_file_line_and_column(tmp_path):
+    p = tmp_path / "m.txt"
+    p.write_text("....\n...#\n....\n")
+    g = load_map(str(p))
+    f = tmp_path / "s.starts"
+    f.write_text("0,0; 2,3\n  1,3\n")
+    assert err([f"@{f}"], g) == f"--starts: {f}:2:3: robot 2 at [1, 3] is on an obstacle"
+    f.write_text("0,0;0,1\n0,0;9,9\n")
+    assert err([f"@{f}"], g) == f"--starts: {f}:2:1: robots 0 and 2 share cell [0, 0]"
+    f.write_text("0,0\n\n0,1;7,2\n")
+    assert err([f"@{f}"], g) == f"--starts: {f}:3:5: robot 2 at [7, 2] is off the 3x4 map"
+    # a start given on the command line after the file has no file position
+    f.write_text("0,0\n")
+    assert err([f"@{f}", "0,0"], g) == "--starts: robots 0 and 1 share cell [0, 0]"
 
 
 BENCH_ROBOTS = {"floor_large": 18, "terrain_large": 20, "ht_chantry": 32, "AR0205SR": 42,

@@ -8,6 +8,7 @@ for several formats).
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 from pathlib import Path
 
@@ -49,6 +50,23 @@ def _read_text(path: str) -> str:
         raise InputError(f"{path}: not a text map file") from None
 
 
+def _no_such_map(spec: str) -> InputError:
+    """A spec that is neither a built-in name, a random spec nor a file.  A
+    bare word is more likely a mistyped name than a missing file, so it gets
+    the near names (difflib) or the list of what there is."""
+    head, sep, rest = spec.partition(":")
+    if "/" in spec or "\\" in spec or (Path(spec).suffix and not sep):
+        return InputError(f"{spec}: no such file")
+    names = builtin_names()
+    if sep:  # only random specs take fields
+        close = [f"random:{rest}"] if difflib.get_close_matches(head, ["random"], cutoff=0.6) else []
+    else:
+        close = difflib.get_close_matches(spec, names + ["random"], n=3, cutoff=0.6)
+    hint = (f"did you mean {' or '.join(close)}?" if close else
+            f"built-in maps: {', '.join(names)}; or random[:...], or a map file")
+    return InputError(f"no such map or file {spec!r} ({hint})")
+
+
 def load_map(spec: str, *, cell_size: float | None = None,
              origin: tuple[float, float] | None = None) -> GridMap:
     """Load a map from a built-in name, ``random[:...]`` spec or file path.
@@ -66,6 +84,8 @@ def load_map(spec: str, *, cell_size: float | None = None,
     elif spec == "random" or spec.startswith("random:"):
         grid = load_random(spec)
     else:
+        if not Path(spec).exists():
+            raise _no_such_map(spec)
         text = _read_text(spec)
         if is_movingai(text):
             free = parse_movingai(text, spec)

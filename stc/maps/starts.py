@@ -14,61 +14,73 @@ from stc.errors import InputError
 from stc.grid import GridMap
 
 _CELL = re.compile(r"\s*(-?\d+)\s*,\s*(-?\d+)\s*")
+_ITEM = re.compile(r"[^;\s]+")
 
 
-def _cells(text: str, where: str) -> list[tuple[int, int]]:
-    """Cells from 'R,C' items split by ';' or whitespace."""
+def _located(text: str, where: str, line: int | None = None) -> list[tuple[tuple[int, int], str]]:
+    """Cells from 'R,C' items split by ';' or whitespace, each with where it
+    was written: ``where`` alone, or ``where:LINE:COL`` for a file's line."""
     out = []
-    for item in re.split(r"[;\s]+", text.strip()):
-        if not item:
-            continue
-        m = _CELL.fullmatch(item)
-        if not m:
-            raise InputError(f"{where}: bad cell {item!r} (expected ROW,COL)")
-        out.append((int(m[1]), int(m[2])))
+    for m in _ITEM.finditer(text):
+        at = where if line is None else f"{where}:{line}:{m.start() + 1}"
+        cell = _CELL.fullmatch(m[0])
+        if not cell:
+            raise InputError(f"{at}: bad cell {m[0]!r} (expected ROW,COL)")
+        out.append(((int(cell[1]), int(cell[2])), at))
     return out
 
 
-def load_starts_file(path: str | Path) -> list[tuple[int, int]]:
-    """Cells of a benchmark .starts file: ``r,c;r,c;...`` (one or more lines)."""
+def _read_starts(path: str | Path) -> list[tuple[tuple[int, int], str]]:
     try:
         text = Path(path).read_text()
     except FileNotFoundError:
         raise InputError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a directory, not a starts file") from None
     except (OSError, UnicodeDecodeError) as e:
         raise InputError(f"{path}: cannot read: {getattr(e, 'strerror', None) or e}") from None
     out = []
     for n, line in enumerate(text.splitlines(), start=1):
-        out += _cells(line, f"{path}:{n}")
+        out += _located(line, str(path), n)
     if not out:
         raise InputError(f"{path}: no starts in file")
     return out
 
 
+def load_starts_file(path: str | Path) -> list[tuple[int, int]]:
+    """Cells of a benchmark .starts file: ``r,c;r,c;...`` (one or more lines)."""
+    return [cell for cell, _ in _read_starts(path)]
+
+
 def parse_starts(tokens: list[str], grid: GridMap) -> list[tuple[int, int]]:
-    """Validate ``--starts`` tokens ('R,C', 'R,C;R,C' or '@FILE') against the map."""
-    starts: list[tuple[int, int]] = []
+    """Validate ``--starts`` tokens ('R,C', 'R,C;R,C' or '@FILE') against the map.
+    An error in a start from a file names the file, line and column."""
+    located: list[tuple[tuple[int, int], str]] = []
     for tok in tokens:
         if tok.startswith("@"):
             try:
-                starts += load_starts_file(tok[1:])
+                located += _read_starts(tok[1:])
             except InputError as e:
                 raise InputError(f"--starts: {e}") from None
         else:
-            starts += _cells(tok, "--starts")
-    if not starts:
+            located += _located(tok, "--starts")
+    if not located:
         raise InputError("--starts: no robots")
+
+    def where(at: str) -> str:  # the option, then the file position when there is one
+        return "--starts: " if at == "--starts" else f"--starts: {at}: "
+
     seen: dict[tuple[int, int], int] = {}
-    for i, (r, c) in enumerate(starts):
+    for i, ((r, c), at) in enumerate(located):
         if not (0 <= r < grid.rows and 0 <= c < grid.cols):
-            raise InputError(f"--starts: robot {i} at [{r}, {c}] is off the "
+            raise InputError(f"{where(at)}robot {i} at [{r}, {c}] is off the "
                              f"{grid.rows}x{grid.cols} map")
         if not grid.free[r, c]:
-            raise InputError(f"--starts: robot {i} at [{r}, {c}] is on an obstacle")
+            raise InputError(f"{where(at)}robot {i} at [{r}, {c}] is on an obstacle")
         if (r, c) in seen:
-            raise InputError(f"--starts: robots {seen[(r, c)]} and {i} share cell [{r}, {c}]")
+            raise InputError(f"{where(at)}robots {seen[(r, c)]} and {i} share cell [{r}, {c}]")
         seen[(r, c)] = i
-    return starts
+    return [cell for cell, _ in located]
 
 
 def random_starts(grid: GridMap, n: int, seed: int) -> list[tuple[int, int]]:
