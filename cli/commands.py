@@ -27,18 +27,22 @@ def _resolve(args):
 
 
 def cmd_run(args) -> int:
-    from rich.console import Console
-
     from coordinator.plan import RunConfig
-    from outputs.summary import print_summary
+    from outputs.files import check_out_dir
 
+    # Everything that can be checked is, before planning (which may take minutes).
+    if args.out is not None:
+        check_out_dir(args.out)
+    elif args.animate:
+        raise InputError("--animate: needs --out DIR (plan.gif is written there)")
+    if args.zenoh_config is not None and not args.zenoh_config.is_file():
+        raise InputError(f"--zenoh-config: {args.zenoh_config}: no such file")
+    key = read_key(args.key_file, create=True) if args.key_file and not args.in_process else None
     gm, starts = _resolve(args)
     seed = args.seed if args.robots is not None else None
     transport = "in-process" if args.in_process else "zenoh"
     cfg = RunConfig(auctioneer=args.auctioneer, max_iter=args.max_iter, seed=seed,
                     transport=transport, improve=not args.paper)
-    if args.zenoh_config is not None and not args.zenoh_config.is_file():
-        raise InputError(f"{args.zenoh_config}: no such file")
     if args.in_process:
         from coordinator.planner import plan_in_process
 
@@ -46,18 +50,17 @@ def cmd_run(args) -> int:
     else:
         import asyncio
 
+        import zenoh
+
         from coordinator.swarm import SwarmError, SwarmOptions, plan_over_zenoh
 
         opts = SwarmOptions(connect=args.connect, listen=args.listen,
                             zenoh_config=args.zenoh_config, spawn=not args.no_spawn,
                             run_id=args.run_id, lease_ms=args.lease_ms,
-                            progress=not args.quiet,
-                            key=read_key(args.key_file, create=True) if args.key_file else None)
+                            progress=not args.quiet, key=key)
         if args.no_spawn and not args.quiet:
             print(f"waiting for {len(starts)} agents: astc-swarm agent --connect ENDPOINT "
                   f"--run {opts.run_id or '<run id>'} --robot I", file=sys.stderr)
-        import zenoh
-
         try:
             res = asyncio.run(plan_over_zenoh(gm, starts, cfg, opts))
         except SwarmError as e:
@@ -75,11 +78,23 @@ def cmd_run(args) -> int:
     if args.out is not None:
         from outputs.files import write_outputs
 
-        written = write_outputs(plan, args.out, animate=args.animate)
+        try:
+            written = write_outputs(plan, args.out, animate=args.animate)
+        except OSError as e:
+            raise InputError(f"--out: cannot write {e.filename or args.out}: "
+                             f"{e.strerror or e}") from None
     if not args.quiet:
+        from rich.console import Console
+
+        from outputs.summary import print_summary
+
         print_summary(plan, res.pockets, Console(), res.stats.get("recoveries"))
         if written:
-            Console().print("wrote " + ", ".join(str(p) for p in written))
+            # plain print: paths are the user's, never rich markup
+            print("wrote " + ", ".join(str(p) for p in written))
+        else:
+            print("astc-swarm: nothing written (give --out DIR for plan.json and plan.png)",
+                  file=sys.stderr)
     if not chk.ok:
         for p in chk.problems:
             print(f"astc-swarm: plan check failed: {p}", file=sys.stderr)
@@ -103,6 +118,61 @@ def cmd_maps(args) -> int:
     return 0
 
 
+def _is_int(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def plan_shape_problems(plan: dict) -> list[str]:
+    """The fields ``check`` needs (plan-format.md), missing or of the wrong
+    type, each named by its path in the plan (``map.grid``,
+    ``robots[2].start``); the checker itself judges their content."""
+    out = []
+
+    def need(obj: dict, key: str, where: str, ok, what: str) -> None:
+        if key not in obj:
+            out.append(f"missing {where}")
+        elif not ok(obj[key]):
+            out.append(f"{where} is {json_type(obj[key])}, expected {what}")
+
+    need(plan, "format", "format", lambda x: isinstance(x, str), "a string")
+    need(plan, "map", "map", lambda x: isinstance(x, dict), "an object")
+    if isinstance(plan.get("map"), dict):
+        m = plan["map"]
+        need(m, "rows", "map.rows", _is_int, "an integer")
+        need(m, "cols", "map.cols", _is_int, "an integer")
+        need(m, "grid", "map.grid",
+             lambda x: isinstance(x, list) and all(isinstance(r, str) for r in x),
+             "a list of strings")
+    need(plan, "robots", "robots", lambda x: isinstance(x, list), "a list")
+    for i, rob in enumerate(plan.get("robots") if isinstance(plan.get("robots"), list) else []):
+        if not isinstance(rob, dict):
+            out.append(f"robots[{i}] is {json_type(rob)}, expected an object")
+            continue
+        need(rob, "id", f"robots[{i}].id", _is_int, "an integer")
+        need(rob, "start", f"robots[{i}].start",
+             lambda x: isinstance(x, list) and len(x) == 2 and all(map(_is_int, x)),
+             "[row, col]")
+        need(rob, "path", f"robots[{i}].path", lambda x: isinstance(x, list), "a list")
+    if "metrics" in plan and not isinstance(plan["metrics"], dict):
+        out.append(f"metrics is {json_type(plan['metrics'])}, expected an object")
+    return out
+
+
+def json_type(x) -> str:
+    """How JSON would call a value (for error messages)."""
+    if x is None:
+        return "null"
+    if isinstance(x, bool):
+        return "a boolean"
+    if isinstance(x, (int, float)):
+        return "a number"
+    if isinstance(x, str):
+        return "a string"
+    if isinstance(x, list):
+        return "a list"
+    return "an object"
+
+
 def cmd_check(args) -> int:
     import json
 
@@ -118,6 +188,10 @@ def cmd_check(args) -> int:
         raise InputError(f"{args.plan}: cannot read: {e}")
     if not isinstance(plan, dict):
         raise InputError(f"{args.plan}: not a plan (expected a JSON object)")
+    shape = plan_shape_problems(plan)
+    if shape:
+        more = f" and {len(shape) - 3} more" if len(shape) > 3 else ""
+        raise InputError(f"{args.plan}: not a complete plan: {'; '.join(shape[:3])}{more}")
     res = check_plan(plan)
     if not args.quiet:
         m = res.metrics

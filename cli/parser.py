@@ -19,6 +19,17 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
+def package_version() -> str:
+    """The installed package's version (its metadata, so it is the one pip
+    installed); a source tree that was never installed has none."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("astc-swarm")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
 def _origin(text: str) -> tuple[float, float]:
     try:
         x, y = (float(v) for v in text.split(","))
@@ -79,6 +90,7 @@ def _add_zenoh_args(p: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="astc-swarm", description="Multi-robot coverage planning with A-STC.")
+    ap.add_argument("--version", action="version", version=f"astc-swarm {package_version()}")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     run = sub.add_parser("run", help="plan a coverage of a map")
@@ -88,12 +100,14 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--auctioneer", choices=("round-robin", "min-cost"), default="round-robin")
     run.add_argument("--max-iter", type=_nonneg_int, metavar="N",
                      help="auction budget (default 0.375 x reachable free cells)")
-    run.add_argument("--out", type=Path, metavar="DIR", help="write plan.json and plan.png here")
+    run.add_argument("--out", type=Path, metavar="DIR",
+                     help="write plan.json and plan.png here (without it nothing is written)")
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     run.add_argument("--paper", action="store_true",
                      help="the paper's A-STC alone, without the improvement phase")
     run.add_argument("--animate", action="store_true",
-                     help="also write plan.gif: the robots covering the map step by step")
+                     help="also write plan.gif into --out: the robots covering the map step by "
+                          "step")
     _add_zenoh_args(run)
     run.add_argument("--no-spawn", action="store_true",
                      help="do not start agents here: wait for `astc-swarm agent` processes")

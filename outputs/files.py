@@ -3,7 +3,30 @@ map has a metric frame, paths.csv, nav_paths/ and plan.gif."""
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
+
+from stc.errors import InputError
+
+
+def check_out_dir(out: Path, option: str = "--out") -> None:
+    """Refuse an output directory that cannot be one (a file, or under a file
+    or an unwritable directory), so that it fails at once, not after a
+    planning run that may take minutes."""
+    out = Path(out)
+    if out.exists():
+        if not out.is_dir():
+            raise InputError(f"{option}: {out} is a file, not a directory")
+        if not os.access(out, os.W_OK | os.X_OK):
+            raise InputError(f"{option}: {out}: directory not writable")
+        return
+    for parent in out.parents:  # the nearest existing ancestor decides
+        if parent.exists():
+            if not parent.is_dir():
+                raise InputError(f"{option}: cannot create {out}: {parent} is a file")
+            if not os.access(parent, os.W_OK | os.X_OK):
+                raise InputError(f"{option}: cannot create {out}: {parent} is not writable")
+            return
 
 
 def write_plan(plan: dict, out_dir: Path) -> Path:

@@ -1,8 +1,14 @@
-"""The terminal summary of a plan (a rich table)."""
+"""The terminal summary of a plan (a rich table).
+
+Map names and paths come from the user (``random:64x64:0.1:mega:3`` holds
+rich's ``:mega:`` emoji code, a file may be named ``[red].map``), so they go
+to rich as ``Text``, which rich prints as it is: no markup, no emoji codes.
+"""
 from __future__ import annotations
 
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 
 def summary_rows(plan: dict) -> list[tuple[str, str]]:
@@ -28,8 +34,9 @@ def summary_rows(plan: dict) -> list[tuple[str, str]]:
 
 def summary_table(plan: dict) -> Table:
     mp, cfg = plan["map"], plan["config"]
-    t = Table(title=f"{mp['name']} {mp['rows']}x{mp['cols']}, {cfg['transport']}, "
-                    f"{cfg['auctioneer']}", show_header=False)
+    title = f"{mp['name']} {mp['rows']}x{mp['cols']}, {cfg['transport']}, {cfg['auctioneer']}"
+    # wide enough for the title on one line (rich wraps it at the table's width)
+    t = Table(title=Text(title), show_header=False, min_width=len(title) + 2)
     t.add_column("metric")
     t.add_column("value", justify="right")
     for k, v in summary_rows(plan):
@@ -44,8 +51,9 @@ def print_summary(plan: dict, pockets: list[int], console: Console | None = None
     dead = [r["id"] for r in plan["robots"] if not r["alive"]]
     if dead:
         why = "; ".join(w for _, w in recoveries or [])
-        console.print(f"note: robot{'s' if len(dead) > 1 else ''} {', '.join(map(str, dead))} "
-                      f"dropped out{f' ({why})' if why else ''}; the others covered its area")
+        console.print(Text(f"note: robot{'s' if len(dead) > 1 else ''} "
+                           f"{', '.join(map(str, dead))} dropped out{f' ({why})' if why else ''}; "
+                           "the others covered its area"))
     if pockets:
-        console.print(f"note: {sum(pockets)} free cells in {len(pockets)} area(s) no robot can "
-                      f"reach (largest {pockets[0]}); they are not part of the plan")
+        console.print(Text(f"note: {sum(pockets)} free cells in {len(pockets)} area(s) no robot "
+                           f"can reach (largest {pockets[0]}); they are not part of the plan"))

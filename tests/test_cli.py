@@ -361,6 +361,133 @@ def test_check_malformed_plan_reports_not_crashes(tmp_path, capsys, spoil):
     assert err.strip() and str(p) in err
 
 
+# -- errors found before planning, one line each ------------------------------------
+
+@pytest.fixture
+def no_planning(monkeypatch):
+    """Planning fails the test: these errors must come before it."""
+    import coordinator.planner
+
+    def refuse(*a, **k):
+        raise AssertionError("planned although the input was bad")
+
+    monkeypatch.setattr(coordinator.planner, "plan_in_process", refuse)
+
+
+def test_out_naming_a_file_is_refused_before_planning(tmp_path, capsys, no_planning):
+    f = tmp_path / "plan.txt"
+    f.write_text("keep me\n")
+    r = cli(["run", "--map", "living-room", "--in-process", "--out", f], capsys)
+    assert_bad_input(*r, "--out", str(f), "is a file, not a directory")
+    r = cli(["run", "--map", "living-room", "--in-process", "--out", f / "sub"], capsys)
+    assert_bad_input(*r, "--out", f"cannot create {f / 'sub'}", f"{f} is a file")
+    assert f.read_text() == "keep me\n"
+
+
+def test_animate_without_out_is_refused_before_planning(capsys, no_planning):
+    r = cli(["run", "--map", "living-room", "--in-process", "--animate"], capsys)
+    assert_bad_input(*r, "--animate", "needs --out")
+
+
+def test_without_out_it_says_nothing_was_written(capsys):
+    rc, out, err = cli(["run", "--map", "living-room", "--in-process"], capsys)
+    assert rc == 0, err
+    assert "makespan" in out and "wrote" not in out
+    assert err.splitlines() == ["astc-swarm: nothing written (give --out DIR for plan.json "
+                                "and plan.png)"]
+    rc, out, err = cli(["run", "--map", "living-room", "--in-process", "--quiet"], capsys)
+    assert (rc, out, err) == (0, "", "")
+
+
+@pytest.mark.parametrize("spec,needles", [
+    ("offfice", ["no such map or file 'offfice'", "(did you mean office?)"]),
+    ("living-rom", ["'living-rom'", "did you mean living-room?"]),
+    ("randon:20x20", ["'randon:20x20'", "did you mean random:20x20?"]),
+    ("qqq", ["no such map or file 'qqq'", "built-in maps: free, ", "circular-maze"]),
+])
+def test_a_mistyped_map_name_gets_the_near_names(capsys, spec, needles, no_planning):
+    r = cli(["run", "--map", spec, "--in-process"], capsys)
+    assert_bad_input(*r, *needles)
+
+
+def test_a_bad_start_in_a_starts_file_names_the_file_line_and_column(tmp_path, small, capsys,
+                                                                    no_planning):
+    f = tmp_path / "robots.starts"
+    f.write_text("0,0\n2,2; 1,1\n")  # SMALL has its obstacle at [1, 1]
+    r = cli(["run", "--map", small, "--starts", f"@{f}", "--in-process"], capsys)
+    assert_bad_input(*r, f"--starts: {f}:2:6: robot 2 at [1, 1] is on an obstacle")
+    f.write_text("0,0;0,x\n")
+    r = cli(["run", "--map", small, "--starts", f"@{f}", "--in-process"], capsys)
+    assert_bad_input(*r, f"{f}:1:5: bad cell '0,x'")
+    r = cli(["run", "--map", small, "--starts", f"@{tmp_path / 'none'}", "--in-process"], capsys)
+    assert_bad_input(*r, f"--starts: {tmp_path / 'none'}: no such file")
+
+
+def _without(plan: dict, *paths: str) -> dict:
+    """The plan with the fields at the dotted paths removed."""
+    import copy
+
+    plan = copy.deepcopy(plan)
+    for p in paths:
+        *up, last = p.split(".")
+        obj = plan
+        for k in up:
+            obj = obj[int(k)] if isinstance(obj, list) else obj[k]
+        del obj[last]
+    return plan
+
+
+@pytest.mark.parametrize("plan,needles", [
+    (_without(_tiny_plan(), "map"), ["not a complete plan: missing map"]),
+    (_without(_tiny_plan(), "map.grid", "robots.0.start"),
+     ["missing map.grid; missing robots[0].start"]),
+    (_without(_tiny_plan(), "robots"), ["missing robots"]),
+    ({**_tiny_plan(), "map": {**_tiny_plan()["map"], "rows": "1"}},
+     ["map.rows is a string, expected an integer"]),
+    ({**_tiny_plan(), "robots": [5]}, ["robots[0] is a number, expected an object"]),
+])
+def test_check_names_what_a_plan_is_missing(tmp_path, capsys, plan, needles):
+    p = tmp_path / "plan.json"
+    p.write_text(json.dumps(plan))
+    r = cli(["check", p], capsys)
+    line = assert_bad_input(*r, f"{p}: ", *needles)
+    assert "bad map" not in line and "KeyError" not in line
+
+
+def test_version_is_the_installed_packages(capsys):
+    from importlib.metadata import version
+
+    rc, out, err = cli(["--version"], capsys)
+    assert rc == 0 and err == ""
+    assert out == f"astc-swarm {version('astc-swarm')}\n"
+    assert re.fullmatch(r"astc-swarm \d+\.\d+\S*\n", out)
+
+
+# -- user text is printed as it is -----------------------------------------------------
+
+def test_the_readme_random_map_is_printed_as_given(tmp_path, capsys):
+    # rich turns ':mega:' into an emoji and '[...]' into markup unless told not to
+    spec = "random:64x64:0.1:mega:3"
+    rc, out, err = cli(["run", "--map", spec, "--robots", "20", "--seed", "1", "--in-process"],
+                       capsys)
+    assert rc == 0, err
+    assert spec in out
+    assert "\N{CHEERING MEGAPHONE}" not in out
+
+
+def test_map_file_and_out_names_with_markup_are_printed_as_given(tmp_path, capsys):
+    name = "[bold]room[red]:mega:"
+    m = tmp_path / f"{name}.txt"
+    m.write_text(SMALL)
+    out_dir = tmp_path / "[red]out:thumbs_up:"
+    rc, out, err = cli(["run", "--map", m, "--robots", "2", "--in-process", "--out", out_dir],
+                       capsys)
+    assert rc == 0, err
+    assert f"{name} 4x4, in-process, round-robin" in out
+    assert f"wrote {out_dir / 'plan.json'}, {out_dir / 'plan.png'}" in out
+    assert (out_dir / "plan.json").is_file()
+
+
 # -- the installed entry point ------------------------------------------------------
 
 def test_module_entry_point_bad_input_exits_2_without_traceback(tmp_path):
