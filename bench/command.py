@@ -4,6 +4,7 @@ from __future__ import annotations
 import os
 import sys
 
+from outputs.files import check_out_dir
 from stc.errors import InputError
 
 from .paper import BenchError
@@ -36,8 +37,7 @@ def main_from_args(args) -> int:
     if jobs < 1:
         raise InputError("--jobs: need at least 1")
     maps = benchmarks_dir(getattr(args, "maps", None), QUICK_REAL if args.quick else None)
-    if args.out.exists() and not args.out.is_dir():
-        raise InputError(f"--out: {args.out} is a file, not a directory")
+    check_out_dir(args.out)
     progress = Progress(True)
     suite = default_suite(maps, args.quick, args.seeds)
     progress(f"{len(suite.rows)} rows x {len(MODES)} modes"

@@ -11,16 +11,18 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from bench.bounds import lower_bound, mega_bound, mega_cells, start_bound
+from bench.bounds import lower_bound, mega_bound, mega_cells, start_bound, target
 from bench.command import command_line
 from bench.paper import PAPER_TABLE2, PAPER_TABLE3, BenchError, check_paper_lb, same_to_4_digits
-from bench.rows import MODES, Row, load, real_rows, resolve, table2_rows, table3_rows
+from bench import rows
+from bench.rows import (BENCHMARKS_ENV, MODES, QUICK_REAL, REAL_MAPS, Row, benchmarks_dir, load,
+                        real_rows, resolve, table2_rows, table3_rows)
 from bench.runner import CSV_COLUMNS, plan_row, run_row, run_rows, zenoh_fits
 from bench.suite import Suite, default_suite, run_bench
 from bench.summary import targets
 from bench.sweeps import Sweeps, fig8_orders
 from cli import main
-from stc.grid import GridMap
+from stc.errors import InputError
 from stc.maps import builtin_names, random_starts
 
 BENCHMARKS = Path(__file__).resolve().parent.parent.parent / "shared" / "benchmarks"
@@ -247,13 +249,29 @@ def test_mega_cell_bound_ignores_pockets_and_pads_odd_sizes():
     assert mega_bound(odd, [(0, 0), (2, 2), (0, 2)]) == 8
 
 
-def test_target_on_a_mega_aligned_map():
-    gm = GridMap(name="t", free=np.ones((8, 8), dtype=bool))
-    row = Row("table3", "t", "t", "t", 3)
+def test_the_benchs_target_on_a_mega_aligned_map(tmp_path):
+    """The target the bench computes and records for a row: max(1.05 LB,
+    mega bound), whichever is larger."""
+    m = tmp_path / "free8.txt"
+    m.write_text("........\n" * 8)
+    three = tmp_path / "three.starts"
+    three.write_text("0,0;7,7;0,7\n")
+    one = tmp_path / "one.starts"
+    one.write_text("3,3\n")
+    recs = {}
+    for name, starts in (("three", three), ("one", one)):
+        row = Row("real", name, name, str(m), 0, starts=str(starts), label="free8")
+        recs[name], plan = run_row(row, "paper")
+        assert plan is not None and recs[name]["check_ok"] is True, recs[name]["error"]
+        assert row.name == "free8"
     # 16 mega cells over 3 robots: 4 * 6 = 24 > 1.05 * 64 / 3 = 22.4
-    assert mega_bound(gm.free, [(0, 0), (7, 7), (0, 7)]) == 24
-    assert max(1.05 * 64 / 3, 24) == 24
-    assert row.name == "t"
+    r = recs["three"]
+    assert (r["lower_bound"], r["mega_bound"]) == (round(64 / 3, 6), 24)
+    assert r["target"] == 24
+    # one robot: 1.05 * 64 = 67.2 > 4 * 16 = 64
+    r = recs["one"]
+    assert (r["lower_bound"], r["mega_bound"], r["target"]) == (64.0, 64, 67.2)
+    assert target(64 / 3, 24) == 24 and target(64.0, 64) == 67.2
 
 
 def test_a_row_whose_start_bound_is_above_the_papers_makespan_is_named_out_of_reach():
@@ -307,11 +325,79 @@ def test_command_line_is_rebuilt_from_the_arguments(tmp_path):
     from cli import build_parser
 
     args = build_parser().parse_args(["bench", "--out", "docs/bench", "--quick",
-                                      "--transport", "zenoh", "--seeds", "2"])
+                                      "--transport", "zenoh", "--seeds", "2", "--maps", "m"])
     assert command_line(args) == \
-        "astc-swarm bench --out docs/bench --quick --transport zenoh --seeds 2"
+        "astc-swarm bench --out docs/bench --maps m --quick --transport zenoh --seeds 2"
     args = build_parser().parse_args(["bench", "--out", "d"])
     assert command_line(args) == "astc-swarm bench --out d"
+
+
+def test_the_default_output_is_outside_tracked_files():
+    from cli import build_parser
+
+    out = build_parser().parse_args(["bench"]).out
+    assert out == Path("out/bench")
+    ignored = (Path(__file__).resolve().parent.parent / ".gitignore").read_text().split()
+    assert f"{out.parts[0]}/" in ignored
+
+
+def _fake_maps(d: Path, names=None) -> Path:
+    """A directory holding (empty) files named as the shared benchmark maps."""
+    d.mkdir(parents=True, exist_ok=True)
+    for fname, starts, _, _ in REAL_MAPS:
+        if names is None or fname in names:
+            for f in (fname, starts):
+                if f:
+                    (d / f).write_text("")
+    return d
+
+
+def test_where_the_shared_maps_are_found(tmp_path, monkeypatch):
+    opt, env = _fake_maps(tmp_path / "opt"), _fake_maps(tmp_path / "env")
+    assert benchmarks_dir(opt, env={BENCHMARKS_ENV: str(env)}) == opt  # --maps wins
+    assert benchmarks_dir(None, env={BENCHMARKS_ENV: str(env)}) == env
+    monkeypatch.setattr(rows, "SOURCE_TREE_BENCHMARKS", opt)
+    assert benchmarks_dir(None, env={}) == opt                         # then the source tree
+    quick = _fake_maps(tmp_path / "quick", QUICK_REAL)
+    assert benchmarks_dir(quick, QUICK_REAL, env={}) == quick          # --quick needs only its own
+    with pytest.raises(InputError) as e:
+        benchmarks_dir(quick, None, env={})
+    assert str(e.value) == (f"bench: {quick} (--maps) has no ht_chantry.map and 11 more: not "
+                            "the shared benchmark maps")
+
+
+@pytest.mark.parametrize("how", ["--maps", "env", "source tree"])
+def test_no_shared_maps_is_one_line_naming_where_it_looked(tmp_path, monkeypatch, capsys, how):
+    none = tmp_path / "no-maps"
+    monkeypatch.delenv(BENCHMARKS_ENV, raising=False)
+    argv = ["bench", "--quick", "--out", str(tmp_path / "out")]
+    if how == "--maps":
+        argv += ["--maps", str(none)]
+        monkeypatch.setenv(BENCHMARKS_ENV, str(BENCHMARKS))  # --maps wins even over a good one
+    elif how == "env":
+        monkeypatch.setenv(BENCHMARKS_ENV, str(none))
+    else:
+        monkeypatch.setattr(rows, "SOURCE_TREE_BENCHMARKS", none)
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    assert rc == 2 and out == ""
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"astc-swarm: error: bench: no shared benchmark maps: {none} (")
+    assert {"--maps": "(--maps)", "env": f"({BENCHMARKS_ENV})",
+            "source tree": "(the source tree's ../shared/benchmarks)"}[how] in lines[0]
+    if how != "--maps":
+        assert lines[0].endswith(f"give --maps DIR or set {BENCHMARKS_ENV}")
+    assert not (tmp_path / "out").exists()
+
+
+def test_bench_out_naming_a_file_is_refused_before_running(tmp_path, capsys):
+    f = tmp_path / "report"
+    f.write_text("")
+    rc = main(["bench", "--quick", "--maps", str(_fake_maps(tmp_path / "m")), "--out", str(f)])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.splitlines() == [f"astc-swarm: error: --out: {f} is a file, not a "
+                                            "directory"]
 
 
 def test_a_missing_map_is_reported_not_fatal(tmp_path):

@@ -1,8 +1,6 @@
 """Map loading: built-ins, text, MovingAI, ROS map_server and random maps."""
 from __future__ import annotations
 
-import math
-import time
 from collections import deque
 from pathlib import Path
 
@@ -385,14 +383,54 @@ def test_random_is_deterministic_and_seeded():
     assert not np.array_equal(a.free, c.free)
 
 
+class _Work:
+    """Counts the random-map generator's work: its local tests and the steps
+    of its exact searches (their queues' pops)."""
+
+    def __init__(self, monkeypatch):
+        import collections
+
+        import stc.maps.random_map as rm
+
+        self.local = self.steps = 0
+        work = self
+
+        class CountingDeque(collections.deque):
+            def popleft(self):
+                work.steps += 1
+                return super().popleft()
+
+        def local(*a):
+            work.local += 1
+            return safe(*a)
+
+        safe = rm._locally_safe
+        monkeypatch.setattr(rm, "deque", CountingDeque)
+        monkeypatch.setattr(rm, "_locally_safe", local)
+
+
 @pytest.mark.parametrize("kind", ["mega", "unit"])
-def test_random_100x100_exact_count_fast(kind):
-    t0 = time.perf_counter()
+def test_random_100x100_exact_count_in_linear_work(kind, monkeypatch):
+    """The paper's 100x100 class with 1612 blocked cells: each obstacle is
+    cleared by the local test, at most twice per obstacle, and no exact
+    search walks the map (its wall time is benchmarks/random_maps.py's)."""
+    work = _Work(monkeypatch)
     g = load_map(f"random:100x100:1612:{kind}:3")
-    elapsed = time.perf_counter() - t0
     assert int((~g.free).sum()) == 1612
     assert n_components(g.free) == 1
-    assert elapsed < 1.0
+    blocks = 1612 // (4 if kind == "mega" else 1)
+    assert blocks <= work.local <= 2 * blocks
+    assert work.steps <= g.free.size
+
+
+def test_random_dense_map_searches_stay_linear(monkeypatch):
+    """At 45 % unit obstacles many blocks need the exact search; the searches
+    in lock step stop when the smaller side is used up, so together they walk
+    the map a few times, not once per block."""
+    work = _Work(monkeypatch)
+    g = load_map("random:100x100:0.45:unit:3")
+    assert int((~g.free).sum()) == 4500 and n_components(g.free) == 1
+    assert 0 < work.steps <= 3 * g.free.size
 
 
 def test_random_256x256_connected():
