@@ -17,7 +17,7 @@ import signal
 import socket
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import zenoh
@@ -143,11 +143,23 @@ class AgentProcesses:
 _ROOT = str(Path(__file__).resolve().parent.parent)
 
 
+async def _woken(event: asyncio.Event, timeout: float) -> None:
+    """Wait for ``event``, at most ``timeout`` seconds.  Not asyncio.wait_for:
+    before Python 3.12 it swallows a cancellation (Ctrl-C) that lands as the
+    event is set, and the run would go on without its agents, which stop on
+    Ctrl-C too, and fail ("no robot left") instead of being interrupted."""
+    waiter = asyncio.ensure_future(event.wait())
+    try:
+        await asyncio.wait((waiter,), timeout=timeout)
+    finally:
+        waiter.cancel()
+
+
 async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunConfig,
                           opts: SwarmOptions) -> PlanResult:
     t0 = time.perf_counter()
     g = build_graph(gm.free)
-    roots = assign_roots(g, starts)  # validates the starts before anything is spawned
+    assign_roots(g, starts)  # validates the starts before anything is spawned
     n = len(starts)
     max_iter = cfg.max_iter if cfg.max_iter is not None else default_max_iter(
         int(reachable_cells(gm.free, starts).sum()))
@@ -193,9 +205,10 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
             query.reply(keys.config, spec_bytes)  # immutable bytes: safe off the loop
 
         # The token before the config: an agent that got the config then
-        # asks whether the coordinator is there (agents.process).
-        token = session.liveliness().declare_token(keys.coord_alive)
-        queryable = session.declare_queryable(keys.config, on_query)
+        # asks whether the coordinator is there (agents.process).  The
+        # handles are held for the whole run: the entities live while they do.
+        held = [session.liveliness().declare_token(keys.coord_alive),
+                session.declare_queryable(keys.config, on_query)]
 
         def on_alive(sample: zenoh.Sample) -> None:
             r = keys.robot_of_alive(str(sample.key_expr))
@@ -210,7 +223,8 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
         bus = ZenohBus(session, keys, Limits(n, g.size, key), loop)
         bus.attach(COORD, lambda sender, msg, epoch: emit(
             core.on_message(sender, msg, epoch, time.monotonic())))
-        live = session.liveliness().declare_subscriber(keys.alive_any, on_alive, history=True)
+        held.append(session.liveliness().declare_subscriber(keys.alive_any, on_alive,
+                                                            history=True))
 
         core.start(time.monotonic())
         if procs is not None:
@@ -221,10 +235,7 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
         try:
             while not core.finished:
                 wake.clear()
-                try:
-                    await asyncio.wait_for(wake.wait(), 0.1)
-                except asyncio.TimeoutError:
-                    pass
+                await _woken(wake, 0.1)
                 now = time.monotonic()
                 if procs is not None:
                     for r, code in list(procs.exits.items()):
