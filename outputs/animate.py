@@ -133,7 +133,9 @@ def write_gif(plan: dict, out_gif: str | Path, *, max_frames: int = 200, fps: in
         ax.scatter(d[:, 1], d[:, 0], s=(1.3 * dot) ** 2, c=[DEAD_RGB], marker="x",
                    linewidths=1.0, zorder=4)
     name = plan["map"].get("name", "map")
-    caption = fig.text(0.5, 1 - 6 / H, "", ha="center", va="top", fontsize=10)
+    # parse_math off: the map name is the user's text ('$' would start mathtext)
+    caption = fig.text(0.5, 1 - 6 / H, "", ha="center", va="top", fontsize=10,
+                       parse_math=False)
 
     writer = _PaletteWriter(_palette_image(colours), fps=fps)
     rgba = np.full((ih, iw, 4), 255, np.uint8)

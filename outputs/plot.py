@@ -201,6 +201,7 @@ def render_plan(plan: dict, out_png: str | Path, *, title: str | None = None) ->
         ax.set_yticks([])
     axes[0].set_title("regions and spanning trees", fontsize=9)
     axes[1].set_title("paths", fontsize=9)
+    # parse_math off: a map name is the user's text, and '$' would start mathtext
     fig.text(0.5, 1 - 12 / H, title if title is not None else plan_title(plan),
-             ha="center", va="top", fontsize=11)
+             ha="center", va="top", fontsize=11, parse_math=False)
     fig.savefig(str(out_png), dpi=DPI, format="png")

@@ -87,6 +87,19 @@ def test_render_plan_size_and_robot_colour(tmp_path):
     assert np.abs(img[y - 5:y + 5, x - 5:x + 5].astype(int) - _rgb255(shade)).max() <= 3
 
 
+@pytest.mark.parametrize("name", [r"bad$\frac$name", "cost $5 or $6", "[red]x[/red]:mega:"])
+def test_a_map_name_is_drawn_as_text_not_mathtext(tmp_path, name):
+    """The map name is the user's: '$...$' must not be parsed as mathtext
+    (an unbalanced formula made matplotlib raise)."""
+    plan = one_robot_plan()
+    plan["map"]["name"] = name
+    render_plan(plan, tmp_path / "plan.png")
+    with Image.open(tmp_path / "plan.png") as im:
+        assert im.size == (860, 480)
+    assert write_gif(plan, tmp_path / "plan.gif", max_frames=4) == 4
+    assert len(_frames(tmp_path / "plan.gif")[0]) == 4
+
+
 def test_render_plan_two_robots_each_in_own_colour(tmp_path):
     out = tmp_path / "two.png"
     render_plan(two_robot_plan(dead_third=True), out, title="custom title")
