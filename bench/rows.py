@@ -122,7 +122,7 @@ def benchmarks_dir(maps: Path | None, names: tuple[str, ...] | None = None,
     elif env.get(BENCHMARKS_ENV):
         where, how = Path(env[BENCHMARKS_ENV]), BENCHMARKS_ENV
     else:
-        where, how = SOURCE_TREE_BENCHMARKS, "the source tree's ../shared/benchmarks"
+        where, how = SOURCE_TREE_BENCHMARKS, "the default, ../shared/benchmarks beside the packages"
     if not where.is_dir():
         hint = "" if how == "--maps" else f"; give --maps DIR or set {BENCHMARKS_ENV}"
         raise InputError(f"bench: no shared benchmark maps: {where} ({how}) is not a "

@@ -385,7 +385,7 @@ def test_no_shared_maps_is_one_line_naming_where_it_looked(tmp_path, monkeypatch
     assert len(lines) == 1, err
     assert lines[0].startswith(f"astc-swarm: error: bench: no shared benchmark maps: {none} (")
     assert {"--maps": "(--maps)", "env": f"({BENCHMARKS_ENV})",
-            "source tree": "(the source tree's ../shared/benchmarks)"}[how] in lines[0]
+            "source tree": "(the default, ../shared/benchmarks beside the packages)"}[how] in lines[0]
     if how != "--maps":
         assert lines[0].endswith(f"give --maps DIR or set {BENCHMARKS_ENV}")
     assert not (tmp_path / "out").exists()
