@@ -26,7 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from coordinator.bench import BENCHMARKS_DIR
+from bench.rows import benchmarks_dir
 from coordinator.plan import RunConfig
 from coordinator.planner import plan_in_process
 from stc.checker import check_plan
@@ -58,10 +58,10 @@ def instances(groups, seeds: int):
         yield "docked", "warehouse docked", gm, docked_starts(gm, 10, WAREHOUSE_DOCK)
     if "real" in groups:
         for stem in REAL:
-            gm = load_map(str(BENCHMARKS_DIR / f"{stem}.map"))
-            n = len(load_starts_file(BENCHMARKS_DIR / f"{stem}.starts"))
+            gm = load_map(str(benchmarks_dir(None) / f"{stem}.map"))
+            n = len(load_starts_file(benchmarks_dir(None) / f"{stem}.starts"))
             yield "docked", f"{stem} docked", gm, docked_starts(gm, n)
-        gm = load_map(str(BENCHMARKS_DIR / "indoor_real.yaml"), cell_size=0.5)
+        gm = load_map(str(benchmarks_dir(None) / "indoor_real.yaml"), cell_size=0.5)
         yield "docked", "indoor_real@0.5 docked", gm, docked_starts(gm, 8)
     if "mazes" in groups:
         for spec, n in MAZES:
@@ -80,13 +80,8 @@ def tables(seeds3: int, seeds2: int) -> bool:
     """Table 3's classes (``seeds3`` seeds each) against their targets, and
     Table 2's rows (random-start rows over ``seeds2`` start seeds, their
     median) against the paper's makespans, in the default mode and today's."""
-    from coordinator.bench import (
-        TARGET_FACTOR,
-        mega_bound,
-        resolve,
-        table2_rows,
-        table3_rows,
-    )
+    from bench.bounds import TARGET_FACTOR, mega_bound
+    from bench.rows import resolve, table2_rows, table3_rows
 
     ok_all = True
     print(f"{'Table 3 class':24s} {'target':>7s} {'today':>7s} {'default':>7s} {'worst':>6s} "

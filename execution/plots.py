@@ -23,7 +23,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from PIL import Image, ImageDraw
 
-from coordinator.plot import BLOCKED_RGB, DEAD_RGB, FREE_RGB, robot_colours
+from outputs.plot import BLOCKED_RGB, DEAD_RGB, FREE_RGB, robot_colours
 from stc.metrics import reachable_cells
 
 from .mission import curve_of

@@ -5,7 +5,7 @@ Jazzy .msg definitions and reproduces their RIHS01 type hashes), and the
 messages are that typestore's classes, so that its CDR serializer writes
 them; nothing here lays out bytes by hand.
 
-Geometry comes from coordinator/waypoints.py: waypoints() puts a path cell at
+Geometry comes from outputs/waypoints.py: waypoints() puts a path cell at
 its centre in the map frame (the points of paths.csv), and each pose heads
 to the next waypoint as in nav_paths/*.json, so the bag, the live topics and
 the JSON files agree.
@@ -21,7 +21,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from coordinator.waypoints import waypoints
+from outputs.waypoints import waypoints
 
 PATH = "nav_msgs/msg/Path"
 GRID = "nav_msgs/msg/OccupancyGrid"
@@ -125,7 +125,7 @@ def plan_paths(plan: dict) -> dict[int, object]:
     """Robot id -> nav_msgs/Path of its waypoints (alive robots with a path).
 
     Each pose heads to the next waypoint and the last keeps the heading
-    before it, as in nav_paths/*.json (coordinator/waypoints.nav_path; a
+    before it, as in nav_paths/*.json (outputs/waypoints.nav_path; a
     path's consecutive cells differ, so _headings gives the same yaws).
     Stamps are zero, as there: the plan is timeless, and a zero stamp makes
     a tf lookup on the path take the latest transform.

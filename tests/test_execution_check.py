@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from coordinator.plan import RunConfig, write_plan
+from coordinator.plan import RunConfig
+from outputs.files import write_plan
 from coordinator.planner import plan_in_process
 from execution.check import check_files, check_timeline
 from execution.executor import ExecConfig, Executor

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from coordinator.plot import robot_colours
+from outputs.plot import robot_colours
 from execution.executor import ExecConfig
 from execution.plots import (coverage_curve, frame_times, ideal_curve, plot_coverage,
                              write_mission_gif)

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from PIL import Image, ImageSequence
 
-from coordinator.animate import write_gif
-from coordinator.plot import DEAD_RGB, render_plan, robot_colours, vertex_cells, vertex_centre
-from coordinator.waypoints import waypoints, write_nav_paths, write_paths_csv
+from outputs.animate import write_gif
+from outputs.plot import DEAD_RGB, render_plan, robot_colours, vertex_cells, vertex_centre
+from outputs.waypoints import waypoints, write_nav_paths, write_paths_csv
 
 # Closed STC tour of a 4x4 free map around the U-shaped tree
 # (0,0)-(0,1)-(1,1)-(1,0) of mega cells; every cell once, 4-neighbour steps.
@@ -85,6 +85,19 @@ def test_render_plan_size_and_robot_colour(tmp_path):
     shade = 0.65 + 0.35 * colour
     y, x = 60 + int(3.5 * 100), 20 + int(0.5 * 100)
     assert np.abs(img[y - 5:y + 5, x - 5:x + 5].astype(int) - _rgb255(shade)).max() <= 3
+
+
+@pytest.mark.parametrize("name", [r"bad$\frac$name", "cost $5 or $6", "[red]x[/red]:mega:"])
+def test_a_map_name_is_drawn_as_text_not_mathtext(tmp_path, name):
+    """The map name is the user's: '$...$' must not be parsed as mathtext
+    (an unbalanced formula made matplotlib raise)."""
+    plan = one_robot_plan()
+    plan["map"]["name"] = name
+    render_plan(plan, tmp_path / "plan.png")
+    with Image.open(tmp_path / "plan.png") as im:
+        assert im.size == (860, 480)
+    assert write_gif(plan, tmp_path / "plan.gif", max_frames=4) == 4
+    assert len(_frames(tmp_path / "plan.gif")[0]) == 4
 
 
 def test_render_plan_two_robots_each_in_own_colour(tmp_path):

@@ -85,7 +85,7 @@ def starts_for(draw, free: np.ndarray, distinct_megas: bool = False) -> list[Cel
 
 
 def plan_or_skip(free: np.ndarray, starts: list[Cell], policy: str):
-    note(f"map:\n" + "\n".join("".join("." if f else "#" for f in row) for row in free))
+    note("map:\n" + "\n".join("".join("." if f else "#" for f in row) for row in free))
     note(f"starts={starts} policy={policy}")
     try:
         return plan_in_process(GridMap(name="hyp", free=free), starts, RunConfig(auctioneer=policy))

@@ -29,7 +29,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from coordinator.plan import RunConfig
 from coordinator.planner import plan_in_process
-from coordinator.waypoints import nav_path, waypoints
+from outputs.waypoints import nav_path, waypoints
 from ros2.bag import write_rosbag
 from stc.maps import load_map, random_starts
 

@@ -26,7 +26,7 @@ from ros2_reference import CELL_M, DDS_NAMES, INDOOR, JAZZY_RIHS01
 from coordinator.plan import RunConfig
 from coordinator.planner import plan_in_process
 from coordinator.swarm import free_port
-from coordinator.waypoints import waypoints
+from outputs.waypoints import waypoints
 from protocol.zenoh_bus import zenoh_config
 from ros2.messages import typestore
 from ros2.rmw_zenoh import PlanPublisher

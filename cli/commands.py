@@ -1,0 +1,266 @@
+"""The ``astc-swarm`` commands: run, agent, maps, check and bench."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from stc.errors import InputError
+
+from .parser import EXIT_BAD_INPUT, build_parser
+
+
+def _resolve(args):
+    from stc.maps import load_map, parse_starts, random_starts
+
+    gm = load_map(args.map, cell_size=args.cell_size, origin=args.origin)
+    if args.starts and args.robots is not None:
+        raise InputError("give either --starts or --robots, not both")
+    if args.starts:
+        starts = parse_starts(args.starts, gm)
+    elif args.robots is not None:
+        starts = random_starts(gm, args.robots, args.seed)
+    elif gm.default_starts:
+        starts = list(gm.default_starts)
+    else:
+        raise InputError(f"map {gm.name!r} has no default starts: give --starts or --robots")
+    return gm, starts
+
+
+def cmd_run(args) -> int:
+    from coordinator.plan import RunConfig
+    from outputs.files import check_out_dir
+
+    # Everything that can be checked is, before planning (which may take minutes).
+    if args.out is not None:
+        check_out_dir(args.out)
+    elif args.animate:
+        raise InputError("--animate: needs --out DIR (plan.gif is written there)")
+    if args.zenoh_config is not None and not args.zenoh_config.is_file():
+        raise InputError(f"--zenoh-config: {args.zenoh_config}: no such file")
+    key = read_key(args.key_file, create=True) if args.key_file and not args.in_process else None
+    gm, starts = _resolve(args)
+    seed = args.seed if args.robots is not None else None
+    transport = "in-process" if args.in_process else "zenoh"
+    cfg = RunConfig(auctioneer=args.auctioneer, max_iter=args.max_iter, seed=seed,
+                    transport=transport, improve=not args.paper)
+    if args.in_process:
+        from coordinator.planner import plan_in_process
+
+        res = plan_in_process(gm, starts, cfg)
+    else:
+        import asyncio
+
+        import zenoh
+
+        from coordinator.swarm import SwarmError, SwarmOptions, plan_over_zenoh
+
+        opts = SwarmOptions(connect=args.connect, listen=args.listen,
+                            zenoh_config=args.zenoh_config, spawn=not args.no_spawn,
+                            run_id=args.run_id, lease_ms=args.lease_ms,
+                            progress=not args.quiet, key=key)
+        if args.no_spawn and not args.quiet:
+            print(f"waiting for {len(starts)} agents: astc-swarm agent --connect ENDPOINT "
+                  f"--run {opts.run_id or '<run id>'} --robot I", file=sys.stderr)
+        try:
+            res = asyncio.run(plan_over_zenoh(gm, starts, cfg, opts))
+        except SwarmError as e:
+            print(f"astc-swarm: swarm failed: {e}", file=sys.stderr)
+            return 1
+        except zenoh.ZError as e:
+            where = " ".join(args.connect or args.listen or []) or "the embedded hub"
+            raise InputError(f"zenoh: cannot open a session ({where}): "
+                             f"{str(e).splitlines()[0] if str(e) else type(e).__name__}")
+    plan = res.plan
+    from stc.checker import check_plan
+
+    chk = check_plan(plan)
+    written = []
+    if args.out is not None:
+        from outputs.files import write_outputs
+
+        try:
+            written = write_outputs(plan, args.out, animate=args.animate)
+        except OSError as e:
+            raise InputError(f"--out: cannot write {e.filename or args.out}: "
+                             f"{e.strerror or e}") from None
+    if not args.quiet:
+        from rich.console import Console
+
+        from outputs.summary import print_summary
+
+        print_summary(plan, res.pockets, Console(), res.stats.get("recoveries"))
+        if written:
+            # plain print: paths are the user's, never rich markup
+            print("wrote " + ", ".join(str(p) for p in written))
+        else:
+            print("astc-swarm: nothing written (give --out DIR for plan.json and plan.png)",
+                  file=sys.stderr)
+    if not chk.ok:
+        for p in chk.problems:
+            print(f"astc-swarm: plan check failed: {p}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_maps(args) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from stc.maps import builtin_info
+
+    t = Table(title="built-in maps")
+    for col in ("name", "size", "free cells", "robots", "description"):
+        t.add_column(col)
+    for info in builtin_info():
+        t.add_row(info["name"], f"{info['rows']}x{info['cols']}", str(info["free_cells"]),
+                  str(info["default_robots"]), info["description"])
+    Console().print(t)
+    return 0
+
+
+def _is_int(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def plan_shape_problems(plan: dict) -> list[str]:
+    """The fields ``check`` needs (plan-format.md), missing or of the wrong
+    type, each named by its path in the plan (``map.grid``,
+    ``robots[2].start``); the checker itself judges their content."""
+    out = []
+
+    def need(obj: dict, key: str, where: str, ok, what: str) -> None:
+        if key not in obj:
+            out.append(f"missing {where}")
+        elif not ok(obj[key]):
+            out.append(f"{where} is {json_type(obj[key])}, expected {what}")
+
+    need(plan, "format", "format", lambda x: isinstance(x, str), "a string")
+    need(plan, "map", "map", lambda x: isinstance(x, dict), "an object")
+    if isinstance(plan.get("map"), dict):
+        m = plan["map"]
+        need(m, "rows", "map.rows", _is_int, "an integer")
+        need(m, "cols", "map.cols", _is_int, "an integer")
+        need(m, "grid", "map.grid",
+             lambda x: isinstance(x, list) and all(isinstance(r, str) for r in x),
+             "a list of strings")
+    need(plan, "robots", "robots", lambda x: isinstance(x, list), "a list")
+    for i, rob in enumerate(plan.get("robots") if isinstance(plan.get("robots"), list) else []):
+        if not isinstance(rob, dict):
+            out.append(f"robots[{i}] is {json_type(rob)}, expected an object")
+            continue
+        need(rob, "id", f"robots[{i}].id", _is_int, "an integer")
+        need(rob, "start", f"robots[{i}].start",
+             lambda x: isinstance(x, list) and len(x) == 2 and all(map(_is_int, x)),
+             "[row, col]")
+        need(rob, "path", f"robots[{i}].path", lambda x: isinstance(x, list), "a list")
+    if "metrics" in plan and not isinstance(plan["metrics"], dict):
+        out.append(f"metrics is {json_type(plan['metrics'])}, expected an object")
+    return out
+
+
+def json_type(x) -> str:
+    """How JSON would call a value (for error messages)."""
+    if x is None:
+        return "null"
+    if isinstance(x, bool):
+        return "a boolean"
+    if isinstance(x, (int, float)):
+        return "a number"
+    if isinstance(x, str):
+        return "a string"
+    if isinstance(x, list):
+        return "a list"
+    return "an object"
+
+
+def cmd_check(args) -> int:
+    import json
+
+    from stc.checker import check_plan
+
+    try:
+        plan = json.loads(args.plan.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{args.plan}: no such file")
+    except json.JSONDecodeError as e:
+        raise InputError(f"{args.plan}:{e.lineno}:{e.colno}: invalid JSON: {e.msg}")
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"{args.plan}: cannot read: {e}")
+    if not isinstance(plan, dict):
+        raise InputError(f"{args.plan}: not a plan (expected a JSON object)")
+    shape = plan_shape_problems(plan)
+    if shape:
+        more = f" and {len(shape) - 3} more" if len(shape) > 3 else ""
+        raise InputError(f"{args.plan}: not a complete plan: {'; '.join(shape[:3])}{more}")
+    res = check_plan(plan)
+    if not args.quiet:
+        m = res.metrics
+        if res.ok:
+            print(f"{args.plan}: ok: makespan {m['makespan']}, LB {m['lower_bound']:.2f}, "
+                  f"Cr {m['coverage_rate']:.3f}, Rc {m['repeated_coverage']:.3f}, "
+                  f"Br {m['bias_ratio']:.3f}")
+    for p in res.problems:
+        print(f"{args.plan}: {p}", file=sys.stderr)
+    return 0 if res.ok else 1
+
+
+def cmd_agent(args) -> int:
+    from agents.process import agent_main
+
+    if args.zenoh_config is not None and not args.zenoh_config.is_file():
+        raise InputError(f"{args.zenoh_config}: no such file")
+    try:
+        from protocol.keys import check_run_id
+
+        check_run_id(args.run)
+    except ValueError as e:
+        raise InputError(str(e))
+    key = read_key(args.key_file, create=False) if args.key_file else None
+    return agent_main(args.connect, args.run, args.robot,
+                      str(args.zenoh_config) if args.zenoh_config else None, args.lease_ms, key)
+
+
+def read_key(path: Path, *, create: bool) -> bytes:
+    """A run key file: 64 hex digits.  ``run`` makes one (readable by its
+    owner only) when the file does not exist yet."""
+    import os
+    import secrets
+
+    if not path.exists():
+        if not create:
+            raise InputError(f"{path}: no such file")
+        key = secrets.token_bytes(32)
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "w") as f:
+            f.write(key.hex() + "\n")
+        return key
+    try:
+        text = path.read_text().strip()
+        key = bytes.fromhex(text)
+    except (OSError, ValueError) as e:
+        raise InputError(f"{path}: not a key file (expected hex digits): {e}")
+    if len(key) < 16:
+        raise InputError(f"{path}: key too short ({len(key)} bytes, need at least 16)")
+    return key
+
+
+def cmd_bench(args) -> int:
+    from bench.command import main_from_args
+
+    return main_from_args(args)
+
+
+COMMANDS = {"run": cmd_run, "maps": cmd_maps, "check": cmd_check, "agent": cmd_agent,
+            "bench": cmd_bench}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except InputError as e:
+        print(f"astc-swarm: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("astc-swarm: interrupted", file=sys.stderr)
+        return 130
