@@ -23,11 +23,11 @@ import zenoh
 from protocol.bus import FaultyBus
 from protocol.codec import MAC_BYTES, Limits, mac
 from protocol.keys import Keys
-from protocol.messages import COORD, Begin, Exit, Hello, Report
+from protocol.messages import COORD, Exit, Hello, Replan, Report
 from protocol.runspec import RunSpec, decode_spec
 from protocol.zenoh_bus import ZenohBus, use_one_thread_runtime, zenoh_config
 from stc.graph import build_graph
-from stc.roots import assign_roots
+from stc.roots import Root, assign_roots
 from stc.tree import GraphTables
 
 from .agent import Agent, AgentConfig
@@ -79,13 +79,22 @@ def _fetch_spec(session: zenoh.Session, keys: Keys, deadline: float,
     raise AgentExit(f"no run config at {keys.config} ({last})")
 
 
-def build_agent(spec: RunSpec, robot: int, key: bytes | None = None) -> tuple[Agent, Limits]:
+def build_agent(spec: RunSpec, robot: int, key: bytes | None = None,
+                model: str | None = None) -> tuple[Agent, Limits]:
+    """My agent for the run's map, in ``model`` (the spec's first by default):
+    the paper's roots (areas hold their starts), or the travel model's roots
+    and walks, which the coordinator computed once for all (stc.entries)."""
     free = np.array([[ch == "." for ch in row] for row in spec.grid], dtype=bool)
     g = build_graph(free)
-    roots = assign_roots(g, list(spec.starts))
+    model = model or spec.model
+    if model == "travel":
+        roots = [Root(v, (r, c), ()) for v, r, c in spec.travel_roots]
+        travel = tuple(spec.travel_offsets)
+    else:
+        roots, travel = assign_roots(g, list(spec.starts)), ()
     cfg = AgentConfig(robot=robot, roots=tuple(roots), auctioneer=spec.auctioneer,
                       max_iter=spec.max_iter, batch=spec.batch, improve=spec.improve,
-                      concurrent=spec.concurrent)
+                      concurrent=spec.concurrent, travel=travel)
     return Agent(g, GraphTables(g), cfg), Limits(spec.robots, g.size, key)
 
 
@@ -153,6 +162,7 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
         if not 0 <= robot < spec.robots:
             raise AgentExit(f"robot {robot} is not in this run ({spec.robots} robots)")
         agent, limits = build_agent(spec, robot, key)
+        me = {"agent": agent}   # (a Replan makes a new one)
         bus = ZenohBus(session, keys, limits, loop)
         faults = os.environ.get("ASTC_FAULTS")
         if faults:  # fault injection (tests): drop, double and delay what we send
@@ -160,21 +170,34 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                 bus = FaultyBus.from_spec(bus, faults, salt=robot, later=loop.call_later)
             except ValueError as e:
                 raise AgentExit(str(e))
-        started = asyncio.Event()
         last_msg = [time.monotonic()]
+        hello_at = [0.0]     # when I last said hello (while waiting for a Begin)
+
+        def hello() -> None:
+            hello_at[0] = time.monotonic()
+            bus.send(robot, COORD, Hello(robot, os.getpid()), me["agent"].epoch)
 
         def deliver(sender: int, msg: object, epoch: int = 0) -> None:
             last_msg[0] = time.monotonic()
             if isinstance(msg, Exit):
                 quit_(msg.reason)
                 return
-            if isinstance(msg, Begin):
-                started.set()
+            if isinstance(msg, Replan):
+                if msg.epoch > me["agent"].epoch:
+                    # plan again in another model: a fresh state machine, from
+                    # the Replan's epoch (what is older is dropped), and hello
+                    new, _ = build_agent(spec, robot, key, msg.model)
+                    new.epoch = msg.epoch
+                    me["agent"] = new
+                    hello()
+                return
+            agent = me["agent"]
             emit(agent.handle(msg, epoch, time.monotonic()))
             if agent.lagging:
                 loop.call_soon(agent.idle)  # after what is already queued
 
         def emit(out) -> None:
+            agent = me["agent"]
             for dest, m in out:
                 if isinstance(m, Report):
                     m = m._replace(sent=bus.sent + 1, rejected=bus.rejected, hops=bus.seen)
@@ -183,22 +206,22 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                 quit_("the others took me for dead")
 
         bus.attach(robot, deliver)
-        # Say hello until the auction begins: a hello sent before the
-        # coordinator's route to us settled would be lost silently.
-        while not started.is_set() and not stop.is_set():
-            bus.send(robot, COORD, Hello(robot, os.getpid()))
-            try:
-                await asyncio.wait_for(started.wait(), HELLO_EVERY_S)
-            except asyncio.TimeoutError:
-                if time.monotonic() - last_msg[0] > start_timeout:
-                    quit_("no begin from the coordinator")
         last_check = time.monotonic()
         while not stop.is_set():
+            agent = me["agent"]
+            if not agent.started:
+                # Say hello until the auction begins: a hello sent before the
+                # coordinator's route to us settled would be lost silently.
+                now = time.monotonic()
+                if now - hello_at[0] >= HELLO_EVERY_S:
+                    hello()
+                if now - last_msg[0] > start_timeout:
+                    quit_("no begin from the coordinator")
             try:
                 await asyncio.wait_for(stop.wait(), 0.25)
             except asyncio.TimeoutError:
                 now = time.monotonic()
-                emit(agent.tick(now))
+                emit(me["agent"].tick(now))
                 if now - last_msg[0] > idle_timeout:
                     quit_(f"no message for {idle_timeout:.0f} s")
                 elif now - last_msg[0] > QUIET_CHECK_S and now - last_check > QUIET_CHECK_S:

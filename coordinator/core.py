@@ -40,15 +40,20 @@ class CoreConfig:
 
 @dataclass
 class CoordinatorCore:
+    """One planning of the run's robots.  A run may plan again (another
+    model, ``Replan``): a new core then starts at a later ``epoch`` (what is
+    older is dropped), with the robots ``dead`` in earlier ones left out."""
     n: int
     cfg: CoreConfig = field(default_factory=CoreConfig)
+    first_epoch: int = 0
+    gone: frozenset = frozenset()
 
     def __post_init__(self):
-        self.epoch = 0
+        self.epoch = self.first_epoch
         self.phase = "hello"            # hello | running | pausing | finished | failed
         self.hello: dict[int, int] = {}  # robot -> pid
         self.members: list[int] = []
-        self.dead: set[int] = set()
+        self.dead: set[int] = set(self.gone)
         self.log: dict[int, Entry] = {}
         self.reports: dict[int, Report] = {}
         self.done_k: int | None = None
@@ -97,10 +102,12 @@ class CoordinatorCore:
     # -- inputs -------------------------------------------------------------
     def on_message(self, sender: int, msg: object, epoch: int, now: float) -> Out:
         if isinstance(msg, Hello):
+            if epoch < self.epoch:
+                return []   # a hello to an earlier planning
             if msg.robot in self.dead or (self.phase != "hello" and msg.robot not in self.members):
                 return [(msg.robot, Exit("you are not in this run (any more)"))]
             self.hello.setdefault(msg.robot, msg.pid)
-            if self.phase == "hello" and len(self.hello) == self.n:
+            if self.phase == "hello" and len(self.hello) + len(self.dead) >= self.n:
                 return self._begin(now)
             return []
         if self.finished:
@@ -127,8 +134,8 @@ class CoordinatorCore:
                 self.reports[msg.robot] = msg
                 self._progress(now)
                 if all(r in self.reports for r in self.members) and self.phase == "running":
-                    self.phase = "finished"
-                    return [(ALL, Exit("plan collected"))]
+                    self.phase = "finished"   # (the caller tells the agents to leave, or
+                                              # to plan again: a Replan)
         elif isinstance(msg, Paused):
             if msg.epoch != self.epoch or msg.robot not in self.members:
                 return []

@@ -24,7 +24,8 @@ import zenoh
 
 from protocol.codec import Limits, mac
 from protocol.keys import Keys
-from protocol.messages import ALL, COORD, Award, Exit
+from protocol.bus import FaultyBus
+from protocol.messages import ALL, COORD, Award, Exit, Replan
 from protocol.runspec import RunSpec, encode_spec
 from protocol.zenoh_bus import ZenohBus, zenoh_config
 from stc.graph import build_graph
@@ -32,7 +33,10 @@ from stc.grid import GridMap
 from stc.metrics import reachable_cells
 from stc.roots import assign_roots
 
+from stc.errors import InputError
+
 from .core import CoordinatorCore, CoreConfig
+from .models import TRAVEL, ModelChoice
 from .plan import PlanResult, RunConfig, build_plan, default_max_iter
 
 
@@ -155,20 +159,51 @@ async def _woken(event: asyncio.Event, timeout: float) -> None:
         waiter.cancel()
 
 
+def _collect(gm: GridMap, g, starts, cfg: RunConfig, max_iter: int, core: CoordinatorCore,
+             bus: ZenohBus, choice: ModelChoice, model: str, t0: float) -> PlanResult:
+    """The plan of one planning, from the robots' reports."""
+    reports = core.reports
+    messages = bus.sent + sum(r.sent for r in reports.values())
+    alive = [r in reports for r in range(len(starts))]
+    hops = max([bus.seen, *(r.hops for r in reports.values())])
+    roots = list(choice.entries.roots) if model == TRAVEL else None
+    res = build_plan(gm, g, starts, reports, alive, dataclasses.replace(cfg, transport="zenoh"),
+                     max_iter, auctions=max((r.k for r in reports.values()), default=0),
+                     messages=messages, runtime_s=time.perf_counter() - t0, critical_path=hops,
+                     roots=roots)
+    res.stats = {"rejected": bus.rejected + sum(r.rejected for r in reports.values()),
+                 "dead": sorted(core.dead), "recoveries": list(core.recoveries)}
+    return res
+
+
 async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunConfig,
                           opts: SwarmOptions) -> PlanResult:
     t0 = time.perf_counter()
     g = build_graph(gm.free)
     assign_roots(g, starts)  # validates the starts before anything is spawned
+    faults = os.environ.get("ASTC_FAULTS")
+    if faults:   # (the agents apply it; a bad one is refused before any is spawned)
+        try:
+            FaultyBus.parse(faults)
+        except ValueError as e:
+            raise InputError(str(e)) from None
     n = len(starts)
     max_iter = cfg.max_iter if cfg.max_iter is not None else default_max_iter(
         int(reachable_cells(gm.free, starts).sum()))
     run = opts.run_id or f"{os.getpid()}-{secrets.token_hex(3)}"
     keys = Keys(run)
+    # Which model the robots plan, first and maybe next (coordinator.models):
+    # the travel model's roots and walks are computed once, here, and served
+    # with the map.
+    choice = ModelChoice(g, gm.free, starts, cfg)
+    model = choice.first()
+    e = choice.entries
     spec = RunSpec(run=run, map_name=gm.name, grid=tuple(gm.grid_strings()), starts=tuple(starts),
                    auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch,
                    resolution_m=gm.resolution_m, origin_m=gm.origin_m, improve=cfg.improve,
-                   concurrent=cfg.concurrent)
+                   concurrent=cfg.concurrent, model=model,
+                   travel_roots=tuple((r.vertex, *r.entry) for r in e.roots) if e else (),
+                   travel_offsets=tuple(e.travel) if e else ())
     # Per-run message authentication: spawned agents get the key on their
     # launcher's stdin (never on a command line); hand-started ones from
     # --key-file.  Without a key (hand-started agents, no --key-file) the run
@@ -188,16 +223,17 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
         agent_endpoints = [ep.replace("0.0.0.0", "127.0.0.1").replace("[::]", "127.0.0.1")
                            for ep in listen]
     loop = asyncio.get_running_loop()
-    core = CoordinatorCore(n, CoreConfig(
-        ready_timeout=opts.ready_timeout or 20.0 + 0.25 * n, stall_timeout=opts.stall_timeout,
-        give_up=opts.give_up))
+    core_cfg = CoreConfig(ready_timeout=opts.ready_timeout or 20.0 + 0.25 * n,
+                          stall_timeout=opts.stall_timeout, give_up=opts.give_up)
+    now_core = {"core": CoordinatorCore(n, core_cfg)}   # the planning in progress
     wake = asyncio.Event()
     procs = AgentProcesses() if opts.spawn else None
     session = await asyncio.to_thread(zenoh.open, conf)
     bus = None
-    t_begin = t_done = None
+    interrupted = []
     try:
         def emit(out) -> None:
+            core = now_core["core"]
             for dest, msg in out:
                 bus.send(COORD, dest, msg, core.epoch)
             wake.set()
@@ -217,60 +253,82 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
                 return
             up = sample.kind == zenoh.SampleKind.PUT
             try:
-                loop.call_soon_threadsafe(lambda: emit(core.on_alive(r, up, time.monotonic())))
+                loop.call_soon_threadsafe(
+                    lambda: emit(now_core["core"].on_alive(r, up, time.monotonic())))
             except RuntimeError:
                 pass  # loop closed: shutting down
 
+        def on_sigint() -> None:
+            # Ctrl-C reaches the agents too, and their tokens go: a failure
+            # that follows it is the interrupt's, not the swarm's.
+            interrupted.append(True)
+            wake.set()
+
         bus = ZenohBus(session, keys, Limits(n, g.size, key), loop)
         bus.attach(COORD, lambda sender, msg, epoch: emit(
-            core.on_message(sender, msg, epoch, time.monotonic())))
+            now_core["core"].on_message(sender, msg, epoch, time.monotonic())))
         held.append(session.liveliness().declare_subscriber(keys.alive_any, on_alive,
                                                             history=True))
-
-        core.start(time.monotonic())
-        if procs is not None:
-            await procs.start(range(n), agent_endpoints, run, opts.zenoh_config, opts.lease_ms,
-                              key)
+        loop.add_signal_handler(signal.SIGINT, on_sigint)
         progress = _Progress(opts.progress, n, g.size - n, max_iter)
         exited: set[int] = set()
+        phases: dict = {}
+        spawned = False
         try:
-            while not core.finished:
-                wake.clear()
-                await _woken(wake, 0.1)
-                now = time.monotonic()
-                if procs is not None:
-                    for r, code in list(procs.exits.items()):
-                        if r not in exited:
-                            exited.add(r)
-                            emit(core.on_exit(r, code, now))
-                emit(core.tick(now))
-                if t_begin is None and core.phase != "hello":
-                    t_begin = time.perf_counter()
-                    if opts.on_begin is not None:
-                        opts.on_begin(dict(core.hello))
-                if t_done is None and core.done_k is not None:
-                    t_done = time.perf_counter()
-                progress.update(core)
+            while model is not None:
+                core = now_core["core"]
+                core.start(time.monotonic())
+                if not spawned:
+                    if procs is not None:
+                        await procs.start(range(n), agent_endpoints, run, opts.zenoh_config,
+                                          opts.lease_ms, key)
+                    spawned = True
+                else:
+                    emit([(ALL, Replan(core.epoch, model))])
+                t_begin = t_done = None
+                while not core.finished:
+                    wake.clear()
+                    await _woken(wake, 0.1)
+                    if interrupted:
+                        raise KeyboardInterrupt
+                    now = time.monotonic()
+                    if procs is not None:
+                        for r, code in list(procs.exits.items()):
+                            if r not in exited:
+                                exited.add(r)
+                                emit(core.on_exit(r, code, now))
+                    emit(core.tick(now))
+                    if t_begin is None and core.phase != "hello":
+                        t_begin = time.perf_counter()
+                        if opts.on_begin is not None:
+                            opts.on_begin(dict(core.hello))
+                    if t_done is None and core.done_k is not None:
+                        t_done = time.perf_counter()
+                    progress.update(core)
+                if core.phase == "failed":
+                    if interrupted:
+                        raise KeyboardInterrupt
+                    raise SwarmError(core.failure)
+                phases.setdefault("ready_s", round((t_begin or t0) - t0, 3))
+                phases[f"{model}_auction_s"] = (round(t_done - t_begin, 3)
+                                                if t_done and t_begin else None)
+                res = _collect(gm, g, starts, cfg, max_iter, core, bus, choice, model, t0)
+                res.stats.update(run=run, pids=dict(core.hello))
+                model = choice.after(model, res)
+                if model is not None:
+                    # plan again, in the other model, with the robots still alive
+                    now_core["core"] = CoordinatorCore(n, core_cfg, first_epoch=core.epoch + 1,
+                                                       gone=frozenset(core.dead))
         finally:
             progress.close()
-            bus.send(COORD, ALL, Exit("the coordinator is leaving"), core.epoch)
-        if core.phase == "failed":
-            raise SwarmError(core.failure)
+            loop.remove_signal_handler(signal.SIGINT)
+            bus.send(COORD, ALL, Exit("the coordinator is leaving"), now_core["core"].epoch)
+        best = choice.best()
         runtime = time.perf_counter() - t0
-        phases = {"ready_s": round((t_begin or t0) - t0, 3),
-                  "auction_s": round(t_done - t_begin, 3) if t_done and t_begin else None,
-                  "total_s": round(runtime, 3)}
-        reports = core.reports
-        messages = bus.sent + sum(r.sent for r in reports.values())
-        alive = [r in reports for r in range(n)]
-        hops = max([bus.seen, *(r.hops for r in reports.values())])
-        res = build_plan(gm, g, starts, reports, alive, dataclasses.replace(cfg, transport="zenoh"),
-                         max_iter, auctions=max((r.k for r in reports.values()), default=0),
-                         messages=messages, runtime_s=runtime, critical_path=hops)
-        res.stats = {"run": run, "rejected": bus.rejected + sum(r.rejected for r in reports.values()),
-                     "pids": dict(core.hello), "phases": phases, "dead": sorted(core.dead),
-                     "recoveries": list(core.recoveries)}
-        return res
+        phases["total_s"] = round(runtime, 3)
+        best.stats["phases"] = phases
+        best.plan["metrics"]["runtime_s"] = round(runtime, 4)
+        return best
     finally:
         if procs is not None:
             await procs.stop()

@@ -135,6 +135,15 @@ class Exit(NamedTuple):
     reason: str
 
 
+@message(22, "count", "reason", from_coord=True)
+class Replan(NamedTuple):
+    """Coordinator -> all: plan again, now in ``model`` (``start``: areas hold
+    their starts; ``travel``: the run config's travel roots and offsets), from
+    epoch ``epoch`` on: each agent starts afresh and says hello."""
+    epoch: int
+    model: str
+
+
 # -- the auction (Algorithms 1-3) -------------------------------------------------
 
 @message(3, "count", "passes", "entries")

@@ -25,6 +25,11 @@ class RunSpec:
     origin_m: tuple[float, float] | None = None
     improve: bool = False
     concurrent: bool = False
+    model: str = "start"              # the model planned first (start | travel)
+    # the travel model (stc.entries), when the coordinator may ask for it:
+    # each robot's root vertex and its first cell, and its walk there
+    travel_roots: tuple[tuple[int, int, int], ...] = ()
+    travel_offsets: tuple[int, ...] = ()
 
     @property
     def robots(self) -> int:
@@ -37,7 +42,9 @@ def encode_spec(s: RunSpec) -> bytes:
         "starts": [list(x) for x in s.starts], "auctioneer": s.auctioneer,
         "max_iter": s.max_iter, "batch": s.batch, "resolution_m": s.resolution_m,
         "origin_m": list(s.origin_m) if s.origin_m is not None else None,
-        "improve": s.improve, "concurrent": s.concurrent,
+        "improve": s.improve, "concurrent": s.concurrent, "model": s.model,
+        "travel_roots": [list(x) for x in s.travel_roots],
+        "travel_offsets": list(s.travel_offsets),
     })
 
 
@@ -54,9 +61,17 @@ def decode_spec(raw: bytes) -> RunSpec:
                        resolution_m=None if d["resolution_m"] is None else float(d["resolution_m"]),
                        origin_m=None if d["origin_m"] is None else tuple(float(v) for v in d["origin_m"]),
                        improve=bool(d.get("improve", False)),
-                       concurrent=bool(d.get("concurrent", False)))
+                       concurrent=bool(d.get("concurrent", False)),
+                       model=str(d.get("model", "start")),
+                       travel_roots=tuple((int(v), int(r), int(c))
+                                          for v, r, c in d.get("travel_roots", ())),
+                       travel_offsets=tuple(int(x) for x in d.get("travel_offsets", ())))
     except Exception as e:
         raise DecodeError(f"bad run spec: {e}") from None
     if spec.batch < 1 or spec.max_iter < 0:
         raise DecodeError("bad run spec: batch or max_iter out of range")
+    if spec.model not in ("start", "travel") or (
+            spec.travel_roots and not len(spec.travel_roots) == len(spec.travel_offsets)
+            == len(spec.starts)) or (spec.model == "travel" and not spec.travel_roots):
+        raise DecodeError("bad run spec: model or travel roots")
     return spec

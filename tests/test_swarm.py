@@ -301,7 +301,7 @@ async def test_zenoh_improved_plan_equals_in_process(spec, n, seed, auctioneer):
     gm, starts = setup(spec, n, seed)
     # (plan_over_zenoh plans the start model only, until the travel model is
     # ported to the swarm: compare that one)
-    cfg = RunConfig(auctioneer=auctioneer, seed=seed, improve=True, travel="never")
+    cfg = RunConfig(auctioneer=auctioneer, seed=seed, improve=True)
     ref = plan_in_process(gm, starts, cfg).plan
     assert ref["config"]["algorithm"] == "a-stc+improve"
     res = await zrun(gm, starts, cfg)
@@ -316,13 +316,32 @@ async def test_zenoh_concurrent_plan_equals_in_process(spec, n, seed, improve, a
     """Auctions in rounds (agents.rounds): the same plan on both transports,
     whatever the order the results reach the leader in."""
     gm, starts = setup(spec, n, seed)
-    cfg = RunConfig(auctioneer=auctioneer, seed=seed, improve=improve, concurrent=True,
-                    travel="never")
+    cfg = RunConfig(auctioneer=auctioneer, seed=seed, improve=improve, concurrent=True)
     ref = plan_in_process(gm, starts, cfg).plan
     res = await zrun(gm, starts, cfg)
     assert res.plan["config"]["auctions"] == "concurrent"
     assert_same_plan(res.plan, ref)
     assert 0 < res.plan["metrics"]["critical_path_hops"]
+
+
+@pytest.mark.parametrize("concurrent", [False, True])
+async def test_zenoh_travel_plan_equals_in_process(concurrent):
+    """A docked fleet (issue 15): the coordinator asks for the travel model,
+    then for the paper's model too (one session: a Replan), and keeps the
+    better, as in one process."""
+    from stc.maps.starts import docked_starts
+
+    gm = load_map("office")
+    starts = docked_starts(gm, 6)
+    cfg = RunConfig(improve=True, concurrent=concurrent)
+    ref = plan_in_process(gm, starts, cfg)
+    assert ref.plan["config"]["model"] == "travel"
+    res = await zrun(gm, starts, cfg)
+    assert_same_plan(res.plan, ref.plan)
+    assert res.stats["start_model_makespan"] == ref.stats["start_model_makespan"]
+    assert set(res.stats["phases"]) >= {"travel_auction_s", "start_auction_s"}
+    chk = check_plan(res.plan)
+    assert chk.ok and chk.metrics["coverage_rate"] == 1.0, chk.problems
 
 
 async def test_zenoh_equals_in_process_with_small_max_iter():
@@ -994,7 +1013,7 @@ async def test_duplicated_and_delayed_messages_over_zenoh_change_nothing(monkeyp
     of what it sends and delays everything by up to 3 ms (so messages overtake
     each other): the plan is the fault-free one, with no recovery needed."""
     gm, starts = setup("office", 6, 3)
-    cfg = RunConfig(improve=True, travel="never")   # (the swarm's model, see above)
+    cfg = RunConfig(improve=True)
     ref = plan_in_process(gm, starts, cfg).plan
     monkeypatch.setenv("ASTC_FAULTS", "dup=0.2,jitter=0.003,seed=5")
     res = await zrun(gm, starts, cfg)
