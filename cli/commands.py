@@ -37,16 +37,30 @@ def cmd_run(args) -> int:
         raise InputError("--animate: needs --out DIR (plan.gif is written there)")
     if args.zenoh_config is not None and not args.zenoh_config.is_file():
         raise InputError(f"--zenoh-config: {args.zenoh_config}: no such file")
+    if args.ros2 and args.in_process:
+        raise InputError("--ros2: needs the Zenoh transport (not --in-process)")
+    if args.ros2_hold is not None and not args.ros2:
+        raise InputError("--ros2-hold: only with --ros2")
+    if args.ros_domain > 232:
+        raise InputError(f"--ros-domain: {args.ros_domain}: ROS 2 domain ids are 0..232")
     key = read_key(args.key_file, create=True) if args.key_file and not args.in_process else None
     gm, starts = _resolve(args)
     seed = args.seed if args.robots is not None else None
     transport = "in-process" if args.in_process else "zenoh"
     cfg = RunConfig(auctioneer=args.auctioneer, max_iter=args.max_iter, seed=seed,
-                    transport=transport, improve=not args.paper)
+                    transport=transport, improve=not args.paper,
+                    concurrent=args.auctions == "concurrent" and not args.paper,
+                    travel="never" if args.paper else args.travel)
+    done = []
+
+    def finish(res) -> None:
+        """Check, write and summarise the plan (before a --ros2 run holds it)."""
+        done.append(_finish_run(args, res))
+
     if args.in_process:
         from coordinator.planner import plan_in_process
 
-        res = plan_in_process(gm, starts, cfg)
+        finish(plan_in_process(gm, starts, cfg))
     else:
         import asyncio
 
@@ -57,12 +71,14 @@ def cmd_run(args) -> int:
         opts = SwarmOptions(connect=args.connect, listen=args.listen,
                             zenoh_config=args.zenoh_config, spawn=not args.no_spawn,
                             run_id=args.run_id, lease_ms=args.lease_ms,
-                            progress=not args.quiet, key=key)
+                            progress=not args.quiet, key=key,
+                            ros2_domain=args.ros_domain if args.ros2 else None,
+                            ros2_hold=args.ros2_hold, on_plan=finish)
         if args.no_spawn and not args.quiet:
             print(f"waiting for {len(starts)} agents: astc-swarm agent --connect ENDPOINT "
                   f"--run {opts.run_id or '<run id>'} --robot I", file=sys.stderr)
         try:
-            res = asyncio.run(plan_over_zenoh(gm, starts, cfg, opts))
+            asyncio.run(plan_over_zenoh(gm, starts, cfg, opts))
         except SwarmError as e:
             print(f"astc-swarm: swarm failed: {e}", file=sys.stderr)
             return 1
@@ -70,6 +86,10 @@ def cmd_run(args) -> int:
             where = " ".join(args.connect or args.listen or []) or "the embedded hub"
             raise InputError(f"zenoh: cannot open a session ({where}): "
                              f"{str(e).splitlines()[0] if str(e) else type(e).__name__}")
+    return done[0]
+
+
+def _finish_run(args, res) -> int:
     plan = res.plan
     from stc.checker import check_plan
 

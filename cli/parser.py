@@ -108,6 +108,20 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--animate", action="store_true",
                      help="also write plan.gif into --out: the robots covering the map step by "
                           "step")
+    run.add_argument("--auctions", choices=("concurrent", "sequential"), default="concurrent",
+                     help="concurrent: auctions in rounds, many at once (default); sequential: "
+                          "one at a time, as the paper (--paper implies it)")
+    run.add_argument("--travel", choices=("auto", "never", "always"), default="auto",
+                     help="may robots walk to areas away from their starts? auto (default): the "
+                          "better plan of both models when travel may pay; --paper implies never")
+    run.add_argument("--ros2", action="store_true",
+                     help="publish /map and every /robot_<i>/plan on the ROS 2 graph over the "
+                          "run's Zenoh session, as rmw_zenoh does, and keep them there (transient "
+                          "local) until Ctrl-C or --ros2-hold")
+    run.add_argument("--ros-domain", type=_nonneg_int, default=0, metavar="N",
+                     help="the ROS 2 domain id for --ros2 (default 0)")
+    run.add_argument("--ros2-hold", type=_positive_float, metavar="SECONDS",
+                     help="with --ros2: stop publishing after this long (default: at Ctrl-C)")
     _add_zenoh_args(run)
     run.add_argument("--no-spawn", action="store_true",
                      help="do not start agents here: wait for `astc-swarm agent` processes")

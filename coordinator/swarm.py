@@ -58,6 +58,9 @@ class SwarmOptions:
     progress: bool = False
     key: bytes | None = None            # message key (default: random when spawning agents)
     on_begin: object = None             # called with {robot: pid} once the auction begins
+    on_plan: object = None              # called with the PlanResult as soon as it is chosen
+    ros2_domain: int | None = None      # publish the plan on this ROS 2 domain (ros2.rmw_zenoh)
+    ros2_hold: float | None = None      # ... for this long (None: until Ctrl-C)
 
 
 def free_port() -> int:
@@ -328,6 +331,10 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
         phases["total_s"] = round(runtime, 3)
         best.stats["phases"] = phases
         best.plan["metrics"]["runtime_s"] = round(runtime, 4)
+        if opts.on_plan is not None:
+            opts.on_plan(best)   # (its files are written before it is published and held)
+        if opts.ros2_domain is not None:
+            await _publish_on_ros2(session, best.plan, opts, loop)
         return best
     finally:
         if procs is not None:
@@ -335,6 +342,32 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
         if bus is not None:
             bus.close()
         session.close()
+
+
+async def _publish_on_ros2(session: zenoh.Session, plan: dict, opts: SwarmOptions,
+                           loop: asyncio.AbstractEventLoop) -> None:
+    """The plan on the ROS 2 graph, as rmw_zenoh publishes (ros2.rmw_zenoh),
+    kept there (transient local: a node that starts later gets it too) until
+    Ctrl-C or SIGTERM, or for ``ros2_hold`` seconds."""
+    from ros2.rmw_zenoh import PlanPublisher
+
+    pub = await asyncio.to_thread(PlanPublisher, session, opts.ros2_domain)
+    stop = asyncio.Event()
+    try:
+        topics = await asyncio.to_thread(pub.publish, plan)
+        if opts.progress:
+            print(f"ros2: {len(topics)} topics on domain {opts.ros2_domain} "
+                  + ("until Ctrl-C" if opts.ros2_hold is None else f"for {opts.ros2_hold:g} s"),
+                  file=sys.stderr)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, stop.set)
+        try:
+            await _woken(stop, opts.ros2_hold)   # (None: no timeout)
+        finally:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                loop.remove_signal_handler(sig)
+    finally:
+        await asyncio.to_thread(pub.close)
 
 
 class _Progress:

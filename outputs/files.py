@@ -1,5 +1,5 @@
-"""A run's output directory: plan.json, plan.png and, when asked or when the
-map has a metric frame, paths.csv, nav_paths/ and plan.gif."""
+"""A run's output directory: plan.json, plan.png, rosbag2/ and, when asked or
+when the map has a metric frame, paths.csv, nav_paths/ and plan.gif."""
 from __future__ import annotations
 
 import json
@@ -48,6 +48,9 @@ def write_outputs(plan: dict, out: Path, *, animate: bool) -> list[Path]:
     written = [write_plan(plan, out)]
     render_plan(plan, out / "plan.png")
     written.append(out / "plan.png")
+    from ros2.bag import write_rosbag   # /map and every /robot_<i>/plan, for ros2 bag and Foxglove
+
+    written.append(write_rosbag(plan, out))
     if plan["map"]["resolution_m"] is not None and plan["map"]["origin_m"] is not None:
         from .waypoints import write_nav_paths, write_paths_csv
 

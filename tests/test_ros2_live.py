@@ -328,3 +328,79 @@ def test_domain_and_bad_arguments(plan, net):
             PlanPublisher(pub_s, bad)
     with pytest.raises(ValueError):
         PlanPublisher(pub_s, 0, node_name="no/slashes")
+
+
+def test_astc_swarm_run_ros2_puts_every_plan_on_the_graph(tmp_path):
+    """`astc-swarm run --connect ... --ros2` (issue 18): a router here, a
+    subscriber on `0/**` and on `@ros2_lv/**`, the CLI as its own process: every
+    robot's Path on its key with Jazzy's hash, decodable, the publishers'
+    tokens; a subscriber that comes later still gets the plans; Ctrl-C stops it."""
+    import json
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = zenoh.open(zenoh_config(mode="router", listen=[endpoint]))
+    sessions = []
+    proc = None
+    try:
+        sub_s = zenoh.open(zenoh_config(mode="client", connect=[endpoint]))
+        sessions.append(sub_s)
+        n = 6
+        # 1 map + n plans; the node's token and one per publisher
+        data = Collector(lambda items: len({k for k, _, _ in items}) >= 1 + n)
+        tokens = Collector(lambda items: sum(k == zenoh.SampleKind.PUT and "/MP/" in t
+                                             for k, t in items) >= 1 + n)
+        subs = [sub_s.declare_subscriber("0/**", on_sample(data)),
+                sub_s.liveliness().declare_subscriber("@ros2_lv/**", on_token(tokens),
+                                                      history=True)]
+        out = tmp_path / "out"
+        err = open(tmp_path / "stderr", "wb")
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "cli", "run", "--map", str(INDOOR), "--cell-size", str(CELL_M),
+             "--robots", str(n), "--seed", "3", "--connect", endpoint, "--ros2", "--quiet",
+             "--out", str(out)], cwd=root, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+            stderr=err)
+        err.close()
+        got = data.wait()
+        toks = tokens.wait()
+        assert proc.poll() is None, (tmp_path / "stderr").read_text()
+        plan = json.loads((out / "plan.json").read_text())
+        want = expected_keys(plan)
+        assert len(want) == 1 + n
+        by_key = {}
+        for key, payload, attachment in got:
+            by_key.setdefault(key, (payload, attachment))
+        assert set(by_key) == set(want)
+        for key, (topic, rid) in want.items():
+            payload, attachment = by_key[key]
+            check_plan_sample(plan, key, payload, topic, rid)
+            assert parse_attachment(attachment)[0] == 1   # the first sample of its publisher
+        mp = [t for k, t in toks if k == zenoh.SampleKind.PUT and "/MP/" in t]
+        zid = mp[0].split("/")[2]
+        topics = {t.split("/")[9].replace("%", "/") for t in mp}
+        assert topics == {topic for topic, _ in want.values()}
+        for t in mp:
+            typename = PATH if "Path_" in t else GRID
+            check_token(t, 0, zid, t.split("/")[9].replace("%", "/"), typename)
+        # a node that starts later still gets the plans (transient local)
+        late_s = zenoh.open(zenoh_config(mode="client", connect=[endpoint]))
+        sessions.append(late_s)
+        key0 = next(k for k, (_, rid) in want.items() if rid == 0)
+        late = Collector(lambda items: len(items) >= 1)
+        subs.append(late_subscriber(late_s, key0, late))
+        (k_late, payload_late, _), = late.wait()[:1]
+        check_plan_sample(plan, k_late, payload_late, "/robot_0/plan", 0)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=60) == 0, (tmp_path / "stderr").read_text()
+        assert (out / "rosbag2" / "metadata.yaml").is_file()
+    finally:
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        for s in reversed(sessions):
+            s.close()
+        router.close()
