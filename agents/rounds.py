@@ -15,11 +15,13 @@ So the auction runs in rounds, each a set of auctions at once:
    or a pass, to the leader (``Result``).
 3. The leader takes the results in the round's priority order (round-robin:
    the auctioneers from r onwards, in id order; min-cost: the cheapest
-   first) and keeps each whose participants are disjoint from those kept
-   before it: those awards commute, so the costs each states are exact.
-   The others are simply held again in a later round.  It logs the kept
-   awards and starts the next round; when S would be empty every robot is
-   asleep and the auction ends (``_end``).
+   first) and keeps each award none of whose participants an award kept
+   before it changed (its winner and its loser): then the kept awards are
+   what the same auctions would give one after another in that order, so
+   the costs each states are exact.  (A participant whose bid lost an
+   earlier award is unchanged by it.)  The others are held again in a later
+   round.  It logs the kept awards and starts the next round; when S would
+   be empty every robot is asleep and the auction ends (``_end``).
 
 Every choice is a function of the log at k and the trees it implies, and the
 leader waits for every result of a round, so the plan is a pure function of
@@ -105,7 +107,7 @@ class RoundRole:
         """Every result is in: keep the awards that commute, log them, and
         start the next round."""
         view = self.view
-        busy: set[int] = set()
+        changed: set[int] = set()        # the robots the awards kept so far change
         kept = []
         for j in self._priority(rd):
             res = rd.results[j]
@@ -113,10 +115,11 @@ class RoundRole:
                 view.mark_asleep(j)      # it passed: it passes until things change round it
                 continue
             a = res.award[0]
-            who = view.participants(a.vertex) | {j}
-            if who & busy:
-                continue                 # conflicts with one kept before it: held again later
-            busy |= who
+            if changed and (view.participants(a.vertex) | {j}) & changed:
+                continue                 # an input of it changed before it: held again later
+            changed.add(a.winner)
+            if a.loser >= 0:
+                changed.add(a.loser)
             kept.append(a)
         self.round = None
         k = rd.k

@@ -49,7 +49,7 @@ def cmd_run(args) -> int:
     transport = "in-process" if args.in_process else "zenoh"
     cfg = RunConfig(auctioneer=args.auctioneer, max_iter=args.max_iter, seed=seed,
                     transport=transport, improve=not args.paper,
-                    concurrent=args.auctions == "concurrent" and not args.paper,
+                    concurrent=None if args.auctions is None else args.auctions == "concurrent",
                     travel="never" if args.paper else args.travel)
     done = []
 

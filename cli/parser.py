@@ -108,9 +108,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--animate", action="store_true",
                      help="also write plan.gif into --out: the robots covering the map step by "
                           "step")
-    run.add_argument("--auctions", choices=("concurrent", "sequential"), default="concurrent",
-                     help="concurrent: auctions in rounds, many at once (default); sequential: "
-                          "one at a time, as the paper (--paper implies it)")
+    run.add_argument("--auctions", choices=("concurrent", "sequential"),
+                     help="concurrent: auctions in rounds, many at once (the default); "
+                          "sequential: one at a time, as the paper (the default with --paper)")
     run.add_argument("--travel", choices=("auto", "never", "always"), default="auto",
                      help="may robots walk to areas away from their starts? auto (default): the "
                           "better plan of both models when travel may pay; --paper implies never")

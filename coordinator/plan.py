@@ -24,7 +24,10 @@ class RunConfig:
     transport: str = "in-process"
     batch: int = 64
     improve: bool = False         # run the improvement phase after the paper's auction
-    concurrent: bool = False      # auctions in rounds (agents.rounds), not one at a time
+    # auctions in rounds (agents.rounds), not one at a time; None (the
+    # default): in rounds with the improvement phase, one at a time without
+    # it, as the paper (--paper)
+    concurrent: bool | None = None
     # issue 15: may robots travel to their areas?  "auto" (the default, with the
     # improvement phase): the better plan of both models when travel may pay;
     # "never": areas hold their starts; "always": the travel model alone
@@ -32,6 +35,11 @@ class RunConfig:
 
 
 TRAVEL_MODES = ("auto", "never", "always")
+
+
+def in_rounds(cfg: RunConfig) -> bool:
+    """Are the auctions held in rounds (agents.rounds)?"""
+    return cfg.improve if cfg.concurrent is None else cfg.concurrent
 
 
 def default_max_iter(reachable_free_cells: int) -> int:
@@ -115,7 +123,7 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
         "config": {"auctioneer": cfg.auctioneer, "max_iter": int(max_iter), "seed": cfg.seed,
                    "transport": cfg.transport,
                    "algorithm": "a-stc+improve" if cfg.improve else "a-stc",
-                   "auctions": "concurrent" if cfg.concurrent else "sequential",
+                   "auctions": "concurrent" if in_rounds(cfg) else "sequential",
                    "model": "travel" if roots is not None else "start"},
     }
     return PlanResult(plan, free_pockets(gm.free, reach))

@@ -11,13 +11,14 @@ from stc.roots import Root, assign_roots
 
 from .inprocess import make_agents, run_in_memory
 from .models import TRAVEL, ModelChoice
-from .plan import PlanResult, RunConfig, build_plan, default_max_iter
+from .plan import PlanResult, RunConfig, build_plan, default_max_iter, in_rounds
 
 
 def _run(gm: GridMap, g, starts, cfg: RunConfig, max_iter: int, roots: list[Root],
          travel: tuple[int, ...] | None, t0: float) -> PlanResult:
     agents = make_agents(g, roots, auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch,
-                         improve=cfg.improve, concurrent=cfg.concurrent, travel=travel or ())
+                         improve=cfg.improve, concurrent=in_rounds(cfg),
+                         travel=travel or ())
     bus = InMemoryBus()
     reports = run_in_memory(agents, bus)
     runtime = time.perf_counter() - t0

@@ -37,7 +37,7 @@ from stc.errors import InputError
 
 from .core import CoordinatorCore, CoreConfig
 from .models import TRAVEL, ModelChoice
-from .plan import PlanResult, RunConfig, build_plan, default_max_iter
+from .plan import PlanResult, RunConfig, build_plan, default_max_iter, in_rounds
 
 
 class SwarmError(RuntimeError):
@@ -204,7 +204,7 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
     spec = RunSpec(run=run, map_name=gm.name, grid=tuple(gm.grid_strings()), starts=tuple(starts),
                    auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch,
                    resolution_m=gm.resolution_m, origin_m=gm.origin_m, improve=cfg.improve,
-                   concurrent=cfg.concurrent, model=model,
+                   concurrent=in_rounds(cfg), model=model,
                    travel_roots=tuple((r.vertex, *r.entry) for r in e.roots) if e else (),
                    travel_offsets=tuple(e.travel) if e else ())
     # Per-run message authentication: spawned agents get the key on their

@@ -274,7 +274,7 @@ def test_plans_without_travel_are_bit_identical_to_before(key, want):
     spec, starts, mode = key.split("|")
     gm = load_map(spec)
     starts = [tuple(x) for x in json.loads(starts)]
-    cfg = RunConfig(improve=mode == "improved", travel="never")
+    cfg = RunConfig(improve=mode == "improved", travel="never", concurrent=False)  # (as made)
     plan = plan_in_process(gm, starts, cfg).plan
     paths = [r["path"] for r in plan["robots"]]
     assert hashlib.sha256(json.dumps(paths).encode()).hexdigest()[:16] == want["sha256_16"]

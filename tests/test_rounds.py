@@ -75,8 +75,9 @@ def test_rounds_hold_many_auctions_and_shorten_the_critical_path():
     assert 0 < leader.stats["rounds"] * 3 < leader.stats["auctions"]
 
 
-def test_the_leader_keeps_only_awards_whose_participants_are_disjoint():
-    """Every round's kept awards touch pairwise disjoint sets of robots."""
+def test_the_leader_keeps_only_awards_no_earlier_award_touches():
+    """In every round, no kept award's participants include a robot that an
+    award kept before it (in the round's order) changes: its winner or its loser."""
     gm, starts = _starts("random:40x40:0.1:mega:2", 12, 3)
     g = build_graph(gm.free)
     agents = make_agents(g, assign_roots(g, starts), auctioneer="round-robin",
@@ -98,10 +99,10 @@ def test_the_leader_keeps_only_awards_whose_participants_are_disjoint():
     run_in_memory(agents, InMemoryBus(), max_deliveries=10_000_000)
     assert any(len(kept) > 1 for kept, _ in kept_rounds)
     for kept, who in kept_rounds:
-        sets = [who[a.by] for a in kept]
-        for i, a in enumerate(sets):
-            for b in sets[i + 1:]:
-                assert not a & b
+        changed = set()
+        for a in kept:
+            assert not who[a.by] & changed, (a, changed)
+            changed |= {a.winner, a.loser} - {-1}
 
 
 @pytest.mark.parametrize("spec,n,seed", [("random:30x30:0.15:unit:2", 6, 7),
