@@ -71,9 +71,13 @@ class Agent(LogKeeper, AuctionRole, RoundRole, MembershipRole, ImprovementRole):
         self.tree = self._new_tree(self.me)
         self.view = view if view is not None else OwnershipView(
             tables, self.root_vertices,
-            [tables.cost[v][0] + o for v, o in zip(self.root_vertices, self.travel)])
-        self.alive = [True] * n
-        self.members = list(range(n))
+            [tables.cost[v][0] + o if v >= 0 else 0 for v, o in zip(self.root_vertices,
+                                                                    self.travel)])
+        # (a robot with no root, vertex -1, is not in this problem at all)
+        self.alive = [r.vertex >= 0 for r in cfg.roots]
+        self.members = [r for r in range(n) if self.alive[r]]
+        if not self.alive[self.me]:
+            raise ValueError(f"robot {self.me} has no root in this problem")
         self.phase = Phase.WAITING
         self.report: Report | None = None
         self.stats = {"auctions": 0, "passes": 0, "skipped": 0, "announces": 0, "bids": 0,

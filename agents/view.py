@@ -28,7 +28,9 @@ class OwnershipView:
         self.root_costs = list(root_costs)
         self.log: list[Entry] = []
         self.snapshot: tuple[list[int], list[int]] | None = None  # (owner, cost) at the Reset
-        self.gone: set[int] = set()    # robots that left (released)
+        # robots that left (released), or were never in the problem (no root:
+        # a re-planning that only some robots take part in)
+        self.gone: set[int] = {r for r, v in enumerate(roots) if v < 0}
         self.restores = 0              # Restore entries so far
         # who else keeps state derived from ownership (the chain search's
         # cache, agents.improver.SearchCache): told of every vertex that

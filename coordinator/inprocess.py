@@ -22,10 +22,13 @@ def make_agents(g: StcGraph, roots: list[Root], *, auctioneer: str, max_iter: in
     t = GraphTables(g)
     rv = [r.vertex for r in roots]
     offsets = travel or (0,) * len(roots)
-    view = (OwnershipView(t, rv, [t.cost[v][0] + o for v, o in zip(rv, offsets)])
+    view = (OwnershipView(t, rv, [t.cost[v][0] + o if v >= 0 else 0
+                                  for v, o in zip(rv, offsets)])
             if shared_view else None)
     out = []
     for i in range(len(roots)):
+        if rv[i] < 0:
+            continue   # not in this problem (a re-planning some robots take part in)
         cfg = AgentConfig(robot=i, roots=tuple(roots), auctioneer=auctioneer,
                           max_iter=max_iter, batch=batch, improve=improve,
                           concurrent=concurrent, travel=tuple(travel))

@@ -9,9 +9,10 @@ left of it (for the ETA), the failures, and the timeline's new rows.
 Progress steps are taken in step order per robot (a later step that comes
 early waits for the ones before it; a copy is dropped), and acknowledged
 with ``ProgressAck`` at most every ``ack_every`` s.  A robot taken for
-lost keeps what it covered; from then on only its steps from before its
-failure count (they may still be in flight), so a robot that comes back
-after being declared dead changes nothing.
+lost keeps what it covered; nothing it reports after that counts (not even
+steps from before its failure still in flight: the re-planning takes it to
+be where the timeline has it then), so a robot that comes back after being
+declared dead changes nothing.
 """
 from __future__ import annotations
 
@@ -173,8 +174,11 @@ class MissionTracker:
             if step <= st.step:     # a copy (step 0, the start, is known from the outset)
                 st.dups += 1
                 continue
-            if st.failed_at is not None and t_ms / 1000 > st.failed_at:
-                continue            # after it was taken for lost: not its to cover
+            if not st.alive:
+                # taken for lost: what it reports now, even of steps from
+                # before, comes too late (its cell is an obstacle in the
+                # re-planning, as the timeline has it when it was lost)
+                continue
             early[step] = q
         while st.step + 1 in early:
             step, row, col, t_ms = early.pop(st.step + 1)

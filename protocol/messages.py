@@ -355,6 +355,17 @@ class ProgressAck(NamedTuple):
     step: int
 
 
+@message(45, "robot", "count", "cells", "count", from_coord=True)
+class Splice(NamedTuple):
+    """Coordinator -> one agent, after a re-planning: from step ``step`` on,
+    your path is ``path`` (``path[0]`` is the cell of that step), with step
+    ``step`` due at mission time ``at_ms``."""
+    robot: int
+    step: int
+    path: tuple[tuple[int, int], ...]
+    at_ms: int
+
+
 @message(44, "robot", "count", "count", "reason", speaker="robot")
 class Fault(NamedTuple):
     """Agent -> coordinator: its robot stopped advancing at step ``step``

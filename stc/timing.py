@@ -43,7 +43,9 @@ class Reservations:
         self.parked: dict[Cell, tuple[int, int]] = {}
         self.last: dict[Cell, int] = {}
 
-    def add(self, robot: int, path: list[Cell]) -> None:
+    def add(self, robot: int, path: list[Cell], park: bool = True) -> None:
+        """``path[t]`` is held at step t; then its last cell for good, unless
+        ``park`` is False (the robot's path goes on, planned later)."""
         at, last = self.at, self.last
         for t, x in enumerate(path):
             while len(at) <= t:
@@ -51,7 +53,8 @@ class Reservations:
             at[t][x] = robot
             if last.get(x, -1) < t:
                 last[x] = t
-        self.parked[path[-1]] = (len(path) - 1, robot)
+        if park:
+            self.parked[path[-1]] = (len(path) - 1, robot)
 
     def busy(self, t: int, x: Cell) -> bool:
         if t < len(self.at) and x in self.at[t]:
@@ -119,22 +122,23 @@ def cut_lengths(tour: list[Cell]) -> list[int]:
 
 def _plan_one(cg: CellGraph, res: Reservations, start: Cell, tour: list[Cell],
               cuts: list[int], h: np.ndarray, blocked: set[Cell], max_states: int,
-              max_wait: int, max_tries: int = 24) -> tuple[list[Cell], int] | None:
-    """The robot's timed path: A* over (cell, step) to one of its own cells
-    x, then its tour from x cut after the last new cell; the entry x and
-    its arrival are chosen for the shortest whole path (``h``: walk to a
-    cell of the area plus the cut tour from there)."""
+              max_wait: int, max_tries: int = 24, t0: int = 0) -> tuple[list[Cell], int] | None:
+    """The robot's timed path from ``start`` at step ``t0``: A* over (cell,
+    step) to one of its own cells x, then its tour from x cut after the last
+    new cell; the entry x and its arrival are chosen for the shortest whole
+    path (``h``: walk to a cell of the area plus the cut tour from there).
+    The path returned begins with ``start`` (at step t0)."""
     first: dict[Cell, int] = {}
     for k, x in enumerate(tour):
         if x not in first or cuts[k] < cuts[first[x]]:
             first[x] = k
     index = cg.index
     rows, cols = cg.shape
-    s0 = (start, 0)
+    s0 = (start, t0)
     parent: dict[tuple[Cell, int], tuple[Cell, int] | None] = {s0: None}
     # among equal estimates the deepest state first (else every cell of
     # every shortest way is expanded before the goal)
-    heap = [(int(h[index[start]]), 0, start)]
+    heap = [(t0 + int(h[index[start]]), -t0, start)]
     closed = set()
     best: tuple[int, list[Cell], int] | None = None
     tries = 0

@@ -70,7 +70,7 @@ def test_eta_is_each_robots_last_step_plus_what_is_left_over_its_speed():
     assert not tr.finished
 
 
-def test_a_failed_robot_keeps_its_cells_drops_out_of_the_eta_and_its_later_steps_are_ignored():
+def test_a_failed_robot_keeps_its_cells_drops_out_of_the_eta_and_what_it_says_later_is_ignored():
     tr = tracker()
     tr.on_message(1, prog(1, (1, 2, 1, 1000)))
     assert tr.on_failure(1.5, 1, "killed")
@@ -79,11 +79,12 @@ def test_a_failed_robot_keeps_its_cells_drops_out_of_the_eta_and_its_later_steps
     assert tr.alive == [0]
     assert tr.eta(1.5) == pytest.approx(1.5)               # robot 0 has 3 steps at 2/s left: 1.5
     tr.take_rows()
-    # In flight from before its failure: counts.  After it (it came back): does not.
+    # Nothing counts once it is lost, not even a step from before its failure
+    # still in flight: the re-planning took it to be in its last cell then.
     tr.on_message(1, prog(1, (2, 2, 2, 1400), (3, 2, 3, 2500)))
     tr.on_message(1, Pose(1, 3, 2, 3, 2500, 0))
-    assert tr.take_rows() == [Entry(1.4, 1, 2, 2)]
-    assert not tr.covered[2, 3] and tr.covered[2, 1]
+    assert tr.take_rows() == []
+    assert not tr.covered[2, 2] and not tr.covered[2, 3] and tr.covered[2, 1]
     assert [d for d, _ in tr.acks(5.0)] == [0]             # none to the lost robot
 
 

@@ -1,0 +1,294 @@
+"""A dead robot's work handed over in pieces (issue 16), and the takeover
+baseline.
+
+A robot's remaining path is already a good walk over the cells it still had
+to cover: its STC tour goes round each mega cell in passes, so what is left
+at any moment is a strip of half mega cells, which a new spanning tree over
+them would walk with many repeats.  So the work left is handed over as
+*pieces of that walk*: consecutive stretches, each walked by one survivor
+after its own remaining path (from where that path ends, over the shortest
+way).  Every survivor's load is its remaining path, plus the walk to a
+piece, plus the piece; the pieces and who takes each are chosen so the
+latest finish is earliest (a bisection on that finish, each stretch to the
+survivor that can start it soonest and as long as it fits).  ``takeover``
+gives the whole walk to the one survivor that can start it soonest
+(Hazon and Kaminka's robust MSTC: the next robot takes the dead one's
+remaining path), the baseline the bench compares with.
+
+Cells a dead robot stopped in are obstacles for good: no piece and no walk
+goes through them.  Steps are one cell each (every robot at the same speed).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stc.entries import CellGraph, bfs_from
+from stc.timing import Reservations
+
+Cell = tuple[int, int]
+
+
+@dataclass
+class Handover:
+    """Who walks which stretch of the work left."""
+    pieces: dict[int, list[list[Cell]]]   # survivor -> the stretches it takes, in order
+    starts: dict[int, int]                # survivor -> the step its extra work starts from
+    obstacles: dict[Cell, int]            # dead robots' cells -> from step
+    finish: int                           # the latest finish planned (steps)
+
+
+def _walkable(free: np.ndarray, obstacles) -> np.ndarray:
+    w = free.copy()
+    for x in obstacles:
+        w[x] = False
+    return w
+
+
+def orphaned_walks(paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
+                   covered: set[Cell], obstacles: dict[Cell, int]) -> list[list[Cell]]:
+    """The dead robots' remaining walks, from their first cell nobody has
+    covered to their last, split where they would step on an obstacle."""
+    later: set[Cell] = set()
+    for r, p in paths.items():
+        if r not in dead:
+            later.update(p[now:])
+    out = []
+    for r in sorted(dead):
+        rest = paths[r][dead[r] + 1:]
+        need = [i for i, x in enumerate(rest) if x not in covered and x not in later
+                and x not in obstacles]
+        if not need:
+            continue
+        walk = rest[need[0]:need[-1] + 1]
+        piece: list[Cell] = []
+        for x in walk:
+            if x in obstacles:
+                if piece:
+                    out.append(piece)
+                piece = []
+            else:
+                piece.append(x)
+        if piece:
+            out.append(piece)
+    return [w for w in out if any(x not in covered and x not in later for x in w)]
+
+
+def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
+              covered: set[Cell], *, margin: int = 2, candidates: int = 24,
+              whole: bool = False) -> Handover | None:
+    """The pieces of the work left and who takes them, each survivor one
+    piece at most, walked as a detour from the step of its own path that
+    makes the detour shortest (``whole``: the takeover baseline, the one
+    survivor that can start soonest walks everything after its own path)."""
+    obstacles = {paths[r][min(s, len(paths[r]) - 1)]: s for r, s in dead.items()}
+    walks = orphaned_walks(paths, now, dead, covered, obstacles)
+    if not walks:
+        return None
+    cg = CellGraph(_walkable(free, obstacles))
+    alive = [r for r in paths if r not in dead]
+    if not alive:
+        return None
+    src = sorted({x for w in walks for x in w})
+    d = bfs_from(cg.nbr, [cg.of(x) for x in src], [0] * len(src))
+    first = {r: min(now + margin, len(paths[r]) - 1) for r in alive}
+
+    def near_dist(r: int) -> int:
+        ds = [int(d[cg.of(x)]) for x in paths[r][first[r]:] if d[cg.of(x)] >= 0]
+        return min(ds) if ds else 1 << 30
+    near = sorted(alive, key=lambda r: (near_dist(r), r))[:max(1, candidates)]
+    bfs: dict[Cell, np.ndarray] = {}
+
+    def dist_from(x: Cell) -> np.ndarray:
+        got = bfs.get(x)
+        if got is None:
+            got = bfs[x] = bfs_from(cg.nbr, [cg.of(x)], [0])
+        return got
+
+    def detour(r: int, a: Cell, b: Cell) -> tuple[int, int] | None:
+        """(extra steps, the step after which r leaves its path) for a stretch a..b."""
+        p = paths[r]
+        da, db = dist_from(a), dist_from(b)
+        best = None
+        for i in range(first[r], len(p)):
+            x = p[i]
+            ka = int(da[cg.of(x)])
+            if ka < 0:
+                continue
+            back = 0
+            if i + 1 < len(p):
+                kb = int(db[cg.of(p[i + 1])])
+                if kb < 0:
+                    continue
+                back = kb - 1        # (instead of the step to p[i + 1])
+            extra = ka + back
+            if best is None or extra < best[0]:
+                best = (extra, i)
+        if best is None:
+            return None
+        if whole:   # the takeover: after its own path
+            i = len(p) - 1
+            ka = int(da[cg.of(p[i])])
+            return (ka, i) if ka >= 0 else None
+        return best
+
+    end = {r: max(len(paths[r]) - 1, now) for r in alive}
+
+    def assign(limit: int | None):
+        used: dict[int, tuple[int, list[Cell]]] = {}
+        finish = max(end.values())
+        for w in walks:
+            i = 0
+            while i < len(w):
+                best = None
+                for r in near:
+                    if r in used:
+                        continue
+                    j = len(w) if limit is None else None
+                    # the longest stretch from i that keeps r under the limit
+                    dt = detour(r, w[i], w[i])
+                    if dt is None:
+                        continue
+                    base = end[r] + dt[0]
+                    if limit is None:
+                        j = len(w)
+                    else:
+                        j = min(len(w), i + (limit - base))
+                        if j <= i:
+                            continue
+                    dt = detour(r, w[i], w[j - 1])
+                    if dt is None:
+                        continue
+                    fin = end[r] + dt[0] + (j - i)
+                    key = (-(j - i) if limit is not None else fin, fin, r)
+                    if best is None or key < best[0]:
+                        best = (key, r, j, dt[1], fin)
+                if best is None:
+                    return None
+                _, r, j, at, fin = best
+                used[r] = (at, w[i:j])
+                finish = max(finish, fin)
+                i = j
+        return used, finish
+
+    if whole:
+        got = assign(None)
+        if got is None:
+            return None
+        used, finish = got
+    else:
+        got = assign(None)
+        if got is None:
+            return None
+        used, finish = got
+        lo, hi = max(end[r] for r in near) if near else 0, finish
+        lo = min(lo, hi)
+        while lo < hi:
+            mid = (lo + hi) // 2
+            got = assign(mid)
+            if got is not None:
+                used, finish = got
+                hi = min(mid, finish)
+            else:
+                lo = mid + 1
+    return Handover({r: [piece] for r, (at, piece) in used.items()},
+                    {r: at for r, (at, piece) in used.items()}, obstacles, finish)
+
+
+def timed_paths(ho: Handover, free: np.ndarray, paths: dict[int, list[Cell]],
+                dead: dict[int, int]) -> dict[int, list[Cell]]:
+    """Each survivor that takes a piece: its whole new timed path (its path
+    up to where it leaves it, the way to the piece, the piece, the way back
+    and the rest of its path), clear of every other robot's timed path and
+    of the dead."""
+    cg = CellGraph(_walkable(free, ho.obstacles))
+    res = Reservations()
+    movers = sorted(ho.pieces, key=lambda r: (ho.starts[r], r))
+    for r, p in paths.items():
+        if r in dead:
+            res.add(r, p[:dead[r] + 1])
+        elif r not in ho.pieces:
+            res.add(r, p)
+    for r in movers:
+        res.add(r, paths[r][:ho.starts[r] + 1], park=False)
+    out = {}
+    for r in movers:
+        p = paths[r]
+        at = ho.starts[r]
+        path = list(p[:at + 1])
+        for piece in ho.pieces[r]:
+            path += _walk_seq(cg, res, path[-1], len(path) - 1, piece, r)
+        if at + 1 < len(p):
+            path += _walk_seq(cg, res, path[-1], len(path) - 1, p[at + 1:], r)
+        path += _park(res, path[-1], len(path) - 1)
+        res.add(r, path)
+        out[r] = path
+    return out
+
+
+def _walk_seq(cg: CellGraph, res: Reservations, start: Cell, t0: int, seq: list[Cell],
+              robot: int) -> list[Cell]:
+    """The cells after ``start`` (held at step t0) that visit ``seq`` in
+    order: each next cell in one step where it is clear, else by a timed
+    search (waits, or a way round someone in the way)."""
+    out: list[Cell] = []
+    cur, t = start, t0
+    for x in seq:
+        if x == cur:
+            continue
+        if abs(x[0] - cur[0]) + abs(x[1] - cur[1]) == 1 and not res.busy(t + 1, x) \
+                and not res.swap(t + 1, cur, x):
+            out.append(x)
+        else:
+            way = _reach(cg, res, cur, t, x)
+            if way is None:
+                if x in res.parked:
+                    continue   # a robot that has finished stays there: it covered it
+                raise RuntimeError(f"robot {robot} finds no way to {list(x)} from {list(cur)}")
+            out += way[1:]
+        cur, t = x, t0 + len(out)
+    return out
+
+
+def _park(res: Reservations, cell: Cell, t: int, max_wait: int = 10_000) -> list[Cell]:
+    """Waits in the last cell until nobody else is to come through it (a
+    robot that has finished stays where it is)."""
+    out: list[Cell] = []
+    while not res.can_park(cell, t + len(out)) and len(out) < max_wait:
+        if res.busy(t + len(out) + 1, cell):
+            break   # (someone must come through: it stays, and they wait for it)
+        out.append(cell)
+    return out
+
+
+def _reach(cg: CellGraph, res: Reservations, start: Cell, t0: int, goal: Cell,
+           max_states: int = 400_000) -> list[Cell] | None:
+    """A* over (cell, step) from ``start`` at step t0 to ``goal``, with waits."""
+    import heapq
+
+    h = bfs_from(cg.nbr, [cg.of(goal)], [0])
+    index = cg.index
+    rows, cols = cg.shape
+    parent = {(start, t0): None}
+    heap = [(t0 + int(h[index[start]]), -t0, start)]
+    while heap and len(parent) < max_states:
+        f, negt, x = heapq.heappop(heap)
+        t = -negt
+        if x == goal:
+            way = []
+            s = (x, t)
+            while s is not None:
+                way.append(s[0])
+                s = parent[s]
+            return way[::-1]
+        r, c = x
+        for y in ((r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1), x):
+            if not (0 <= y[0] < rows and 0 <= y[1] < cols) or index[y] < 0 or h[index[y]] < 0:
+                continue
+            s = (y, t + 1)
+            if s in parent or res.busy(t + 1, y) or (y != x and res.swap(t + 1, x, y)):
+                continue
+            parent[s] = (x, t)
+            heapq.heappush(heap, (t + 1 + int(h[index[y]]), -(t + 1), y))
+    return None

@@ -1,0 +1,168 @@
+"""The coordinator's side of an executed mission (issue 16), sans-I/O.
+
+After planning, every live robot gets its timed path (``Execute``) and drives
+it on the mission clock; the agents report poses and progress, which the
+tracker (``execution.mission``) turns into coverage, an ETA and the
+timeline.  A robot that fails (its token goes, its process exits, its lease
+runs out, or its executor says it is stuck or silent) leaves work behind,
+which ``replan`` hands to the survivors (``coordinator.handover``: pieces of
+its remaining walk, each a detour of the survivor that can take it with
+the least delay) and splices into their executors (``Splice``).  With
+``strategy`` "takeover" one survivor takes it all (the baseline), with
+"none" it is left (cells lost).  ``next_problem``/``on_replanned`` are the
+other way: a problem the agents plan (``coordinator.replan``: the full
+re-planning of everything left, from where the robots are).
+
+Inputs: ``start``, ``on_message``, ``on_failure``, ``tick`` (with the
+caller's mission clock, in seconds); each returns the messages to send.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from execution.mission import MissionTracker
+from execution.timeline import Entry
+from protocol.messages import Execute, Fault, Pose, Progress, Splice
+
+from . import handover, replan
+
+Cell = tuple[int, int]
+Out = list[tuple[int, object]]
+
+
+@dataclass
+class Replanning:
+    """One re-planning, from the failure seen to the new paths sent."""
+    seen_at: float                    # mission time the failure that started it was seen
+    robots: list[int]                 # the robots whose work it re-plans
+    problem: replan.Problem | None = None
+    done_at: float | None = None
+
+
+@dataclass
+class MissionCore:
+    free: np.ndarray
+    starts: list[Cell]
+    paths: dict[int, list[Cell]]      # each live robot's timed path (one cell per step)
+    speed: float = 1.0                # cells per second, every robot
+    delay_ms: int = 500               # mission time 0 is this long after Execute
+    margin_s: float = 1.0             # a cut path goes on this long before its new tail
+    strategy: str = "handover"        # handover | takeover | none (see replan)
+    replanning: list[Replanning] = field(default_factory=list)
+
+    def __post_init__(self):
+        n = len(self.starts)
+        self.tracker = MissionTracker(self.free, self.starts, [self.speed] * n,
+                                      [self.paths.get(r, [self.starts[r]]) for r in range(n)],
+                                      robots=sorted(self.paths))
+        self.dead: dict[int, int] = {}       # robot -> the step it stopped at
+        self.pending: list[tuple[float, int]] = []   # failures not yet planned for
+        self.planning: Replanning | None = None
+
+    # -- the mission's life -------------------------------------------------
+    def start(self) -> Out:
+        return [(r, Execute(r, self.delay_ms, tuple(tuple(x) for x in p)))
+                for r, p in sorted(self.paths.items())]
+
+    @property
+    def finished(self) -> bool:
+        return (self.tracker.finished and not self.pending and self.planning is None)
+
+    def step_at(self, t: float) -> int:
+        return max(0, math.floor(t * self.speed))
+
+    # -- inputs -------------------------------------------------------------
+    def on_message(self, sender: int, msg: object, now: float) -> Out:
+        if isinstance(msg, (Pose, Progress)):
+            self.tracker.on_message(sender, msg)
+        elif isinstance(msg, Fault):
+            if sender == msg.robot and msg.robot in self.paths:
+                return self.on_failure(msg.robot, msg.kind, now)
+        return []
+
+    def on_failure(self, robot: int, kind: str, now: float) -> Out:
+        """Robot ``robot`` is lost (``kind``: why)."""
+        if robot not in self.paths or robot in self.dead:
+            return []
+        if not self.tracker.on_failure(now, robot, kind):
+            return []
+        # it stopped at the last step it reported: its cell is an obstacle from then on
+        self.dead[robot] = self.tracker.robots[robot].step
+        self.pending.append((now, robot))
+        return []
+
+    def tick(self, now: float) -> Out:
+        return self.tracker.acks(now)
+
+    def take_rows(self) -> list[Entry]:
+        return self.tracker.take_rows()
+
+    # -- re-planning ----------------------------------------------------------
+    def next_problem(self, now: float) -> Replanning | None:
+        """The next problem to plan (the failures so far), or None."""
+        if self.planning is not None or not self.pending:
+            return None
+        seen = min(t for t, _ in self.pending)
+        robots = sorted({r for _, r in self.pending})
+        self.pending = []
+        covered = {tuple(int(v) for v in x) for x in np.argwhere(self.tracker.covered)}
+        margin = max(2, math.ceil(self.margin_s * self.speed))
+        pb = replan.problem(self.free, self.paths, self.step_at(now), self.dead, covered,
+                            margin=margin)
+        rp = Replanning(seen, robots, pb)
+        if pb is None:
+            rp.done_at = now
+            self.replanning.append(rp)
+            return None
+        self.planning = rp
+        return rp
+
+    def replan(self, now: float) -> Out:
+        """Hand the work of the robots lost so far to the survivors (the
+        strategy's way), at once; returns the splices."""
+        if not self.pending:
+            return []
+        seen = min(t for t, _ in self.pending)
+        robots = sorted({r for _, r in self.pending})
+        self.pending = []
+        rp = Replanning(seen, robots)
+        self.replanning.append(rp)
+        rp.done_at = now
+        if self.strategy == "none":
+            return []
+        covered = {tuple(int(v) for v in x) for x in np.argwhere(self.tracker.covered)}
+        margin = max(2, math.ceil(self.margin_s * self.speed))
+        now_step = self.step_at(now)
+        ho = handover.hand_over(self.free, self.paths, now_step, self.dead, covered,
+                                margin=margin, whole=self.strategy == "takeover")
+        if ho is None:
+            return []
+        return self._splice(handover.timed_paths(ho, self.free, self.paths, self.dead),
+                            {r: min(at, len(self.paths[r]) - 1) for r, at in ho.starts.items()})
+
+    def _splice(self, new: dict[int, list[Cell]], steps: dict[int, int]) -> Out:
+        out: Out = []
+        for r, whole in new.items():
+            step = steps[r]
+            self.paths[r] = whole
+            out.append((r, Splice(r, step, tuple(tuple(x) for x in whole[step:]),
+                                  round(1000 * step / self.speed))))
+            self.tracker.robots[r].last_step = len(whole) - 1
+        return out
+
+    def on_replanned(self, rp: Replanning, tours: dict[int, list[Cell]], now: float) -> Out:
+        """The participants' tours of their shares: splice them in.  If one
+        of them died meanwhile, the work is planned again (with it)."""
+        self.planning = None
+        pb = rp.problem
+        if any(r in self.dead for r in pb.participants):
+            # (its share is left again; the deaths are pending: plan it all anew)
+            self.pending.append((rp.seen_at, rp.robots[0]))
+            return []
+        new = replan.splice(pb, self.free, self.paths, tours, self.dead)
+        rp.done_at = now
+        self.replanning.append(rp)
+        return self._splice(new, {r: min(pb.splice[r], len(self.paths[r]) - 1) for r in new})

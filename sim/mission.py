@@ -1,0 +1,160 @@
+"""An executed mission in one process, on a fake clock (issue 16): the same
+executors, simulated robots, mission core and re-planning as a real run,
+with faults (kills, pauses past the lease, stuck robots, lost, doubled and
+late messages) drawn from one seed, so a seed replays exactly.
+
+Every tick each live agent's executor moves its robot and reports; the
+messages cross a faulty wire to the mission core and back; a failure the
+coordinator would see (a kill after ``detect`` s, a pause after the lease, a
+stuck or silent robot from its executor's Fault) starts a re-planning that
+the agents plan in memory (``coordinator.replan.plan_in_memory``) and that is
+spliced in ``replan_latency`` s later.  ``check`` is called after every tick.
+"""
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from coordinator.mission import MissionCore
+from coordinator.replan import plan_in_memory
+from execution.executor import ExecConfig, Executor
+from execution.robot import SimulatedRobot
+from protocol.messages import COORD, Execute, ProgressAck, Splice
+
+Cell = tuple[int, int]
+
+
+@dataclass
+class MissionFaults:
+    kills: list[tuple[float, int]] = field(default_factory=list)            # (t, robot)
+    pauses: list[tuple[float, float, int]] = field(default_factory=list)    # (t, seconds, robot)
+    stuck: list[tuple[float, int]] = field(default_factory=list)            # (t, robot)
+    loss: float = 0.0      # chance a message is lost (each way)
+    dup: float = 0.0       # chance it is doubled
+    delay: float = 0.0     # extra random delay, up to this (s): reordering
+    lease: float = 1.0     # a paused robot is taken for lost after this
+    detect: float = 0.01   # a killed robot's token goes this fast
+
+
+@dataclass
+class MissionResult:
+    rows: list            # the timeline (execution.timeline.Entry)
+    failures: list
+    end: float            # mission time the last live robot finished
+    core: MissionCore
+    replan_latency: list[float]
+
+
+def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list[Cell]],
+                     faults: MissionFaults, *, speed: float = 20.0, seed: int = 0,
+                     tick: float = 0.01, replan_latency: float = 0.05,
+                     stuck_after: float = 0.5, time_limit: float = 600.0, check=None,
+                     strategy: str = "handover") -> MissionResult:
+    """``strategy``: handover (ours), takeover, none (no re-planning), or
+    full (the agents re-plan everything left, from where the robots are)."""
+    rng = random.Random(seed)
+    core = MissionCore(free, starts, {r: list(p) for r, p in paths.items()}, speed=speed,
+                       delay_ms=0, margin_s=0.25,
+                       strategy=strategy if strategy != "full" else "handover")
+    cfg = ExecConfig(stuck_after=stuck_after, resend_after=0.2)
+    robots: dict[int, SimulatedRobot] = {}
+    execs: dict[int, Executor] = {}
+    for dest, msg in core.start():
+        assert isinstance(msg, Execute)
+        robots[dest] = SimulatedRobot(speed)
+        execs[dest] = Executor(dest, msg.path, robots[dest], speed, cfg)
+    for t, r in faults.kills:
+        if r in robots:
+            robots[r].kill(t)
+    for t, d, r in faults.pauses:
+        if r in robots:
+            robots[r].pause(t, d)
+    for t, r in faults.stuck:
+        if r in robots:
+            robots[r].stick(t)
+    lost: set[int] = set()                 # robots whose process is gone (kill)
+    frozen: list[tuple[float, float, int]] = list(faults.pauses)
+    wire: list[tuple[float, int, int, object]] = []   # (arrive, src, dest, msg)
+    waiting: list[tuple[float, object, dict]] = []    # re-plannings in flight: (due, rp, tours)
+    latencies: list[float] = []
+    rows = []
+
+    def send(src: int, dest: int, msg: object, now: float) -> None:
+        if faults.loss and rng.random() < faults.loss:
+            return
+        for _ in range(2 if faults.dup and rng.random() < faults.dup else 1):
+            wire.append((now + rng.random() * faults.delay, src, dest, msg))
+
+    def silent(r: int, now: float) -> bool:
+        """Its process does not run now (killed, or paused)."""
+        return r in lost or any(t <= now < t + d for t, d, rr in frozen if rr == r)
+
+    t = 0.0
+    end = None
+    while t < time_limit:
+        t = round(t + tick, 9)
+        # the coordinator sees what it would: kills, pauses past the lease
+        for tk, r in faults.kills:
+            if r not in lost and t >= tk:
+                lost.add(r)
+            if r in lost and t >= tk + faults.detect and r not in core.dead:
+                core.on_failure(r, "killed", t)
+        for tp, d, r in faults.pauses:
+            if d > faults.lease and tp + faults.lease <= t and r not in core.dead:
+                core.on_failure(r, "paused past its lease", t)
+        # the agents
+        for r, ex in execs.items():
+            if silent(r, t):
+                continue
+            if r in core.dead and not ex.halted:
+                ex.halt()   # (it learns it was left out: it must not move any more)
+            for _, msg in ex.on_tick(t):
+                send(r, COORD, msg, t)
+        # the wire
+        due = [w for w in wire if w[0] <= t]
+        wire[:] = [w for w in wire if w[0] > t]
+        for _, src, dest, msg in sorted(due, key=lambda w: w[0]):
+            if dest == COORD:
+                for d2, m2 in core.on_message(src, msg, t):
+                    send(COORD, d2, m2, t)
+            elif not silent(dest, t):
+                ex = execs[dest]
+                if isinstance(msg, ProgressAck):
+                    ex.on_ack(msg.step)
+                elif isinstance(msg, Splice) and not ex.halted:
+                    ex.splice(msg.step, msg.path, msg.at_ms / 1000)
+        for dest, msg in core.tick(t):
+            send(COORD, dest, msg, t)
+        # re-planning: the agents plan the work left (strategy "full"), or
+        # the coordinator hands it over; spliced in after its latency
+        if strategy == "full":
+            rp = core.next_problem(t)
+            if rp is not None:
+                waiting.append((t + replan_latency, rp, plan_in_memory(rp.problem)))
+        elif core.pending:
+            seen = min(tt for tt, _ in core.pending)
+            splices = core.replan(t)
+            waiting.append((t + replan_latency, None, (seen, splices)))
+        for item in [w for w in waiting if w[0] <= t]:
+            waiting.remove(item)
+            _, rp, got = item
+            if rp is None:
+                seen, out = got
+            else:
+                seen, out = rp.seen_at, core.on_replanned(rp, got, t)
+            for dest, msg in out:
+                # (a splice is sent reliably: a lost one would be sent again)
+                wire.append((t, COORD, dest, msg))
+            latencies.append(t - seen)
+        rows.extend(core.take_rows())
+        if check is not None:
+            check(core, rows, t)
+        if core.finished and not waiting and not wire:
+            end = max((st.t_step for r, st in core.tracker.robots.items() if st.alive),
+                      default=t)
+            break
+    rows.extend(core.take_rows())
+    return MissionResult(rows, list(core.tracker.failures), end if end is not None else t,
+                         core, latencies)

@@ -1,0 +1,147 @@
+"""Executed missions with failures, in the deterministic simulation
+(sim.mission): the executors, simulated robots, mission core and the
+hand-over of a dead robot's work, on a fake clock.  The timeline is checked
+by execution.check, which trusts only the map, the starts and the rows."""
+from __future__ import annotations
+
+import random
+
+import pytest
+
+from coordinator.plan import RunConfig
+from coordinator.planner import plan_in_process
+from execution.check import check_timeline
+from sim.mission import MissionFaults, simulate_mission
+from stc.maps import load_map, random_starts
+
+SPEED = 40.0
+
+
+def _plan(spec, n=None, seed=0):
+    gm = load_map(spec)
+    starts = random_starts(gm, n, seed) if n else list(gm.default_starts)
+    plan = plan_in_process(gm, starts, RunConfig(improve=True)).plan
+    paths = {r["id"]: [tuple(x) for x in r["path"]] for r in plan["robots"] if r["alive"]}
+    return gm, starts, paths
+
+
+@pytest.fixture(scope="module")
+def office():
+    return _plan("office")
+
+
+@pytest.fixture(scope="module")
+def random_map():
+    return _plan("random:40x40:0.1:mega:2", 8, 3)
+
+
+def _run(case, faults, *, seed=0, strategy="handover", check=None):
+    gm, starts, paths = case
+    m = simulate_mission(gm.free, starts, paths, faults, speed=SPEED, seed=seed,
+                         strategy=strategy, check=check)
+    chk = check_timeline(m.rows, gm.free, {r: starts[r] for r in paths}, m.failures)
+    return m, chk
+
+
+def _mission_time(paths) -> float:
+    return max(len(p) - 1 for p in paths.values()) / SPEED
+
+
+def test_a_mission_without_faults_follows_the_plan(office):
+    m, chk = _run(office, MissionFaults())
+    assert chk.ok, chk.problems
+    assert m.failures == [] and m.replan_latency == []
+    assert m.end == pytest.approx(_mission_time(office[2]), abs=2 / SPEED)
+
+
+@pytest.mark.parametrize("case", ["office", "random_map"])
+@pytest.mark.parametrize("seed", range(3))
+def test_one_robot_killed_at_a_random_moment_its_cells_are_still_covered(case, seed, request):
+    gm, starts, paths = c = request.getfixturevalue(case)
+    rng = random.Random(seed)
+    victim = rng.choice(sorted(paths))
+    t = rng.uniform(0.1, 0.9) * _mission_time(paths)
+    m, chk = _run(c, MissionFaults(kills=[(t, victim)]), seed=seed)
+    assert chk.ok, chk.problems            # every reachable cell, no collision, steps only
+    assert [f.robot for f in m.failures] == [victim]
+    assert len(m.replan_latency) == 1
+
+
+def test_three_robots_killed_one_after_another(random_map):
+    gm, starts, paths = random_map
+    T = _mission_time(paths)
+    kills = [(0.2 * T, 1), (0.45 * T, 4), (0.7 * T, 6)]
+    m, chk = _run(random_map, MissionFaults(kills=kills))
+    assert chk.ok, chk.problems
+    assert sorted(f.robot for f in m.failures) == [1, 4, 6]
+
+
+def test_without_re_planning_the_dead_robots_cells_are_lost(office):
+    """(So the checks above can fail: the check does notice cells left.)"""
+    T = _mission_time(office[2])
+    m, chk = _run(office, MissionFaults(kills=[(0.3 * T, 1)]), strategy="none")
+    assert not chk.ok
+    assert any("never entered" in p for p in chk.problems)
+
+
+def test_a_robot_paused_past_its_lease_is_replaced_and_stays_put(office):
+    gm, starts, paths = office
+    T = _mission_time(paths)
+    m, chk = _run(office, MissionFaults(pauses=[(0.3 * T, 0.3 * T, 2)], lease=0.2 * T))
+    assert chk.ok, chk.problems   # (no entry after its failure: it came back halted)
+    assert [f.robot for f in m.failures] == [2]
+
+
+def test_a_stuck_robot_is_found_by_its_executor_and_replaced(office):
+    gm, starts, paths = office
+    T = _mission_time(paths)
+    m, chk = _run(office, MissionFaults(stuck=[(0.4 * T, 3)]))
+    assert chk.ok, chk.problems
+    assert [(f.robot, f.kind) for f in m.failures] == [(3, "stuck")]
+
+
+def test_lost_doubled_and_late_messages_change_no_coverage(random_map):
+    T = _mission_time(random_map[2])
+    faults = MissionFaults(kills=[(0.5 * T, 2)], loss=0.1, dup=0.1, delay=0.02)
+    m, chk = _run(random_map, faults, seed=5)
+    assert chk.ok, chk.problems
+
+
+def test_a_seed_replays_exactly(random_map):
+    T = _mission_time(random_map[2])
+    faults = MissionFaults(kills=[(0.4 * T, 3)], loss=0.05, delay=0.01)
+    a, _ = _run(random_map, faults, seed=11)
+    b, _ = _run(random_map, faults, seed=11)
+    assert a.rows == b.rows and a.end == b.end
+
+
+def test_the_invariants_hold_after_every_tick(random_map):
+    """No cell holds two robots at any tick, and a dead robot enters nothing."""
+    seen = []
+
+    def check(core, rows, t):
+        where = {}
+        for e in rows:
+            where[e.robot] = (e.row, e.col)
+        cells = [c for r, c in where.items()]
+        assert len(cells) == len(set(cells)), (t, where)
+        for f in core.tracker.failures:
+            assert all(e.t <= f.t for e in rows if e.robot == f.robot)
+        seen.append(t)
+
+    T = _mission_time(random_map[2])
+    m, chk = _run(random_map, MissionFaults(kills=[(0.3 * T, 0), (0.6 * T, 5)]), check=check)
+    assert chk.ok, chk.problems
+    assert len(seen) > 10
+
+
+def test_the_hand_over_beats_one_survivor_taking_everything(office):
+    """The baseline (takeover: the survivor that can start soonest walks the
+    dead robot's whole remaining path after its own) ends later."""
+    T = _mission_time(office[2])
+    ends = {}
+    for strategy in ("handover", "takeover"):
+        m, chk = _run(office, MissionFaults(kills=[(0.3 * T, 1)]), strategy=strategy)
+        assert chk.ok, chk.problems
+        ends[strategy] = m.end
+    assert ends["handover"] < ends["takeover"]
