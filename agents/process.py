@@ -23,7 +23,9 @@ import zenoh
 from protocol.bus import FaultyBus
 from protocol.codec import MAC_BYTES, Limits, mac
 from protocol.keys import Keys
-from protocol.messages import COORD, Exit, Hello, Replan, Report
+from execution.executor import ExecConfig
+from execution.robot import Frame, SimulatedRobot
+from protocol.messages import COORD, Execute, Exit, Hello, ProgressAck, Replan, Report, Splice
 from protocol.runspec import RunSpec, decode_spec
 from protocol.zenoh_bus import ZenohBus, use_one_thread_runtime, zenoh_config
 from stc.graph import build_graph
@@ -31,6 +33,7 @@ from stc.roots import Root, assign_roots
 from stc.tree import GraphTables
 
 from .agent import Agent, AgentConfig
+from .mission import MissionDriver
 
 HELLO_EVERY_S = 0.5
 QUIET_CHECK_S = 5.0   # after this long without a message, check the coordinator is there
@@ -77,6 +80,24 @@ def _fetch_spec(session: zenoh.Session, keys: Keys, deadline: float,
     if stopping.is_set():
         raise AgentExit("stopped while waiting for the run config")
     raise AgentExit(f"no run config at {keys.config} ({last})")
+
+
+def _simulated_robot(robot: int, speed: float) -> SimulatedRobot:
+    """The simulated robot, with the faults ``ASTC_ROBOT_FAULTS`` gives this
+    one (fault injection: ``stuck=ROBOT@T`` sticks robot ROBOT at mission
+    time T s; items separated by commas)."""
+    sim = SimulatedRobot(speed, watchdog=0.5)
+    for item in filter(None, (x.strip() for x in os.environ.get("ASTC_ROBOT_FAULTS", "").split(","))):
+        kind, _, what = item.partition("=")
+        who, _, at = what.partition("@")
+        try:
+            if kind == "stuck" and int(who) == robot:
+                sim.stick(float(at))
+            elif kind != "stuck":
+                raise ValueError
+        except ValueError:
+            raise AgentExit(f"ASTC_ROBOT_FAULTS: bad item {item!r} (stuck=ROBOT@SECONDS)")
+    return sim
 
 
 def build_agent(spec: RunSpec, robot: int, key: bytes | None = None,
@@ -172,6 +193,14 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                 raise AgentExit(str(e))
         last_msg = [time.monotonic()]
         hello_at = [0.0]     # when I last said hello (while waiting for a Begin)
+        # the mission, once the coordinator sends my path (Execute)
+        frame = (Frame(spec.resolution_m, spec.origin_m, len(spec.grid))
+                 if spec.resolution_m is not None and spec.origin_m is not None else None)
+        driver = MissionDriver(robot, spec.speed, frame=frame,
+                               lease=(lease_ms or 10_000) / 1000,
+                               adapter=_simulated_robot(robot, spec.speed),
+                               cfg=ExecConfig(stuck_after=spec.stuck_after))
+        mission_msgs = (Execute, ProgressAck, Splice)
 
         def hello() -> None:
             hello_at[0] = time.monotonic()
@@ -180,7 +209,12 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
         def deliver(sender: int, msg: object, epoch: int = 0) -> None:
             last_msg[0] = time.monotonic()
             if isinstance(msg, Exit):
+                driver.halt()
+                send_all(driver.tick(time.monotonic()))   # (the last steps reached)
                 quit_(msg.reason)
+                return
+            if isinstance(msg, mission_msgs):
+                driver.on_message(msg, time.monotonic())
                 return
             if isinstance(msg, Replan):
                 if msg.epoch > me["agent"].epoch:
@@ -195,6 +229,10 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
             emit(agent.handle(msg, epoch, time.monotonic()))
             if agent.lagging:
                 loop.call_soon(agent.idle)  # after what is already queued
+
+        def send_all(out) -> None:
+            for dest, m in out:
+                bus.send(robot, dest, m, me["agent"].epoch)
 
         def emit(out) -> None:
             agent = me["agent"]
@@ -218,9 +256,11 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                 if now - last_msg[0] > start_timeout:
                     quit_("no begin from the coordinator")
             try:
-                await asyncio.wait_for(stop.wait(), 0.25)
+                # (a robot on its mission is ticked often: it reports as it goes)
+                await asyncio.wait_for(stop.wait(), 0.02 if driver.running else 0.25)
             except asyncio.TimeoutError:
                 now = time.monotonic()
+                send_all(driver.tick(now))
                 emit(me["agent"].tick(now))
                 if now - last_msg[0] > idle_timeout:
                     quit_(f"no message for {idle_timeout:.0f} s")

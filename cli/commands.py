@@ -39,6 +39,11 @@ def cmd_run(args) -> int:
         raise InputError(f"--zenoh-config: {args.zenoh_config}: no such file")
     if args.ros2 and args.in_process:
         raise InputError("--ros2: needs the Zenoh transport (not --in-process)")
+    if args.execute and args.in_process:
+        raise InputError("--execute: needs the Zenoh transport (each robot its agent process)")
+    if args.execute and args.out is None:
+        raise InputError("--execute: needs --out DIR (timeline.csv is written there as the "
+                         "mission runs)")
     if args.ros2_hold is not None and not args.ros2:
         raise InputError("--ros2-hold: only with --ros2")
     if args.ros_domain > 232:
@@ -73,12 +78,14 @@ def cmd_run(args) -> int:
                             run_id=args.run_id, lease_ms=args.lease_ms,
                             progress=not args.quiet, key=key,
                             ros2_domain=args.ros_domain if args.ros2 else None,
-                            ros2_hold=args.ros2_hold, on_plan=finish)
+                            ros2_hold=args.ros2_hold, on_plan=finish,
+                            execute=args.execute, speed=args.speed, out=args.out,
+                            stuck_after=args.stuck_after)
         if args.no_spawn and not args.quiet:
             print(f"waiting for {len(starts)} agents: astc-swarm agent --connect ENDPOINT "
                   f"--run {opts.run_id or '<run id>'} --robot I", file=sys.stderr)
         try:
-            asyncio.run(plan_over_zenoh(gm, starts, cfg, opts))
+            res = asyncio.run(plan_over_zenoh(gm, starts, cfg, opts))
         except SwarmError as e:
             print(f"astc-swarm: swarm failed: {e}", file=sys.stderr)
             return 1
@@ -86,7 +93,53 @@ def cmd_run(args) -> int:
             where = " ".join(args.connect or args.listen or []) or "the embedded hub"
             raise InputError(f"zenoh: cannot open a session ({where}): "
                              f"{str(e).splitlines()[0] if str(e) else type(e).__name__}")
+    if args.execute and "execution" in res.stats:
+        code = _finish_mission(args, gm, starts, res)
+        return done[0] or code
     return done[0]
+
+
+def _finish_mission(args, gm, starts, res) -> int:
+    """After an executed mission: plan.json's ``execution``, coverage.png,
+    mission.gif (--animate), and the timeline checked."""
+    from execution.check import check_timeline
+    from execution.plots import plot_coverage, write_mission_gif
+    from execution.timeline import read_failures, read_timeline
+    from outputs.files import write_plan
+
+    ex = res.stats["execution"]
+    out = args.out
+    entries = read_timeline(out / "timeline.csv")
+    fails = read_failures(out / "failures.csv")
+    alive = {r["id"] for r in res.plan["robots"] if r["alive"] and r["path"]}
+    chk = check_timeline(entries, gm.free, {r: tuple(starts[r]) for r in alive}, fails,
+                         tolerance=0.002)
+    ex["check"] = "ok" if chk.ok else chk.problems[:5]
+    res.plan["execution"] = ex
+    write_plan(res.plan, out)
+    from execution.mission import curve_of
+    import numpy as np
+
+    first: dict = {}
+    for e in entries:
+        first.setdefault((e.row, e.col), e.t)
+    reach = int(ex["reachable"]) or 1
+    plot_coverage(curve_of(np.sort(list(first.values())), reach), fails, out / "coverage.png",
+                  title=gm.name)
+    written = [out / "timeline.csv", out / "failures.csv", out / "coverage.png"]
+    if args.animate:
+        write_mission_gif(entries, gm.free, len(starts), fails, out / "mission.gif",
+                          name=gm.name)
+        written.append(out / "mission.gif")
+    if not args.quiet:
+        print(f"mission: {ex['covered']}/{ex['reachable']} cells covered, "
+              f"{len(ex['failures'])} failures, done at {ex['completion_s']:.2f} s; wrote "
+              + ", ".join(str(p) for p in written))
+    if not chk.ok:
+        for p in chk.problems:
+            print(f"astc-swarm: timeline check failed: {p}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def _finish_run(args, res) -> int:

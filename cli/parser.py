@@ -122,6 +122,16 @@ def build_parser() -> argparse.ArgumentParser:
                      help="the ROS 2 domain id for --ros2 (default 0)")
     run.add_argument("--ros2-hold", type=_positive_float, metavar="SECONDS",
                      help="with --ros2: stop publishing after this long (default: at Ctrl-C)")
+    run.add_argument("--execute", action="store_true",
+                     help="then drive the plan: each agent moves its (simulated) robot along "
+                          "its path, a robot that fails is replaced by the others; writes "
+                          "timeline.csv as it goes, coverage.png and plan.json's execution "
+                          "(needs --out; with --animate, mission.gif)")
+    run.add_argument("--speed", type=_positive_float, default=1.0, metavar="CELLS_PER_S",
+                     help="the robots' speed on the mission (default 1 cell per second)")
+    run.add_argument("--stuck-after", type=_positive_float, default=5.0, metavar="SECONDS",
+                     help="on the mission, a robot this late for its next cell is taken as "
+                          "stuck and replaced (default 5)")
     _add_zenoh_args(run)
     run.add_argument("--no-spawn", action="store_true",
                      help="do not start agents here: wait for `astc-swarm agent` processes")

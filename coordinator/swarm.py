@@ -25,7 +25,7 @@ import zenoh
 from protocol.codec import Limits, mac
 from protocol.keys import Keys
 from protocol.bus import FaultyBus
-from protocol.messages import ALL, COORD, Award, Exit, Replan
+from protocol.messages import ALL, COORD, Award, Exit, Fault, Pose, Progress, Replan
 from protocol.runspec import RunSpec, encode_spec
 from protocol.zenoh_bus import ZenohBus, zenoh_config
 from stc.graph import build_graph
@@ -38,6 +38,9 @@ from stc.errors import InputError
 from .core import CoordinatorCore, CoreConfig
 from .models import TRAVEL, ModelChoice
 from .plan import PlanResult, RunConfig, build_plan, default_max_iter, in_rounds
+
+
+MISSION_REPORTS = (Pose, Progress, Fault)
 
 
 class SwarmError(RuntimeError):
@@ -61,6 +64,11 @@ class SwarmOptions:
     on_plan: object = None              # called with the PlanResult as soon as it is chosen
     ros2_domain: int | None = None      # publish the plan on this ROS 2 domain (ros2.rmw_zenoh)
     ros2_hold: float | None = None      # ... for this long (None: until Ctrl-C)
+    execute: bool = False               # drive the plan (coordinator.mission)
+    speed: float = 1.0                  # cells per second, on the mission
+    mission_delay_ms: int = 500         # mission time 0 is this long after the Execute
+    out: Path | None = None             # where timeline.csv goes, as the mission runs
+    stuck_after: float = 5.0            # a robot this late for its next step is stuck
 
 
 def free_port() -> int:
@@ -204,7 +212,8 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
     spec = RunSpec(run=run, map_name=gm.name, grid=tuple(gm.grid_strings()), starts=tuple(starts),
                    auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch,
                    resolution_m=gm.resolution_m, origin_m=gm.origin_m, improve=cfg.improve,
-                   concurrent=in_rounds(cfg), model=model,
+                   concurrent=in_rounds(cfg), model=model, speed=opts.speed,
+                   stuck_after=opts.stuck_after,
                    travel_roots=tuple((r.vertex, *r.entry) for r in e.roots) if e else (),
                    travel_offsets=tuple(e.travel) if e else ())
     # Per-run message authentication: spawned agents get the key on their
@@ -255,9 +264,15 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
             if r is None:
                 return
             up = sample.kind == zenoh.SampleKind.PUT
+            def seen() -> None:
+                m = mission.get("core")
+                if m is not None:
+                    if not up:
+                        emit(m.on_failure(r, "token gone", mission_now()))
+                else:
+                    emit(now_core["core"].on_alive(r, up, time.monotonic()))
             try:
-                loop.call_soon_threadsafe(
-                    lambda: emit(now_core["core"].on_alive(r, up, time.monotonic())))
+                loop.call_soon_threadsafe(seen)
             except RuntimeError:
                 pass  # loop closed: shutting down
 
@@ -267,9 +282,25 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
             interrupted.append(True)
             wake.set()
 
+        mission: dict = {}     # the executed mission, once it runs (coordinator.mission)
+
+        def mission_now() -> float:
+            return time.monotonic() - mission["t0"]
+
+        def on_coord(sender: int, msg: object, epoch: int) -> None:
+            m = mission.get("core")
+            if isinstance(msg, MISSION_REPORTS):
+                if m is not None:
+                    if sender in m.dead:   # taken for lost: it must stop and leave
+                        bus.send(COORD, sender, Exit("you were taken for lost"),
+                                 now_core["core"].epoch)
+                    else:
+                        emit(m.on_message(sender, msg, mission_now()))
+                return
+            emit(now_core["core"].on_message(sender, msg, epoch, time.monotonic()))
+
         bus = ZenohBus(session, keys, Limits(n, g.size, key), loop)
-        bus.attach(COORD, lambda sender, msg, epoch: emit(
-            now_core["core"].on_message(sender, msg, epoch, time.monotonic())))
+        bus.attach(COORD, on_coord)
         held.append(session.liveliness().declare_subscriber(keys.alive_any, on_alive,
                                                             history=True))
         loop.add_signal_handler(signal.SIGINT, on_sigint)
@@ -325,7 +356,8 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
         finally:
             progress.close()
             loop.remove_signal_handler(signal.SIGINT)
-            bus.send(COORD, ALL, Exit("the coordinator is leaving"), now_core["core"].epoch)
+            if not opts.execute or interrupted or now_core["core"].phase != "finished":
+                bus.send(COORD, ALL, Exit("the coordinator is leaving"), now_core["core"].epoch)
         best = choice.best()
         runtime = time.perf_counter() - t0
         phases["total_s"] = round(runtime, 3)
@@ -333,6 +365,16 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
         best.plan["metrics"]["runtime_s"] = round(runtime, 4)
         if opts.on_plan is not None:
             opts.on_plan(best)   # (its files are written before it is published and held)
+        if opts.execute:
+            loop.add_signal_handler(signal.SIGINT, on_sigint)
+            try:
+                best.stats["execution"] = await _run_mission(
+                    gm, starts, best, opts, mission, emit, wake, procs, exited, interrupted,
+                    lambda r: bus.send(COORD, r, Exit("the mission is over for you"),
+                                       now_core["core"].epoch))
+            finally:
+                loop.remove_signal_handler(signal.SIGINT)
+                bus.send(COORD, ALL, Exit("the mission is over"), now_core["core"].epoch)
         if opts.ros2_domain is not None:
             await _publish_on_ros2(session, best.plan, opts, loop)
         return best
@@ -342,6 +384,79 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
         if bus is not None:
             bus.close()
         session.close()
+
+
+async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions,
+                       mission: dict, emit, wake: asyncio.Event, procs, exited: set,
+                       interrupted: list, dismiss) -> dict:
+    """Every live robot drives its timed path; failures are handed over to
+    the survivors as they come (coordinator.mission); the timeline goes to
+    ``opts.out/timeline.csv`` as it grows.  Returns what plan.json's
+    ``execution`` records."""
+    from execution.live import LiveView
+    from execution.timeline import FailuresWriter, TimelineWriter
+
+    from .mission import MissionCore
+
+    paths = {r["id"]: [tuple(x) for x in r["path"]] for r in best.plan["robots"]
+             if r["alive"] and r["path"]}
+    core = MissionCore(gm.free, list(starts), paths, speed=opts.speed,
+                       delay_ms=opts.mission_delay_ms)
+    out = Path(opts.out) if opts.out is not None else None
+    timeline = TimelineWriter(out / "timeline.csv") if out else None
+    failures = FailuresWriter(out / "failures.csv") if out else None
+    live = LiveView(opts.progress, gm.name)
+    mission["t0"] = time.monotonic() + opts.mission_delay_ms / 1000
+    mission["core"] = core
+    emit(core.start())
+    for r in range(len(starts)):   # (robots lost while planning: they leave now)
+        if r not in paths:
+            dismiss(r)
+    latencies = []
+    written = 0   # failures written so far
+    try:
+        while not core.finished and core.tracker.alive:
+            wake.clear()
+            await _woken(wake, 0.05)
+            if interrupted:
+                raise KeyboardInterrupt
+            now = time.monotonic() - mission["t0"]
+            if procs is not None:
+                for r, code in list(procs.exits.items()):
+                    if r not in exited:
+                        exited.add(r)
+                        emit(core.on_failure(r, f"process exited ({code})", now))
+            if core.pending:
+                seen = min(t for t, _ in core.pending)
+                emit(core.replan(now))
+                latencies.append(round(time.monotonic() - mission["t0"] - seen, 4))
+                for r in core.dead:
+                    dismiss(r)
+            emit(core.tick(now))
+            rows = core.take_rows()
+            wall = time.monotonic()
+            if timeline:
+                timeline.write(rows, wall)
+                timeline.tick(wall)
+                failures.write(core.tracker.failures[written:], wall)
+                written = len(core.tracker.failures)
+            live.update(core.tracker, now)
+    finally:
+        live.close()
+        rows = core.take_rows()
+        if timeline:
+            timeline.write(rows, time.monotonic())
+            timeline.close()
+            failures.write(core.tracker.failures[written:], time.monotonic())
+            failures.close()
+    tr = core.tracker
+    return {"timeline": "timeline.csv" if out else None, "speed": opts.speed,
+            "completion_s": round(max((st.t_step for st in tr.robots.values() if st.alive),
+                                      default=0.0), 3),
+            "covered": tr.covered_count, "reachable": tr.reachable,
+            "failures": [{"t": round(f.t, 3), "robot": f.robot, "kind": f.kind}
+                         for f in tr.failures],
+            "replan_latency_s": latencies, "strategy": core.strategy}
 
 
 async def _publish_on_ros2(session: zenoh.Session, plan: dict, opts: SwarmOptions,

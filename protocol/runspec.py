@@ -26,6 +26,8 @@ class RunSpec:
     improve: bool = False
     concurrent: bool = False
     model: str = "start"              # the model planned first (start | travel)
+    speed: float = 1.0                # cells per second, on a mission (--execute)
+    stuck_after: float = 5.0          # a robot this late for its next step is taken as stuck
     # the travel model (stc.entries), when the coordinator may ask for it:
     # each robot's root vertex and its first cell, and its walk there
     travel_roots: tuple[tuple[int, int, int], ...] = ()
@@ -42,7 +44,8 @@ def encode_spec(s: RunSpec) -> bytes:
         "starts": [list(x) for x in s.starts], "auctioneer": s.auctioneer,
         "max_iter": s.max_iter, "batch": s.batch, "resolution_m": s.resolution_m,
         "origin_m": list(s.origin_m) if s.origin_m is not None else None,
-        "improve": s.improve, "concurrent": s.concurrent, "model": s.model,
+        "improve": s.improve, "concurrent": s.concurrent, "model": s.model, "speed": s.speed,
+        "stuck_after": s.stuck_after,
         "travel_roots": [list(x) for x in s.travel_roots],
         "travel_offsets": list(s.travel_offsets),
     })
@@ -63,13 +66,15 @@ def decode_spec(raw: bytes) -> RunSpec:
                        improve=bool(d.get("improve", False)),
                        concurrent=bool(d.get("concurrent", False)),
                        model=str(d.get("model", "start")),
+                       speed=float(d.get("speed", 1.0)),
+                       stuck_after=float(d.get("stuck_after", 5.0)),
                        travel_roots=tuple((int(v), int(r), int(c))
                                           for v, r, c in d.get("travel_roots", ())),
                        travel_offsets=tuple(int(x) for x in d.get("travel_offsets", ())))
     except Exception as e:
         raise DecodeError(f"bad run spec: {e}") from None
-    if spec.batch < 1 or spec.max_iter < 0:
-        raise DecodeError("bad run spec: batch or max_iter out of range")
+    if spec.batch < 1 or spec.max_iter < 0 or not spec.speed > 0:
+        raise DecodeError("bad run spec: batch, max_iter or speed out of range")
     if spec.model not in ("start", "travel") or (
             spec.travel_roots and not len(spec.travel_roots) == len(spec.travel_offsets)
             == len(spec.starts)) or (spec.model == "travel" and not spec.travel_roots):

@@ -1,0 +1,79 @@
+"""The agent's part in an executed mission (issue 16): it drives its robot
+along the timed path the coordinator sends (``Execute``), reports poses and
+progress (the executor's rate limits), takes acknowledgements and the new
+paths of a re-planning (``Splice``), and stops its robot for good when the
+run is over for it.  Sans-I/O: the caller gives the wall clock, which the
+mission clock follows from the moment the Execute said.
+
+A robot adapter (``execution.robot.RobotAdapter``) does the driving: a
+simulated robot by default; a real robot's driver in its place.
+
+If the agent's process was frozen longer than ``lease`` (SIGSTOP), the
+others have taken it for lost and given its work away: on waking it halts
+its robot at once, before anything else, so that it cannot walk into cells
+the survivors now cover, and waits to be told to leave.
+"""
+from __future__ import annotations
+
+from execution.executor import ExecConfig, Executor, SpliceError
+from execution.robot import Frame, RobotAdapter, SimulatedRobot
+from protocol.messages import Execute, ProgressAck, Splice
+
+
+class MissionDriver:
+    def __init__(self, robot: int, speed: float, *, frame: Frame | None = None,
+                 lease: float | None = None, adapter: RobotAdapter | None = None,
+                 cfg: ExecConfig | None = None):
+        self.robot = robot
+        self.speed = speed
+        self.frame = frame
+        self.lease = lease
+        self.adapter = adapter
+        self.cfg = cfg or ExecConfig()
+        self.executor: Executor | None = None
+        self.t0: float | None = None       # wall clock of mission time 0
+        self.last_tick: float | None = None
+        self.frozen = False                # woke from a freeze longer than the lease
+        self.refused = 0                   # splices the executor refused
+
+    @property
+    def running(self) -> bool:
+        return self.executor is not None and not self.executor.halted
+
+    def on_message(self, msg: object, wall: float) -> list:
+        if isinstance(msg, Execute) and msg.robot == self.robot and self.executor is None:
+            # the robot's watchdog (half a second of silence stops it) is a
+            # simulated robot's stand-in for a base that stops when its
+            # controller goes quiet
+            robot = self.adapter or SimulatedRobot(self.speed, watchdog=0.5)
+            self.executor = Executor(self.robot, msg.path, robot, self.speed, self.cfg,
+                                     self.frame)
+            self.t0 = wall + msg.delay_ms / 1000
+            self.last_tick = wall
+        elif self.executor is not None and not self.frozen:
+            if isinstance(msg, ProgressAck) and msg.robot == self.robot:
+                self.executor.on_ack(msg.step)
+            elif isinstance(msg, Splice) and msg.robot == self.robot:
+                try:
+                    self.executor.splice(msg.step, msg.path, msg.at_ms / 1000)
+                except SpliceError:
+                    self.refused += 1
+        return []
+
+    def tick(self, wall: float) -> list:
+        ex = self.executor
+        if ex is None or self.t0 is None:
+            return []
+        if self.lease is not None and self.last_tick is not None and \
+                wall - self.last_tick > self.lease and not self.frozen:
+            self.frozen = True      # taken for lost meanwhile: stop where it is
+            ex.halt()
+        self.last_tick = wall
+        now = wall - self.t0
+        if now < 0:
+            return []
+        return ex.on_tick(now)
+
+    def halt(self) -> None:
+        if self.executor is not None and not self.executor.halted:
+            self.executor.halt()

@@ -1,0 +1,146 @@
+"""Executed missions over Zenoh (issue 16): `astc-swarm run --execute` as a
+user runs it, one agent process per robot driving a simulated robot, and
+robots killed (SIGKILL), frozen past their lease (SIGSTOP) or stuck while
+they cover.  The timeline the run writes is checked by execution.check,
+which trusts only the map, the starts and the rows; the run must end, with
+the dead robots marked, and leave no process behind."""
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from execution.check import check_files
+from test_swarm import (PY, ROOT, describe_group, kill_group, wait_agents,
+                        wait_group_gone)
+
+SPEED = 40.0
+
+
+def start_mission(tmp_path: Path, map_args: list[str], extra: list[str] = (),
+                  env: dict | None = None) -> tuple[subprocess.Popen, Path]:
+    out = tmp_path / "out"
+    err = open(tmp_path / "stderr", "wb")
+    try:
+        proc = subprocess.Popen([PY, "-m", "cli", "run", *map_args, "--execute", "--speed",
+                                 str(SPEED), "--out", str(out), "--quiet", *extra],
+                                cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err,
+                                stdin=subprocess.DEVNULL, start_new_session=True,
+                                env={**os.environ, **(env or {})})
+    finally:
+        err.close()
+    return proc, out
+
+
+def wait_rows(out: Path, proc: subprocess.Popen, rows: int, timeout: float = 120.0) -> None:
+    """Until the mission's timeline has this many rows (it is written as it runs)."""
+    deadline = time.monotonic() + timeout
+    path = out / "timeline.csv"
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, f"the run ended early ({proc.returncode})"
+        if path.exists() and path.read_text().count("\n") > rows:
+            return
+        time.sleep(0.02)
+    pytest.fail(f"the timeline did not reach {rows} rows within {timeout} s")
+
+
+def finish(proc: subprocess.Popen, out: Path, tmp_path: Path, timeout: float = 180.0) -> dict:
+    try:
+        rc = proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"the mission did not end; stderr: {(tmp_path / 'stderr').read_text()[-2000:]}")
+    text = (tmp_path / "stderr").read_text()
+    assert rc == 0, f"exit {rc}: {text[-3000:]}"
+    assert "Traceback" not in text, text
+    chk = check_files(out / "timeline.csv", out / "plan.json", out / "failures.csv",
+                      tolerance=0.002)
+    assert chk.ok, chk.problems
+    assert wait_group_gone(proc.pid, 15.0), f"left behind: {describe_group(proc.pid)}"
+    return json.loads((out / "plan.json").read_text())
+
+
+CASES = [
+    (["--map", "office"], 4),
+    (["--map", "random:40x40:0.1:mega:2", "--robots", "8", "--seed", "3"], 8),
+]
+
+
+@pytest.mark.parametrize("map_args,n", CASES, ids=["office", "random-40x40"])
+def test_a_robot_killed_while_it_covers_is_replaced(tmp_path, map_args, n):
+    proc, out = start_mission(tmp_path, map_args)
+    try:
+        _, agents = wait_agents(proc, n, 60)
+        victim = random.Random(n).randrange(n)
+        wait_rows(out, proc, n + 60 * n)     # well into the mission
+        os.kill(agents[victim], signal.SIGKILL)
+        plan = finish(proc, out, tmp_path)
+    finally:
+        kill_group(proc.pid)
+    ex = plan["execution"]
+    assert [f["robot"] for f in ex["failures"]] == [victim]
+    assert ex["covered"] == ex["reachable"] and ex["check"] == "ok"
+    assert len(ex["replan_latency_s"]) == 1
+
+
+def test_three_robots_killed_one_after_another(tmp_path):
+    """1, then 2 more, at random moments of the mission."""
+    map_args, n = CASES[1]
+    proc, out = start_mission(tmp_path, map_args)
+    rng = random.Random(5)
+    victims = rng.sample(range(n), 3)
+    try:
+        _, agents = wait_agents(proc, n, 60)
+        rows = n
+        for v in victims:
+            rows += rng.randrange(20, 60) * n
+            wait_rows(out, proc, rows)
+            os.kill(agents[v], signal.SIGKILL)
+        plan = finish(proc, out, tmp_path)
+    finally:
+        kill_group(proc.pid)
+    ex = plan["execution"]
+    assert sorted(f["robot"] for f in ex["failures"]) == sorted(victims)
+    assert all(not plan["robots"][v]["alive"] or v in [f["robot"] for f in ex["failures"]]
+               for v in victims)
+    assert ex["covered"] == ex["reachable"]
+
+
+def test_a_robot_frozen_past_its_lease_is_replaced_and_stays_put(tmp_path):
+    """SIGSTOP past the 1 s lease, then SIGCONT: the others took it for lost;
+    woken, it halts its robot at once and is told to leave."""
+    map_args, n = CASES[1]
+    proc, out = start_mission(tmp_path, map_args, ["--lease-ms", "1000"])
+    try:
+        _, agents = wait_agents(proc, n, 60)
+        wait_rows(out, proc, n + 40 * n)
+        os.kill(agents[2], signal.SIGSTOP)
+        time.sleep(2.5)   # past its lease (the fault itself, not a synchronisation)
+        os.kill(agents[2], signal.SIGCONT)
+        plan = finish(proc, out, tmp_path)
+    finally:
+        kill_group(proc.pid)
+    ex = plan["execution"]
+    assert [f["robot"] for f in ex["failures"]] == [2]
+    assert ex["covered"] == ex["reachable"]
+
+
+def test_a_stuck_robot_is_found_and_replaced(tmp_path):
+    """Robot 3's wheels stick 2 s into the mission (ASTC_ROBOT_FAULTS): it keeps
+    reporting its pose but stops advancing; its executor says so after the
+    --stuck-after time, and the others take its work."""
+    map_args, n = CASES[0]
+    proc, out = start_mission(tmp_path, map_args, ["--stuck-after", "0.5"],
+                              env={"ASTC_ROBOT_FAULTS": "stuck=3@2.0"})
+    try:
+        plan = finish(proc, out, tmp_path)
+    finally:
+        kill_group(proc.pid)
+    ex = plan["execution"]
+    assert [(f["robot"], f["kind"]) for f in ex["failures"]] == [(3, "stuck")]
+    assert ex["covered"] == ex["reachable"]
