@@ -8,7 +8,8 @@ Zenoh session and runs no thread, so forking it is safe; each child opens its
 own session after the fork.
 
 Protocol on stdin/stdout, one JSON object per line:
-  in:  {"op": "spawn", "robot": 3, "connect": [...], "run": "...", "config": null, "lease_ms": null}
+  in:  {"op": "prepare", "grid": "<hex of the map's rows, joined by newlines>"}
+       {"op": "spawn", "robot": 3, "connect": [...], "run": "...", "config": null, "lease_ms": null}
        {"op": "signal", "robot": 3, "signal": 9}
        {"op": "stop", "grace": 5.0}
   out: {"robot": 3, "pid": 1234}    {"robot": 3, "exit": 0}
@@ -132,7 +133,14 @@ def main() -> int:
                 continue
             cmd = json.loads(line)
             op = cmd.get("op")
-            if op == "spawn":
+            if op == "prepare":
+                # the run's map, so its STC graph and tables are built once,
+                # here, and every fork has them (copy-on-write) instead of
+                # building them again (~70 ms of CPU each on a 100x100 map)
+                from agents.process import prepare
+
+                prepare(bytes.fromhex(cmd["grid"]).decode().split("\n"))
+            elif op == "spawn":
                 pid = _spawn(cmd)
                 children[pid] = int(cmd["robot"])
                 robots[int(cmd["robot"])] = pid

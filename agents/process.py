@@ -100,13 +100,27 @@ def _simulated_robot(robot: int, speed: float) -> SimulatedRobot:
     return sim
 
 
+_PREPARED: dict = {}   # the map's rows -> (graph, tables), built before the forks
+
+
+def prepare(grid: list[str]) -> None:
+    """Build the STC graph and tables of the map ``grid`` ahead (in the
+    launcher, before it forks the agents)."""
+    key = tuple(grid)
+    if key not in _PREPARED:
+        free = np.array([[ch == "." for ch in row] for row in grid], dtype=bool)
+        g = build_graph(free)
+        _PREPARED.clear()
+        _PREPARED[key] = (g, GraphTables(g))
+
+
 def build_agent(spec: RunSpec, robot: int, key: bytes | None = None,
                 model: str | None = None) -> tuple[Agent, Limits]:
     """My agent for the run's map, in ``model`` (the spec's first by default):
     the paper's roots (areas hold their starts), or the travel model's roots
     and walks, which the coordinator computed once for all (stc.entries)."""
-    free = np.array([[ch == "." for ch in row] for row in spec.grid], dtype=bool)
-    g = build_graph(free)
+    prepare(list(spec.grid))   # (at once, when the launcher did it before the fork)
+    g, tables = _PREPARED[tuple(spec.grid)]
     model = model or spec.model
     if model == "travel":
         roots = [Root(v, (r, c), ()) for v, r, c in spec.travel_roots]
@@ -116,7 +130,7 @@ def build_agent(spec: RunSpec, robot: int, key: bytes | None = None,
     cfg = AgentConfig(robot=robot, roots=tuple(roots), auctioneer=spec.auctioneer,
                       max_iter=spec.max_iter, batch=spec.batch, improve=spec.improve,
                       concurrent=spec.concurrent, travel=travel)
-    return Agent(g, GraphTables(g), cfg), Limits(spec.robots, g.size, key)
+    return Agent(g, tables, cfg), Limits(spec.robots, g.size, key)
 
 
 async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Path | None = None,

@@ -88,15 +88,19 @@ class AgentProcesses:
         self._reader: asyncio.Task | None = None
         self._stopped = asyncio.Event()
 
-    async def start(self, robots, connect, run, config_file, lease_ms, key=None) -> None:
+    async def start(self, robots, connect, run, config_file, lease_ms, key=None,
+                    grid: list[str] | None = None) -> None:
         self.proc = await asyncio.create_subprocess_exec(
             sys.executable, "-m", "agents.launcher", stdin=asyncio.subprocess.PIPE,
             stdout=asyncio.subprocess.PIPE, cwd=_ROOT)
         self._reader = asyncio.create_task(self._read())
-        lines = [json.dumps({"op": "spawn", "robot": r, "connect": list(connect), "run": run,
-                             "config": str(config_file) if config_file else None,
-                             "lease_ms": lease_ms, "key": key.hex() if key else None})
-                 for r in robots]
+        lines = []
+        if grid is not None:   # the launcher builds the map's graph once, before its forks
+            lines.append(json.dumps({"op": "prepare", "grid": "\n".join(grid).encode().hex()}))
+        lines += [json.dumps({"op": "spawn", "robot": r, "connect": list(connect), "run": run,
+                              "config": str(config_file) if config_file else None,
+                              "lease_ms": lease_ms, "key": key.hex() if key else None})
+                  for r in robots]
         self.proc.stdin.write(("\n".join(lines) + "\n").encode())
         await self.proc.stdin.drain()
 
@@ -315,7 +319,7 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
                 if not spawned:
                     if procs is not None:
                         await procs.start(range(n), agent_endpoints, run, opts.zenoh_config,
-                                          opts.lease_ms, key)
+                                          opts.lease_ms, key, grid=list(spec.grid))
                     spawned = True
                 else:
                     emit([(ALL, Replan(core.epoch, model))])
