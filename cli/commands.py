@@ -127,6 +127,10 @@ def _finish_mission(args, gm, starts, res) -> int:
     plot_coverage(curve_of(np.sort(list(first.values())), reach), fails, out / "coverage.png",
                   title=gm.name)
     written = [out / "timeline.csv", out / "failures.csv", out / "coverage.png"]
+    from ros2.bag import write_rosbag   # again, now with /robot_<i>/pose over mission time
+
+    written.append(write_rosbag(res.plan, out, timeline=[(e.t, e.robot, e.row, e.col)
+                                                         for e in entries]))
     if args.animate:
         write_mission_gif(entries, gm.free, len(starts), fails, out / "mission.gif",
                           name=gm.name)

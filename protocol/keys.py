@@ -20,7 +20,6 @@ class Keys:
         self.all = f"{base}/all"              # batches, begin, done, exit
         self.coord = f"{base}/coord"          # hello, report -> coordinator
         self.config = f"{base}/config"        # queryable: the map and the run's config
-        self.alive_prefix = f"{base}/alive"   # liveliness tokens
         self.alive_any = f"{base}/alive/*"
         self.coord_alive = f"{base}/alive/coord"
         self._base = base

@@ -1,0 +1,159 @@
+"""Missions with a robot failing while the fleet covers (issue 16): our
+hand-over against the baselines, on the same failures.
+
+    python benchmarks/missions.py            # 100x100/60 and a docked office
+    python benchmarks/missions.py --quick    # the docked office only
+    python benchmarks/missions.py --zenoh    # also one real run at 60 robots (latency)
+
+Each case is planned once (the default mode); then one robot is killed at
+25, 50 and 75 % of the mission, for a few robots, in the deterministic
+mission simulation (sim.mission: the executors, simulated robots, mission
+core; mission time is simulated, 40 cells/s).  Strategies:
+
+* none: no re-planning (the dead robot's cells are lost);
+* takeover: the survivor that can start soonest walks the dead robot's whole
+  remaining path after its own (Hazon and Kaminka's idea on our paths);
+* full: the agents re-plan everything left, from where the robots are (a
+  new planning problem of the travel model, coordinator.replan);
+* ours: pieces of the dead robot's remaining walk, each a detour of the
+  survivor that can take it with the least delay (coordinator.handover).
+
+For each: the completion time over the ideal (the failure time plus the
+cells left then over the survivors' total speed), the cells never covered,
+repeated coverage (entries of covered cells over covered cells, minus 1),
+and the re-planning's compute time here (wall seconds).  With --zenoh, a
+real `astc-swarm run --execute` at 60 robots, one robot SIGKILLed mid-way:
+the re-plan latency plan.json records (failure seen -> new paths sent).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from coordinator.plan import RunConfig  # noqa: E402
+from coordinator.planner import plan_in_process  # noqa: E402
+from execution.check import check_timeline  # noqa: E402
+from sim.mission import MissionFaults, simulate_mission  # noqa: E402
+from stc.maps import load_map, random_starts  # noqa: E402
+from stc.maps.starts import docked_starts  # noqa: E402
+
+SPEED = 40.0
+STRATEGIES = ("none", "takeover", "full", "ours")
+
+
+def cases(quick: bool):
+    office = load_map("office")
+    out = [("docked office, 6 robots", office, docked_starts(office, 6))]
+    if not quick:
+        gm = load_map("random:100x100:0:mega:1")
+        out.append(("100x100, 60 robots", gm, random_starts(gm, 60, 1)))
+    return out
+
+
+def run_case(name, gm, starts, victims):
+    plan = plan_in_process(gm, starts, RunConfig(improve=True)).plan
+    paths = {r["id"]: [tuple(x) for x in r["path"]] for r in plan["robots"] if r["alive"]}
+    T = max(len(p) - 1 for p in paths.values()) / SPEED
+    rows = []
+    for frac in (0.25, 0.5, 0.75):
+        for v in victims:
+            t_fail = frac * T
+            if t_fail * SPEED >= len(paths[v]) - 1:
+                continue
+            rec = {"case": name, "fail_at": frac, "robot": v}
+            ideal = None
+            for strategy in STRATEGIES:
+                t0 = time.perf_counter()
+                m = simulate_mission(gm.free, starts, paths, MissionFaults(kills=[(t_fail, v)]),
+                                     speed=SPEED, strategy="handover" if strategy == "ours"
+                                     else strategy)
+                wall = time.perf_counter() - t0
+                chk = check_timeline(m.rows, gm.free, {r: starts[r] for r in paths}, m.failures)
+                tr = m.core.tracker
+                if ideal is None:
+                    # the cells left when it failed, over the survivors' speed
+                    seen = m.failures[0].t
+                    first = {}
+                    for e in m.rows:
+                        first.setdefault((e.row, e.col), e.t)
+                    left = tr.reachable - sum(1 for t in first.values() if t <= seen)
+                    ideal = seen + left / ((len(paths) - 1) * SPEED)
+                entered = sum(1 for e in m.rows)
+                rec[strategy] = {"end_over_ideal": round(m.end / ideal, 4),
+                                 "lost": tr.reachable - tr.covered_count,
+                                 "repeated": round(entered / max(1, tr.covered_count) - 1, 4),
+                                 "replan_s": round(wall, 3), "ok": chk.ok}
+            rows.append(rec)
+            print(json.dumps(rec), flush=True)
+    return rows
+
+
+def zenoh_latency(robots: int = 60) -> dict:
+    """A real run at ``robots`` robots: SIGKILL one mid-mission; plan.json's latency."""
+    out = Path(tempfile.mkdtemp()) / "out"
+    cmd = [sys.executable, "-m", "cli", "run", "--map", "random:100x100:0:mega:1", "--robots",
+           str(robots), "--seed", "1", "--execute", "--speed", str(SPEED), "--out", str(out),
+           "--quiet"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, start_new_session=True)
+    try:
+        path = out / "timeline.csv"
+        while not (path.exists() and path.read_text().count("\n") > robots * 80):
+            if proc.poll() is not None:
+                raise RuntimeError("the run ended before the kill")
+            time.sleep(0.05)
+        kids = subprocess.run(["pgrep", "-s", str(proc.pid), "-f", "agents.launcher"],
+                              capture_output=True, text=True).stdout.split()
+        victim = int(sorted(kids, key=int)[-1])  # the last agent forked
+        os.kill(victim, signal.SIGKILL)
+        proc.wait(timeout=300)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    ex = json.loads((out / "plan.json").read_text())["execution"]
+    return {"robots": robots, "failures": ex["failures"], "latency_s": ex["replan_latency_s"],
+            "covered": ex["covered"], "reachable": ex["reachable"], "check": ex["check"]}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--zenoh", action="store_true")
+    args = ap.parse_args(argv)
+    allrows = []
+    for name, gm, starts in cases(args.quick):
+        allrows += run_case(name, gm, starts, victims=(0, 3, 5))
+    print()
+    print("| case | strategy | completion / ideal (median, worst) | cells lost (max) | "
+          "repeated coverage (median) | re-plan compute s (median) | timelines ok |")
+    print("|---|---|---|---|---|---|---|")
+    for name in dict.fromkeys(r["case"] for r in allrows):
+        rs = [r for r in allrows if r["case"] == name]
+        for s in STRATEGIES:
+            e = [r[s]["end_over_ideal"] for r in rs]
+            print(f"| {name} | {s} | {statistics.median(e):.3f}, {max(e):.3f} | "
+                  f"{max(r[s]['lost'] for r in rs)} | "
+                  f"{statistics.median(r[s]['repeated'] for r in rs):.3f} | "
+                  f"{statistics.median(r[s]['replan_s'] for r in rs):.2f} | "
+                  f"{sum(r[s]['ok'] for r in rs)}/{len(rs)} |")
+        ours = [r["ours"]["end_over_ideal"] for r in rs]
+        take = [r["takeover"]["end_over_ideal"] for r in rs]
+        faster = statistics.median(1 - a / b for a, b in zip(ours, take))
+        print(f"| {name} | ours vs takeover | {faster:.1%} faster at the median | | | | |")
+    if args.zenoh:
+        print(json.dumps(zenoh_latency()))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
