@@ -73,6 +73,10 @@ class MembershipRole:
         self.my_round = None
         self._stop_improving()
         self.held = []
+        # entries past a gap may be ones the coordinator drops (decided by a
+        # robot that died before anyone else had them): the Resume brings
+        # everything from the slowest survivor on, so none is needed
+        self.early = {}
         self.spec = None
         self.future = [(m, e) for m, e in self.future if e >= self.epoch]
         self.paused_at = now

@@ -135,7 +135,7 @@ def build_agent(spec: RunSpec, robot: int, key: bytes | None = None,
 
 async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Path | None = None,
                     lease_ms: int | None = None, key: bytes | None = None,
-                    start_timeout: float = 60.0, idle_timeout: float = 600.0) -> int:
+                    start_timeout: float = 180.0, idle_timeout: float = 600.0) -> int:
     loop = asyncio.get_running_loop()
     keys = Keys(run)
     stop = asyncio.Event()
@@ -194,6 +194,10 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
             await unless_stopped(asyncio.wait_for(coord_seen.wait(), COORD_SEEN_S))
         except asyncio.TimeoutError:
             quit_("the coordinator is gone")
+        except Interrupted:
+            if why["reason"] != "the coordinator is gone":
+                raise
+            # (its token went while I waited: I leave, as when it goes later)
         if not 0 <= robot < spec.robots:
             raise AgentExit(f"robot {robot} is not in this run ({spec.robots} robots)")
         agent, limits = build_agent(spec, robot, key)

@@ -14,14 +14,17 @@ So the auction runs in rounds, each a set of auctions at once:
    the other bidders (``Announce``/``Bid``), and sends the award it decided,
    or a pass, to the leader (``Result``).
 3. The leader takes the results in the round's priority order (round-robin:
-   the auctioneers from r onwards, in id order; min-cost: the cheapest
-   first) and keeps each award none of whose participants an award kept
-   before it changed (its winner and its loser): then the kept awards are
-   what the same auctions would give one after another in that order, so
-   the costs each states are exact.  (A participant whose bid lost an
-   earlier award is unchanged by it.)  The others are held again in a later
-   round.  It logs the kept awards and starts the next round; when S would
-   be empty every robot is asleep and the auction ends (``_end``).
+   the auctioneers from the log position onwards, in id order; min-cost: the
+   cheapest first) and keeps each award none of whose participants an award
+   kept before it changed (its winner and its loser): so the costs each
+   kept award states are exact, and every tree stays what its awards say.
+   (A participant whose bid lost an earlier award is unchanged by it.  This
+   is not quite the same auctions one after another: a robot that an earlier
+   award in the round made a neighbour of v did not bid for v.  Holding
+   those too was tried: about 15 % more rounds, and slightly longer plans.)
+   The others are held again in a later round.  It logs the kept awards and
+   starts the next round; when S would be empty every robot is asleep and
+   the auction ends (``_end``).
 
 Every choice is a function of the log at k and the trees it implies, and the
 leader waits for every result of a round, so the plan is a pure function of
@@ -98,7 +101,9 @@ class RoundRole:
     def _priority(self, rd: RoundInProgress) -> list[int]:
         a = sorted(rd.auctioneers)
         if self.cfg.auctioneer == ROUND_ROBIN:
-            i = rd.r % len(a)
+            # rotated by the log position, not the round's number: a round a
+            # pause cut short, or a new leader, must not shift the order
+            i = rd.k % len(a)
             return a[i:] + a[:i]
         cost = self.view.cost
         return sorted(a, key=lambda j: (cost[j], j))

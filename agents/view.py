@@ -115,10 +115,12 @@ class OwnershipView:
         """Robot r left: its vertices are unassigned again, and the plan from
         before a regrowth can no longer be restored."""
         self.gone.add(r)
+        owned = bool(self.members[r]) or (self.snapshot is not None and r in self.snapshot[0])
         for v in sorted(self.members[r]):
             self._move(v, r, -1)
         self.cost[r] = 0
-        self.snapshot = None
+        if owned:   # (a robot that never joined, or left before, changes no plan)
+            self.snapshot = None
         # keep Eq. 10's positions to the assigned vertices only
         assigned = [v for v, o in enumerate(self.owner) if o >= 0]
         pos = self.t.g.pos

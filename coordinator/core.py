@@ -107,7 +107,7 @@ class CoordinatorCore:
             if msg.robot in self.dead or (self.phase != "hello" and msg.robot not in self.members):
                 return [(msg.robot, Exit("you are not in this run (any more)"))]
             self.hello.setdefault(msg.robot, msg.pid)
-            if self.phase == "hello" and len(self.hello) + len(self.dead) >= self.n:
+            if self.phase == "hello" and len(self.hello.keys() | self.dead) >= self.n:
                 return self._begin(now)
             return []
         if self.finished:
@@ -162,7 +162,7 @@ class CoordinatorCore:
             return []
         if self.phase == "hello":
             self.dead.add(robot)
-            if len(self.hello) + len(self.dead) >= self.n:
+            if len(self.hello.keys() | self.dead) >= self.n:
                 return self._begin(now)
             return []
         return self._lost({robot}, f"robot {robot} exited", now)

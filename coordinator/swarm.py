@@ -323,6 +323,7 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
                     spawned = True
                 else:
                     emit([(ALL, Replan(core.epoch, model))])
+                replan_sent = time.monotonic()
                 t_begin = t_done = None
                 while not core.finished:
                     wake.clear()
@@ -330,6 +331,11 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
                     if interrupted:
                         raise KeyboardInterrupt
                     now = time.monotonic()
+                    if choice.plans and core.phase == "hello" and now - replan_sent > 0.5:
+                        # (a Replan may be lost, like any message: say it again
+                        # until every robot has said hello)
+                        replan_sent = now
+                        emit([(ALL, Replan(core.epoch, model))])
                     if procs is not None:
                         for r, code in list(procs.exits.items()):
                             if r not in exited:
@@ -346,7 +352,11 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
                 if core.phase == "failed":
                     if interrupted:
                         raise KeyboardInterrupt
-                    raise SwarmError(core.failure)
+                    if not choice.plans:
+                        raise SwarmError(core.failure)
+                    # planning the other model failed: the plan in hand stands
+                    phases["failed_model"] = f"{model}: {core.failure}"
+                    break
                 phases.setdefault("ready_s", round((t_begin or t0) - t0, 3))
                 phases[f"{model}_auction_s"] = (round(t_done - t_begin, 3)
                                                 if t_done and t_begin else None)

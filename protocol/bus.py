@@ -10,6 +10,7 @@ methods.
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 from typing import Callable, Protocol
 
@@ -95,7 +96,7 @@ class InMemoryBus:
             for e in targets:
                 self.delivered += 1
                 if hops > seen[e]:
-                    seen[e] = hops
+                    seen[e] = min(hops, 1 << 40)
                 eps[e](src, msg, epoch)
             if max_deliveries is not None and self.delivered > max_deliveries:
                 raise RuntimeError("in-memory run did not terminate")
@@ -137,7 +138,8 @@ class FaultyBus:
             if not item:
                 continue
             name, eq, value = item.partition("=")
-            conv = cls.KEYS.get(name.strip())
+            name = name.strip()
+            conv = cls.KEYS.get(name)
             if conv is None or not eq:
                 raise ValueError(f"ASTC_FAULTS: unknown item {item!r} "
                                  f"(known: {', '.join(f'{k}=' for k in cls.KEYS)})")
@@ -145,9 +147,9 @@ class FaultyBus:
                 v = conv(value)
             except ValueError:
                 raise ValueError(f"ASTC_FAULTS: bad value in {item!r}") from None
-            if v < 0 or (name in ("loss", "dup") and v > 1):
+            if not math.isfinite(v) or v < 0 or (name in ("loss", "dup") and v > 1):
                 raise ValueError(f"ASTC_FAULTS: out of range: {item!r}")
-            kw[name.strip()] = v
+            kw[name] = v
         return kw
 
     @classmethod

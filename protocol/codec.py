@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import msgpack
 
-from .messages import COORD, PROTOCOL_VERSION, REGISTRY, SPECIAL_ENTRIES, Award, Report
+from .messages import COORD, PROTOCOL_VERSION, REGISTRY, SPECIAL_ENTRIES, Award, Release, Report
 
 CODES = {typ: spec.code for typ, spec in REGISTRY.items()}
 TYPES = {code: typ for typ, code in CODES.items()}
@@ -104,7 +104,7 @@ def _decode(raw: bytes, limits: Limits) -> tuple[int, int, int, object]:
         raise DecodeError(f"unknown message type {code!r}")
     if typ is not Report and len(raw) > MAX_MESSAGE:
         raise DecodeError(f"oversize {typ.__name__} ({len(raw)} bytes)")
-    if type(sender) is not int or not COORD <= sender < limits.robots:
+    if type(sender) is not int or not (sender == COORD or 0 <= sender < limits.robots):
         raise DecodeError(f"bad sender {sender!r}")
     if type(epoch) is not int or epoch < 0:
         raise DecodeError(f"bad epoch {epoch!r}")
@@ -142,7 +142,7 @@ def _entries(x, L: Limits, what: str = "entries") -> tuple:
             k, r, tag = a
             cls = SPECIAL_ENTRIES.get(tag) if type(tag) is int else None
             if cls is None or type(k) is not int or k < 1 or type(r) is not int \
-                    or not -1 <= r < R:
+                    or not (0 <= r < R if cls is Release else r == -1):
                 raise DecodeError(f"bad log entry {a!r}"[:80])
             out.append(cls(k, r))
             continue

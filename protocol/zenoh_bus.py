@@ -23,6 +23,8 @@ from .messages import ALL, COORD
 
 log = logging.getLogger(__name__)
 
+MAX_HOPS = 1 << 40   # far above any run's critical path, far below the codec's limit
+
 # A developer's switch (ASTC_TRACE=PREFIX): log every send and receive with a
 # system-wide monotonic time, one file per process, to study hop latencies.
 TRACE: list | None = [] if os.environ.get("ASTC_TRACE") else None
@@ -116,7 +118,7 @@ class ZenohBus:
         if sender == self._endpoint:
             return  # our own broadcast
         if hops > self.seen:
-            self.seen = hops
+            self.seen = min(hops, MAX_HOPS)   # (a forged count must not stop my sends)
         self._hand(sender, msg, epoch)
 
     def _hand(self, sender: int, msg: object, epoch: int) -> None:

@@ -126,6 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--improve", action="store_true",
                    help="run the improvement phase after the paper's auction (default: the "
                         "paper's A-STC alone)")
+    m.add_argument("--concurrent", action="store_true",
+                   help="auctions in rounds (agents.rounds), as the default mode plans; "
+                        "without it one at a time, as the paper")
     m.add_argument("--wire", action="store_true",
                    help="pass every message through the codec (encode, then decode), as "
                         "tests/test_sim.py does; needed to replay its examples exactly")
@@ -183,7 +186,7 @@ def run(args) -> int:
     g = build_graph(gm.free)
     agents = make_agents(g, assign_roots(g, starts), auctioneer=args.auctioneer,
                          max_iter=int(0.375 * gm.free.sum()), shared_view=False,
-                         improve=args.improve)
+                         improve=args.improve, concurrent=args.concurrent)
     kills = [(rng.uniform(0, KILL_WINDOW), r) for r in rng.sample(range(args.robots), args.kill)]
     faults = Faults(loss=args.loss, dup=args.dup, latency=args.latency, jitter=args.jitter,
                     kills=kills + list(args.kill_at), pauses=list(args.pause_at),
@@ -195,7 +198,7 @@ def run(args) -> int:
           f"reports={sorted(res.reports)} recoveries={res.recoveries} failure={res.failure}")
     if res.finished:
         alive = [r in res.reports for r in range(len(starts))]
-        plan = build_plan(gm, g, starts, res.reports, alive, RunConfig(improve=args.improve), 0,
+        plan = build_plan(gm, g, starts, res.reports, alive, RunConfig(improve=args.improve, concurrent=args.concurrent), 0,
                           auctions=0, messages=0, runtime_s=0.0).plan
         chk = check_plan(plan)
         print(f"plan: makespan {plan['metrics']['makespan']}, coverage rate "

@@ -288,3 +288,15 @@ def test_a_robot_whose_begin_is_lost_waits_and_is_started_by_the_resume(improve)
     assert res.dead == {2}
     assert res.recoveries, "robot 4 can only have been started by a Resume"
     assert agents[4].view.gone >= {2}
+
+
+def test_rounds_give_the_fault_free_plan_whatever_the_recoveries():
+    """(Found by the code review: a round a pause cut short used up its number,
+    and round-robin's priority came from it.)"""
+    spec, n, seed = "random:16x16:0.1:mega:2", 6, 0
+    _, _, _, agents = make(spec, n, seed, improve=False, concurrent=True)
+    ref = {r: rep.edges for r, rep in run_in_memory(agents).items()}
+    res = simulate(spec, n, seed, Faults(loss=0.05), improve=False, concurrent=True,
+                   check=False)[3]
+    assert res.recoveries
+    assert {r: rep.edges for r, rep in res.reports.items()} == ref
