@@ -88,12 +88,17 @@ class AgentProcesses:
         self._reader: asyncio.Task | None = None
         self._stopped = asyncio.Event()
 
+    async def launch(self) -> None:
+        """Start the launcher (its imports take a while: the sooner the better)."""
+        if self.proc is None:
+            self.proc = await asyncio.create_subprocess_exec(
+                sys.executable, "-m", "agents.launcher", stdin=asyncio.subprocess.PIPE,
+                stdout=asyncio.subprocess.PIPE, cwd=_ROOT)
+            self._reader = asyncio.create_task(self._read())
+
     async def start(self, robots, connect, run, config_file, lease_ms, key=None,
                     grid: list[str] | None = None) -> None:
-        self.proc = await asyncio.create_subprocess_exec(
-            sys.executable, "-m", "agents.launcher", stdin=asyncio.subprocess.PIPE,
-            stdout=asyncio.subprocess.PIPE, cwd=_ROOT)
-        self._reader = asyncio.create_task(self._read())
+        await self.launch()
         lines = []
         if grid is not None:   # the launcher builds the map's graph once, before its forks
             lines.append(json.dumps({"op": "prepare", "grid": "\n".join(grid).encode().hex()}))
@@ -202,6 +207,18 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
             FaultyBus.parse(faults)
         except ValueError as e:
             raise InputError(str(e)) from None
+    procs = AgentProcesses() if opts.spawn else None
+    if procs is not None:
+        await procs.launch()   # (it imports the agents' code while we set up)
+    try:
+        return await _plan_over_zenoh(gm, starts, cfg, opts, t0, g, procs)
+    finally:
+        if procs is not None:
+            await procs.stop()
+
+
+async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptions, t0: float,
+                           g, procs) -> PlanResult:
     n = len(starts)
     max_iter = cfg.max_iter if cfg.max_iter is not None else default_max_iter(
         int(reachable_cells(gm.free, starts).sum()))
@@ -243,7 +260,6 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
                           stall_timeout=opts.stall_timeout, give_up=opts.give_up)
     now_core = {"core": CoordinatorCore(n, core_cfg)}   # the planning in progress
     wake = asyncio.Event()
-    procs = AgentProcesses() if opts.spawn else None
     session = await asyncio.to_thread(zenoh.open, conf)
     bus = None
     interrupted = []
@@ -394,7 +410,7 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
         return best
     finally:
         if procs is not None:
-            await procs.stop()
+            await procs.stop()    # (before the hub goes: the agents leave on their Exit)
         if bus is not None:
             bus.close()
         session.close()
