@@ -101,7 +101,7 @@ def newyork(repeat: int) -> None:
         walls["zenoh"].append(wb)
         same.append(paths(a) == paths(b))
     ia, zb = statistics.median(walls["in-process"]), statistics.median(walls["zenoh"])
-    print(f"| in-process wall s | Zenoh wall s | ratio | plans equal |")
+    print("| in-process wall s | Zenoh wall s | ratio | plans equal |")
     print("|---|---|---|---|")
     print(f"| {', '.join(f'{x:.1f}' for x in walls['in-process'])} | "
           f"{', '.join(f'{x:.1f}' for x in walls['zenoh'])} | {zb / ia:.2f} | {all(same)} |",

@@ -240,6 +240,8 @@ def _walk_seq(cg: CellGraph, res: Reservations, start: Cell, t0: int, seq: list[
         if abs(x[0] - cur[0]) + abs(x[1] - cur[1]) == 1 and not res.busy(t + 1, x) \
                 and not res.swap(t + 1, cur, x):
             out.append(x)
+        elif x in res.parked and res.parked[x][0] <= t:
+            continue   # a robot that has finished stays there: it covered it
         else:
             way = _reach(cg, res, cur, t, x)
             if way is None:

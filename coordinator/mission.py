@@ -120,9 +120,12 @@ class MissionCore:
         self.planning = rp
         return rp
 
-    def replan(self, now: float) -> Out:
+    def replan(self, now: float, clock=None) -> Out:
         """Hand the work of the robots lost so far to the survivors (the
-        strategy's way), at once; returns the splices."""
+        strategy's way), at once; returns the splices.  ``clock`` (mission
+        time now): the robots move on while this computes, so a splice that
+        would come too late (its step passed, by the schedule) is computed
+        again from then, with twice the margin."""
         if not self.pending:
             return []
         seen = min(t for t, _ in self.pending)
@@ -135,13 +138,21 @@ class MissionCore:
             return []
         covered = {tuple(int(v) for v in x) for x in np.argwhere(self.tracker.covered)}
         margin = max(2, math.ceil(self.margin_s * self.speed))
-        now_step = self.step_at(now)
-        ho = handover.hand_over(self.free, self.paths, now_step, self.dead, covered,
-                                margin=margin, whole=self.strategy == "takeover")
-        if ho is None:
-            return []
-        return self._splice(handover.timed_paths(ho, self.free, self.paths, self.dead),
-                            {r: min(at, len(self.paths[r]) - 1) for r, at in ho.starts.items()})
+        for _attempt in range(4):
+            now_step = self.step_at(now)
+            ho = handover.hand_over(self.free, self.paths, now_step, self.dead, covered,
+                                    margin=margin, whole=self.strategy == "takeover")
+            if ho is None:
+                return []
+            new = handover.timed_paths(ho, self.free, self.paths, self.dead)
+            steps = {r: min(at, len(self.paths[r]) - 1) for r, at in ho.starts.items()}
+            if clock is None:
+                break
+            now = clock()
+            if all(steps[r] > self.step_at(now) for r in steps):
+                break
+            margin *= 2
+        return self._splice(new, steps)
 
     def _splice(self, new: dict[int, list[Cell]], steps: dict[int, int]) -> Out:
         out: Out = []

@@ -458,7 +458,7 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
                         emit(core.on_failure(r, f"process exited ({code})", now))
             if core.pending:
                 seen = min(t for t, _ in core.pending)
-                emit(core.replan(now))
+                emit(core.replan(now, clock=lambda: time.monotonic() - mission["t0"]))
                 latencies.append(round(time.monotonic() - mission["t0"] - seen, 4))
                 for r in core.dead:
                     dismiss(r)
