@@ -21,6 +21,7 @@ from protocol.messages import (ALL, COORD, Announce, Batch, Begin, Bid, Done, Gr
                                Turn)
 from stc.graph import StcGraph
 from stc.roots import Root
+from stc.speeds import paces
 from stc.tree import GraphTables, SpanningTree
 
 from .auction import POLICIES, ROUND_ROBIN, AuctionRole
@@ -29,7 +30,7 @@ from .log import LogKeeper
 from .membership import MembershipRole
 from .phase import Phase, advance
 from .rounds import RoundRole
-from .view import OwnershipView
+from .view import OwnershipView, root_costs
 
 Out = list[tuple[int, object]]
 
@@ -45,6 +46,9 @@ class AgentConfig:
     concurrent: bool = False     # auctions in rounds (agents.rounds), not one at a time
     max_transfers: int = 1 << 30  # a safety net; the phase ends on its own
     travel: tuple[int, ...] = ()  # each robot's walk to its root, part of its cost (stc.entries)
+    # issue 16: every robot's speed in cells/s (same on every agent; () all 1):
+    # costs are times, in ticks of stc.speeds (each robot's pace per cell)
+    speeds: tuple[float, ...] = ()
 
 
 # Messages that carry a log position ``k``: acted on once my log is at k
@@ -68,10 +72,12 @@ class Agent(LogKeeper, AuctionRole, RoundRole, MembershipRole, ImprovementRole):
         # (issue 15) a robot pays its walk to its root before its tour: an
         # offset in its tree's cost, so every cost compared includes it
         self.travel = cfg.travel or (0,) * n
+        # (issue 16) a robot's cost is its time: its cells times its pace
+        self.pace = paces(cfg.speeds, n)
         self.tree = self._new_tree(self.me)
         self.view = view if view is not None else OwnershipView(
             tables, self.root_vertices,
-            [tables.cost[v][0] + o for v, o in zip(self.root_vertices, self.travel)])
+            root_costs(tables, self.root_vertices, self.travel, self.pace), self.pace)
         self.alive = [True] * n
         self.members = list(range(n))
         self.phase = Phase.WAITING
@@ -87,7 +93,7 @@ class Agent(LogKeeper, AuctionRole, RoundRole, MembershipRole, ImprovementRole):
 
     def _new_tree(self, r: int) -> SpanningTree:
         """Robot r's tree as it starts: its root alone (and its travel)."""
-        return SpanningTree(self.t, self.root_vertices[r], self.travel[r])
+        return SpanningTree(self.t, self.root_vertices[r], self.travel[r], self.pace[r])
 
     # -- the phase (agents.phase) -----------------------------------------------
     def _to(self, event: str) -> None:

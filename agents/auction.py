@@ -74,8 +74,8 @@ class AuctionRole:
         if current:
             cost = self.view.cost
             return min(self.members, key=lambda r: (cost[r], r))
-        c0 = self.t.cost
-        return min(self.members, key=lambda r: (c0[self.root_vertices[r]][0], r))
+        c0, pace = self.t.cost, self.pace
+        return min(self.members, key=lambda r: (c0[self.root_vertices[r]][0] * pace[r], r))
 
     def _resume_holder(self) -> int:
         """Who holds the turn after the last award, as the auction itself

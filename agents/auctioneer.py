@@ -196,11 +196,12 @@ def view_bid(view: OwnershipView, j: int, k: int, v: int) -> Bid | None:
     not depend on their edges), so any tree on j's area costs the sum of its
     vertices, C*_j = C_j + c(v), and losing v costs c(v) unless v is j's
     start or a cut vertex of j's set (then j bids infinity, as its tree
-    would).  None when only j's tree can tell: j must be asked."""
+    would); c(v) in j's time (its pace, ``stc.speeds``).  None when only
+    j's tree can tell: j must be asked."""
     t = view.t
     if not t.plain[v] or view.nonplain[j]:
         return None
-    cj, cv = view.cost[j], t.cost[v][0]
+    cj, cv = view.cost[j], t.cost[v][0] * view.pace[j]
     owner = view.owner[v]
     if owner == j:
         if v == view.roots[j] or not view.removable(v):

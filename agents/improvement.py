@@ -12,7 +12,9 @@ answered in between.
 from __future__ import annotations
 
 import heapq
+import math
 from dataclasses import dataclass, field
+from fractions import Fraction
 
 from protocol.messages import (ALL, Award, Grow, Improve, Measure, Measured, Quote, QuoteReply,
                                Reset, Restore)
@@ -109,12 +111,16 @@ class ImprovementRole:
 
     def _top_floor(self) -> int:
         """No plan's top cost is below the average of the vertices' cheapest
-        (leaf) costs: no vertex costs less in any tree (Fig. 3)."""
+        (leaf) costs: no vertex costs less in any tree (Fig. 3).  In time
+        (issue 16): robot r's cost is pace_r (travel_r + L_r) <= T, so the
+        cells L + travel add up to at most T x the sum of 1 / pace_r; with
+        every pace 1, the average."""
         if self.floor is None:
             leaf = self.t.leaf_min
             total = sum(leaf[v] for v, o in enumerate(self.view.owner) if o >= 0)
             total += sum(self.travel[r] for r in self.members)
-            self.floor = -(-total // len(self.members))
+            rate = sum(Fraction(1, self.pace[r]) for r in self.members)
+            self.floor = math.ceil(total / rate)
         return self.floor
 
     def _improve_turn(self, k: int, out) -> None:
@@ -375,9 +381,11 @@ class ImprovementRole:
             self._decide(k, out)
 
     def _measure(self, k: int) -> Measured:
+        # the paths' times, in ticks (issue 16): cells times my pace
         lead = len(self.cfg.roots[self.me].lead_in) + self.travel[self.me]
-        return Measured(k, self.me, lead + self._walk(self.tree).length,
-                        lead + self._walk(self.saved_tree).length)
+        pace = self.pace[self.me]
+        return Measured(k, self.me, pace * (lead + self._walk(self.tree).length),
+                        pace * (lead + self._walk(self.saved_tree).length))
 
     def _walk(self, tree: SpanningTree) -> ClosedWalk:
         """The STC tour of ``tree`` as a walk.  The last two are kept: the

@@ -38,13 +38,18 @@ Transfer = tuple[tuple[int, ...], int, int]  # (piece: vertex first, giver, take
 class Option:
     """A piece robot r could hand to robot s, with its estimated effects:
     vertex ``v`` and what hangs from it (``order[lo:hi]`` ranges of r's
-    depth-first order), made into a tuple only when a chain uses it."""
+    depth-first order), made into a tuple only when a chain uses it.
 
-    __slots__ = ("v", "parts", "order", "size", "gain", "saving", "_piece")
+    ``gain`` (what s's cost grows by) and ``saving`` (what r's drops by) are
+    given in cells and kept in each robot's time (issue 16): times ``pace``,
+    (s's pace, r's pace); ``cells`` keeps the two in cells."""
 
-    def __init__(self, v, parts, order, size, gain, saving, piece=None):
+    __slots__ = ("v", "parts", "order", "size", "gain", "saving", "cells", "_piece")
+
+    def __init__(self, v, parts, order, size, gain, saving, piece=None, pace=(1, 1)):
         self.v, self.parts, self.order = v, parts, order
-        self.size, self.gain, self.saving = size, gain, saving
+        self.size, self.gain, self.saving = size, gain * pace[0], saving * pace[1]
+        self.cells = (gain, saving)
         self._piece = piece
 
     @property
@@ -105,6 +110,7 @@ def options(view: OwnershipView, r: int, max_piece: int = 64, full: bool = True,
     t, owner, nbr, ring = view.t, view.owner, view.t.nbr, view.t.ring
     root = view.roots[r]
     leaf = t.leaf_min
+    pace = view.pace
     cut = None  # r's cut vertices, found only if a vertex fails the quick ring test
     out: dict[int, list[Option]] = {}
     # r's vertices that face another robot: next to an assigned vertex of
@@ -120,7 +126,8 @@ def options(view: OwnershipView, r: int, max_piece: int = 64, full: bool = True,
             first = _facing(t, owner, v, r)
             alone = None
             if first and joined_round(owner, ring[v], r):  # not a cut vertex: it goes alone
-                alone = [(s, Option(v, (), (), 1, c, leaf[v])) for s, c in first.items()]
+                alone = [(s, Option(v, (), (), 1, c, leaf[v], pace=(pace[s], pace[r])))
+                         for s, c in first.items()]
             e = vx[v] = (first, alone)
         first, alone = e
         if not first:
@@ -141,7 +148,8 @@ def options(view: OwnershipView, r: int, max_piece: int = 64, full: bool = True,
         rest = sum(prefix[hi] - prefix[lo] for lo, hi in parts)
         saving = leaf[v] + rest
         for s, c in first.items():
-            out.setdefault(s, []).append(Option(v, parts, order, size, c + rest, saving))
+            out.setdefault(s, []).append(Option(v, parts, order, size, c + rest, saving,
+                                                pace=(pace[s], pace[r])))
     for opts in out.values():
         opts.sort(key=lambda o: (o.size, o.gain - o.saving, o.v))
     out = {s: out[s] for s in sorted(out)}   # robots in order: searches depend on it
@@ -200,7 +208,9 @@ def find_chains(view: OwnershipView, sources: int | list[int], alive: list[bool]
     bulk_chain = []
     low = min((s for s in view.borders[r0] if alive[s]), key=lambda s: (cost[s], s), default=None)
     if low is not None and (top - cost[low]) * 4 > top:
-        piece = peel(view, r0, low, (top - cost[low]) // 2, max_piece)
+        # (in cells: r0 loses them at its pace, low gains them at its own)
+        piece = peel(view, r0, low, (top - cost[low]) // (view.pace[r0] + view.pace[low]),
+                     max_piece)
         if len(piece) > 1:
             bulk_chain = [[(piece, r0, low)]]
     # A*: a hand-over moves one vertex at least, so the robot hops to the
@@ -301,7 +311,8 @@ def _search(view: OwnershipView, sources: list[int], alive: list[bool], top: int
                 if pick is None:
                     picks = valid(opts, 1)
                     if not picks and p_in:
-                        pick = _carry(quick.get(s, ()), opt_in, anchors, max_piece)
+                        pick = _carry(quick.get(s, ()), opt_in, anchors, max_piece,
+                                      (view.pace[s], view.pace[r]))
                 if pick is not None:
                     picks = [pick]
             for pick in picks:
@@ -320,9 +331,9 @@ def _search(view: OwnershipView, sources: list[int], alive: list[bool], top: int
 def _hops_to_light(view: OwnershipView, top: int, alive: list[bool]) -> dict[int, int]:
     """Robot -> fewest robot-to-robot steps (along shared borders) to a live
     robot that could take one more vertex and stay below ``top``."""
-    cost, borders = view.cost, view.borders
+    cost, borders, pace = view.cost, view.borders, view.pace
     least = view.t.min_leaf
-    hops = {r: 0 for r in range(len(cost)) if alive[r] and cost[r] + least < top}
+    hops = {r: 0 for r in range(len(cost)) if alive[r] and cost[r] + least * pace[r] < top}
     queue = deque(hops)
     while queue:
         r = queue.popleft()
@@ -342,12 +353,12 @@ def _with_gain(view: OwnershipView, r: int, s: int, opts: list[Option], p_in: tu
     rest of r's set as well."""
     if len(anchors) < 2:
         return None   # it must touch a hanging part and the rest
-    leaf, cost = view.t.leaf_min, view.cost[r]
+    leaf, cost, pace = view.t.leaf_min, view.cost[r], view.pace
     pos = None
     for o in opts:
         if o.size == 1 or len(o.parts) >= len(anchors):
             continue
-        after = base - leaf[o.v]
+        after = base - leaf[o.v] * pace[r]
         if after >= top and after > cost:
             continue
         if pos is None:
@@ -355,22 +366,26 @@ def _with_gain(view: OwnershipView, r: int, s: int, opts: list[Option], p_in: tu
         idx = [pos[u] for u in anchors if u != o.v]
         if all(any(lo <= i < hi for i in idx) for lo, hi in o.parts) and any(
                 not any(lo <= i < hi for lo, hi in o.parts) for i in idx):
-            return Option(o.v, (), (), 1, _facing(view.t, view.owner, o.v, r)[s], leaf[o.v])
+            return Option(o.v, (), (), 1, _facing(view.t, view.owner, o.v, r)[s], leaf[o.v],
+                          pace=(pace[s], pace[r]))
     return None
 
 
-def _carry(opts: list[Option], opt_in: Option, anchors: set[int], max_piece: int
-           ) -> Option | None:
+def _carry(opts: list[Option], opt_in: Option, anchors: set[int], max_piece: int,
+           pace: tuple[int, int] = (1, 1)) -> Option | None:
     """When every single vertex r could pass on holds the piece it gains,
     r can pass that piece on with it: r ends one vertex lighter, and the
-    next robot takes both (they touch: the piece hangs from the vertex)."""
+    next robot takes both (they touch: the piece hangs from the vertex).
+    ``pace``: the next robot's and r's."""
     p_in = opt_in.piece
+    g_in, s_in = opt_in.cells
     for o in opts:
         if o.size + len(p_in) > max_piece:
             break
         if _blocked(o, anchors):
-            return Option(o.v, (), (), o.size + len(p_in), o.gain + opt_in.saving,
-                          o.saving + opt_in.gain, piece=(*o.piece, *p_in))
+            g, sv = o.cells
+            return Option(o.v, (), (), o.size + len(p_in), g + s_in, sv + g_in,
+                          piece=(*o.piece, *p_in), pace=pace)
     return None
 
 
@@ -429,7 +444,7 @@ def plain_quote(view: OwnershipView, r: int, gains: tuple[int, ...], gives: tupl
     and give the pieces is a question of connectivity, which the view
     answers.  None when only r's tree can tell."""
     t = view.t
-    plain, cost = t.plain, t.cost
+    plain, cost, pace = t.plain, t.cost, view.pace[r]
     area = view.members[r]
     if not all(plain[v] for v in area) or not all(plain[v] for v in gains):
         return None
@@ -440,14 +455,14 @@ def plain_quote(view: OwnershipView, r: int, gains: tuple[int, ...], gives: tupl
         area = area | set(gains)
         if not _connected(t, area, view.roots[r]):
             return bad
-    gained = view.cost[r] + sum(cost[v][0] for v in gains)
+    gained = view.cost[r] + pace * sum(cost[v][0] for v in gains)
     if not gives:
         return True, gained, gained
     if view.roots[r] in gives or any(v not in area for v in gives):
         return bad
     if not _connected(t, area.difference(gives), view.roots[r]):
         return bad
-    return True, gained, gained - sum(cost[v][0] for v in gives)
+    return True, gained, gained - pace * sum(cost[v][0] for v in gives)
 
 
 def _connected(t: GraphTables, area: set[int], root: int) -> bool:

@@ -22,10 +22,17 @@ from stc.tree import GraphTables
 
 
 class OwnershipView:
-    def __init__(self, t: GraphTables, roots: list[int], root_costs: list[int]):
+    """``pace`` (issue 16, ``stc.speeds``): each robot's ticks per cell, so
+    that a vertex's Fig. 3 cost c is c x pace[r] in robot r's cost (all 1
+    without speeds).  ``root_costs``: each robot's cost with its root alone
+    (``root_costs`` below), in ticks too."""
+
+    def __init__(self, t: GraphTables, roots: list[int], root_costs: list[int],
+                 pace: list[int] | tuple[int, ...] | None = None):
         self.t = t
         self.roots = list(roots)
         self.root_costs = list(root_costs)
+        self.pace = list(pace) if pace else [1] * len(roots)
         self.log: list[Entry] = []
         self.snapshot: tuple[list[int], list[int]] | None = None  # (owner, cost) at the Reset
         self.gone: set[int] = set()    # robots that left (released)
@@ -294,9 +301,18 @@ class OwnershipView:
                 continue
             cy = t.cost[y]
             lb = min(cy[1 << d] for d, u in enumerate(t.nbr[y]) if u >= 0 and owner[u] == j)
-            if cost[p] > mine + lb and self.removable(y):
+            if cost[p] > mine + lb * self.pace[j] and self.removable(y):
                 return False
         return True
+
+
+def root_costs(t: GraphTables, roots: list[int], travel, pace) -> list[int]:
+    """Each robot's cost with its root alone: its pace times its travel
+    (issue 15) and its root's Fig. 3 cost."""
+    n = len(roots)
+    travel = travel or (0,) * n
+    pace = pace or (1,) * n
+    return [p * (t.cost[v][0] + o) for v, o, p in zip(roots, travel, pace)]
 
 
 def _count(counts: dict[int, int], key: int, by: int) -> None:

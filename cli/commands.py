@@ -43,14 +43,17 @@ def cmd_run(args) -> int:
         raise InputError("--ros2-hold: only with --ros2")
     if args.ros_domain > 232:
         raise InputError(f"--ros-domain: {args.ros_domain}: ROS 2 domain ids are 0..232")
+    if args.speeds is not None and args.speed is not None:
+        raise InputError("give either --speeds or --speed, not both")
     key = read_key(args.key_file, create=True) if args.key_file and not args.in_process else None
     gm, starts = _resolve(args)
+    speeds = _run_speeds(args, len(starts))
     seed = args.seed if args.robots is not None else None
     transport = "in-process" if args.in_process else "zenoh"
     cfg = RunConfig(auctioneer=args.auctioneer, max_iter=args.max_iter, seed=seed,
                     transport=transport, improve=not args.paper,
                     concurrent=None if args.auctions is None else args.auctions == "concurrent",
-                    travel="never" if args.paper else args.travel)
+                    travel="never" if args.paper else args.travel, speeds=speeds)
     done = []
 
     def finish(res) -> None:
@@ -87,6 +90,15 @@ def cmd_run(args) -> int:
             raise InputError(f"zenoh: cannot open a session ({where}): "
                              f"{str(e).splitlines()[0] if str(e) else type(e).__name__}")
     return done[0]
+
+
+def _run_speeds(args, n: int) -> tuple[float, ...] | None:
+    """--speeds (one per robot) or --speed (all), checked; None: every robot at 1 cell/s."""
+    from stc.speeds import check_speeds
+
+    if args.speed is not None:
+        return check_speeds((args.speed,) * n, n)
+    return check_speeds(args.speeds, n)
 
 
 def _finish_run(args, res) -> int:

@@ -48,6 +48,19 @@ def _positive_float(text: str) -> float:
     return v
 
 
+def _speeds(text: str) -> tuple[float, ...]:
+    out = []
+    for part in text.split(","):
+        try:
+            v = float(part)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {part.strip()!r} in {text!r}")
+        if not 0 < v < float("inf"):
+            raise argparse.ArgumentTypeError(f"must be positive: {part.strip()!r} in {text!r}")
+        out.append(v)
+    return tuple(out)
+
+
 def _nonneg_int(text: str) -> int:
     try:
         v = int(text)
@@ -114,6 +127,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--travel", choices=("auto", "never", "always"), default="auto",
                      help="may robots walk to areas away from their starts? auto (default): the "
                           "better plan of both models when travel may pay; --paper implies never")
+    run.add_argument("--speeds", type=_speeds, metavar="V0,V1,...",
+                     help="each robot's speed in cells per second, one per robot (a mixed "
+                          "fleet: costs, bids and the mission time are times, so a fast robot "
+                          "takes more area)")
+    run.add_argument("--speed", type=_positive_float, metavar="V",
+                     help="every robot's speed in cells per second (default 1)")
     run.add_argument("--ros2", action="store_true",
                      help="publish /map and every /robot_<i>/plan on the ROS 2 graph over the "
                           "run's Zenoh session, as rmw_zenoh does, and keep them there (transient "

@@ -8,27 +8,30 @@ when it holds the turn, when the log is complete.
 from __future__ import annotations
 
 from agents.agent import Agent, AgentConfig
-from agents.view import OwnershipView
+from agents.view import OwnershipView, root_costs
 from protocol.bus import InMemoryBus, connect_agent
 from protocol.messages import ALL, COORD, Begin, Report
 from stc.graph import StcGraph
 from stc.roots import Root
+from stc.speeds import paces
 from stc.tree import GraphTables
 
 
 def make_agents(g: StcGraph, roots: list[Root], *, auctioneer: str, max_iter: int,
                 batch: int = 64, shared_view: bool = True, improve: bool = False,
-                concurrent: bool = False, travel: tuple[int, ...] = ()) -> list[Agent]:
+                concurrent: bool = False, travel: tuple[int, ...] = (),
+                speeds: tuple[float, ...] | None = None) -> list[Agent]:
     t = GraphTables(g)
     rv = [r.vertex for r in roots]
-    offsets = travel or (0,) * len(roots)
-    view = (OwnershipView(t, rv, [t.cost[v][0] + o for v, o in zip(rv, offsets)])
+    speeds = tuple(speeds or ())
+    pace = paces(speeds, len(roots))
+    view = (OwnershipView(t, rv, root_costs(t, rv, travel, pace), pace)
             if shared_view else None)
     out = []
     for i in range(len(roots)):
         cfg = AgentConfig(robot=i, roots=tuple(roots), auctioneer=auctioneer,
                           max_iter=max_iter, batch=batch, improve=improve,
-                          concurrent=concurrent, travel=tuple(travel))
+                          concurrent=concurrent, travel=tuple(travel), speeds=speeds)
         out.append(Agent(g, t, cfg, view=view))
     return out
 

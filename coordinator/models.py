@@ -16,6 +16,10 @@ model only if 2E is below its makespan; else the start model first, and the
 travel model only if that makespan is above a perfect balance of the parts
 and walks (``Entries.balanced``, its Fig. 3 costs scaled by the start plan's
 real path length per cost).
+
+With speeds (issue 16) every figure here is a time in seconds: plans compare
+by ``mission_time_s``, the estimate is the parts' largest payment in time, 2E
+is walked by the fastest robot, and the balance shares by speed.
 """
 from __future__ import annotations
 
@@ -23,15 +27,21 @@ import numpy as np
 
 from stc.entries import Entries, choose_entries, walking_bound
 from stc.graph import StcGraph
+from stc.speeds import paces, ticks_per_second
 
 from .plan import TRAVEL_MODES, PlanResult, RunConfig
 
 START, TRAVEL = "start", "travel"
 
 
-def _key(res: PlanResult) -> tuple[int, int]:
-    """Plans compare by makespan, then total length."""
-    return (res.plan["metrics"]["makespan"], sum(len(r["path"]) for r in res.plan["robots"]))
+def _time(res: PlanResult) -> float:
+    """The plan's mission time (with every speed 1, its makespan)."""
+    return res.plan["metrics"]["mission_time_s"]
+
+
+def _key(res: PlanResult) -> tuple[float, int]:
+    """Plans compare by mission time (makespan), then total length."""
+    return (_time(res), sum(len(r["path"]) for r in res.plan["robots"]))
 
 
 class ModelChoice:
@@ -44,18 +54,22 @@ class ModelChoice:
         self.entries: Entries | None = None
         self.twice_e = 0
         self.note: dict = {}
+        self.speeds = cfg.speeds
+        self.estimate = 0.0
         if cfg.improve and cfg.travel != "never":   # (--paper never travels)
-            self.entries = choose_entries(g, free, starts)
-            self.note["travel_estimate"] = self.entries.estimate
+            self.entries = choose_entries(g, free, starts,
+                                          pace=paces(cfg.speeds, len(starts)))
+            self.estimate = self.entries.estimate / ticks_per_second(cfg.speeds)
+            self.note["travel_estimate"] = self.estimate if cfg.speeds else self.entries.estimate
             if self.entries.travels:
-                self.twice_e = 2 * walking_bound(free, starts)
+                self.twice_e = 2 * walking_bound(free, starts) / max(cfg.speeds or (1,))
             else:
                 self.entries = None
 
     def first(self) -> str:
         if self.entries is None:
             return START
-        if self.mode == "auto" and self.twice_e < self.entries.estimate:
+        if self.mode == "auto" and self.twice_e < self.estimate:
             return START   # scattered: the start model, travel only if it falls short
         return TRAVEL
 
@@ -68,13 +82,13 @@ class ModelChoice:
             robots = res.plan["robots"]
             scale = (sum(len(r["path"]) for r in robots)
                      / max(1.0, sum(r["estimated_cost"] for r in robots)))
-            balanced = self.entries.balanced(scale)
-            if res.plan["metrics"]["makespan"] <= balanced:
+            balanced = self.entries.balanced(scale, self.speeds)
+            if _time(res) <= balanced:
                 self.note["travel_estimate"] = balanced
                 return None
             return TRAVEL
         # the travel model first: the start model only if it might beat it
-        return START if self.twice_e < res.plan["metrics"]["makespan"] else None
+        return START if self.twice_e < _time(res) else None
 
     def best(self) -> PlanResult:
         # (a tie goes to the paper's model)

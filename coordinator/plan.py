@@ -11,6 +11,7 @@ from stc.graph import StcGraph
 from stc.grid import GridMap
 from stc.metrics import compute_metrics, free_pockets, reachable_cells
 from stc.roots import Root, assign_roots, retime_lead_ins
+from stc.speeds import mission_time, paces, retime, uniform
 from stc.timing import time_paths
 
 FORMAT = "astc-plan/1"
@@ -32,6 +33,9 @@ class RunConfig:
     # improvement phase): the better plan of both models when travel may pay;
     # "never": areas hold their starts; "always": the travel model alone
     travel: str = "auto"
+    # issue 16: each robot's speed in cells/s (None: all 1); the robots'
+    # costs, bids and comparisons are then times (stc.speeds)
+    speeds: tuple[float, ...] | None = None
 
 
 TRAVEL_MODES = ("auto", "never", "always")
@@ -76,6 +80,11 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
         for i, p, k in zip(ids, timed, pre):
             walked[i] = p
             travel_steps[i] = k
+    speeds = tuple(cfg.speeds) if cfg.speeds else (1.0,) * len(starts)
+    pace = paces(speeds)
+    if not uniform(speeds):
+        # paths timed in steps may meet once each robot keeps its own pace
+        walked, travel_steps = retime(walked, pace, travel_steps)
     robots = []
     paths, est = [], []
     for i, s in enumerate(starts):
@@ -84,9 +93,10 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
             tree = [[g.name(a), g.name(b)] for a, b in rep.edges]
             path = [[int(r), int(c)] for r, c in walked[i]]
             paths.append([tuple(x) for x in path])
-            est.append(float(rep.cost))
+            cost = rep.cost / pace[i]   # (the robots' costs are in ticks: back to cells)
+            est.append(cost)
             rob = {"id": i, "start": [int(s[0]), int(s[1])], "alive": True, "tree": tree,
-                   "estimated_cost": float(rep.cost), "path": path}
+                   "estimated_cost": cost, "path": path}
             if roots is not None:
                 # issue 15: the steps (walks and waits) before the tour, the
                 # vertex the tour starts in, and the tree's root
@@ -98,6 +108,7 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
         else:
             robots.append({"id": i, "start": [int(s[0]), int(s[1])], "alive": False, "tree": [],
                            "estimated_cost": 0.0, "path": []})
+        robots[-1]["speed"] = speeds[i]   # cells per second
     n_alive = sum(1 for r in robots if r["alive"])
     m = compute_metrics(paths, est, int(reach.sum()), n_alive)
     metrics = {
@@ -106,6 +117,10 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
         "coverage_rate": round(m["coverage_rate"], 6),
         "repeated_coverage": round(m["repeated_coverage"], 6),
         "bias_ratio": round(m["bias_ratio"], 6),
+        # issue 16: the longest path's time, len(path) / speed (makespan stays in cells)
+        "mission_time_s": round(mission_time([walked[i] for i in range(len(starts)) if live[i]],
+                                             [speeds[i] for i in range(len(starts)) if live[i]]),
+                                6),
         "auctions": int(auctions),
         "messages": int(messages),
         "runtime_s": round(runtime_s, 4),

@@ -18,7 +18,7 @@ def _run(gm: GridMap, g, starts, cfg: RunConfig, max_iter: int, roots: list[Root
          travel: tuple[int, ...] | None, t0: float) -> PlanResult:
     agents = make_agents(g, roots, auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch,
                          improve=cfg.improve, concurrent=in_rounds(cfg),
-                         travel=travel or ())
+                         travel=travel or (), speeds=cfg.speeds)
     bus = InMemoryBus()
     reports = run_in_memory(agents, bus)
     runtime = time.perf_counter() - t0

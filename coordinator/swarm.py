@@ -206,7 +206,8 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
                    resolution_m=gm.resolution_m, origin_m=gm.origin_m, improve=cfg.improve,
                    concurrent=in_rounds(cfg), model=model,
                    travel_roots=tuple((r.vertex, *r.entry) for r in e.roots) if e else (),
-                   travel_offsets=tuple(e.travel) if e else ())
+                   travel_offsets=tuple(e.travel) if e else (),
+                   speeds=tuple(cfg.speeds or ()))
     # Per-run message authentication: spawned agents get the key on their
     # launcher's stdin (never on a command line); hand-started ones from
     # --key-file.  Without a key (hand-started agents, no --key-file) the run

@@ -30,6 +30,8 @@ class RunSpec:
     # each robot's root vertex and its first cell, and its walk there
     travel_roots: tuple[tuple[int, int, int], ...] = ()
     travel_offsets: tuple[int, ...] = ()
+    # issue 16: each robot's speed in cells/s (() all 1): costs are times
+    speeds: tuple[float, ...] = ()
 
     @property
     def robots(self) -> int:
@@ -45,6 +47,7 @@ def encode_spec(s: RunSpec) -> bytes:
         "improve": s.improve, "concurrent": s.concurrent, "model": s.model,
         "travel_roots": [list(x) for x in s.travel_roots],
         "travel_offsets": list(s.travel_offsets),
+        "speeds": [float(v) for v in s.speeds],
     })
 
 
@@ -65,7 +68,8 @@ def decode_spec(raw: bytes) -> RunSpec:
                        model=str(d.get("model", "start")),
                        travel_roots=tuple((int(v), int(r), int(c))
                                           for v, r, c in d.get("travel_roots", ())),
-                       travel_offsets=tuple(int(x) for x in d.get("travel_offsets", ())))
+                       travel_offsets=tuple(int(x) for x in d.get("travel_offsets", ())),
+                       speeds=tuple(float(v) for v in d.get("speeds", ())))
     except Exception as e:
         raise DecodeError(f"bad run spec: {e}") from None
     if spec.batch < 1 or spec.max_iter < 0:
@@ -74,4 +78,7 @@ def decode_spec(raw: bytes) -> RunSpec:
             spec.travel_roots and not len(spec.travel_roots) == len(spec.travel_offsets)
             == len(spec.starts)) or (spec.model == "travel" and not spec.travel_roots):
         raise DecodeError("bad run spec: model or travel roots")
+    if spec.speeds and (len(spec.speeds) != len(spec.starts)
+                        or not all(0 < v < float("inf") for v in spec.speeds)):
+        raise DecodeError("bad run spec: speeds")
     return spec

@@ -58,16 +58,21 @@ BIG = 1 << 40
 class Entries:
     roots: tuple[Root, ...]   # per robot: root vertex, its first cell, a walk to it
     travel: tuple[int, ...]   # per robot: the walk to its part (the cost offset)
-    estimate: int             # the makespan the parts promise (travel + tour cost, Fig. 3)
+    estimate: int             # the makespan the parts promise (travel + tour cost, Fig. 3;
+    #                           with paces, in ticks: stc.speeds)
     parts: int                # how many parts the map was cut into
     weight: int = 0           # the parts' total weight (Fig. 3 costs)
     part: tuple[int, ...] = ()      # per robot: its part (-1: none, a left-over robot)
     label: tuple[int, ...] = ()     # per vertex: its part (-1: unreachable)
 
-    def balanced(self, scale: float = 1.0) -> int:
+    def balanced(self, scale: float = 1.0, speeds=None) -> float:
         """The makespan of a perfect balance of the parts' weights (times
-        ``scale``: real tours per Fig. 3 cost) and the walks."""
-        return -(-int(scale * self.weight + sum(self.travel)) // len(self.travel))
+        ``scale``: real tours per Fig. 3 cost) and the walks; with
+        ``speeds`` (issue 16), its time in seconds: shared by speed."""
+        cells = int(scale * self.weight + sum(self.travel))
+        if speeds:
+            return cells / sum(speeds)
+        return -(-cells // len(self.travel))
 
     @property
     def travels(self) -> bool:
@@ -461,8 +466,13 @@ def _centres(g: StcGraph, label: np.ndarray, dvert: np.ndarray, P: int) -> list[
 
 
 def choose_entries(g: StcGraph, free: np.ndarray, starts: list[Cell],
-                   root_at: str = "centre") -> Entries:
-    """Every robot's entry vertex and travel (see the module's docstring)."""
+                   root_at: str = "centre", pace=None) -> Entries:
+    """Every robot's entry vertex and travel (see the module's docstring).
+
+    ``pace`` (issue 16, ``stc.speeds``): each robot's ticks per cell.  The
+    parts do not depend on it; robots go to parts by their payments in time
+    (walk + part weight, times the robot's pace), so a fast robot can take a
+    bigger or a farther part.  The estimate is then in ticks."""
     n = len(starts)
     if n == 0:
         raise InputError("no robots")
@@ -497,6 +507,8 @@ def choose_entries(g: StcGraph, free: np.ndarray, starts: list[Cell],
     home = lab[vstart]                      # a robot in its own part walks nothing
     walk[np.arange(n), home] = np.where(home >= 0, 0, walk[np.arange(n), home])
     pay = walk + weight[None, :]
+    if pace is not None and any(p != 1 for p in pace):
+        pay = np.where(walk >= BIG, BIG, pay * np.asarray(pace, dtype=np.int64)[:, None])
     part_of = assign(pay, walk)
 
     roots: list[Root | None] = [None] * n

@@ -45,14 +45,17 @@ class Removal:
 
 class SpanningTree:
     """``offset`` (issue 15): what the robot pays before its tour, its travel
-    to the root; ``cost`` is the offset plus the tree's Fig. 3 cost."""
+    to the root, in cells; ``pace`` (issue 16, ``stc.speeds``): the robot's
+    ticks per cell.  ``cost`` is the robot's time in ticks: its pace times
+    the offset plus the tree's Fig. 3 cost (with pace 1, in cells)."""
 
-    def __init__(self, t: GraphTables, root: int, offset: int = 0):
+    def __init__(self, t: GraphTables, root: int, offset: int = 0, pace: int = 1):
         self.t = t
         self.root = root
         self.offset = offset
+        self.pace = pace
         self.mask: dict[int, int] = {root: 0}
-        self.cost: int = offset + t.cost[root][0]
+        self.cost: int = pace * (offset + t.cost[root][0])
         self.frontier: dict[int, int] = {}
         for u in t.nbr[root]:
             if u >= 0:
@@ -63,6 +66,7 @@ class SpanningTree:
         other.t = self.t
         other.root = self.root
         other.offset = self.offset
+        other.pace = self.pace
         other.mask = dict(self.mask)
         other.cost = self.cost
         other.frontier = dict(self.frontier)
@@ -109,7 +113,7 @@ class SpanningTree:
                 best = (delta, d)
         if best is None:
             return None
-        return self.cost + best[0], best[1]
+        return self.cost + self.pace * best[0], best[1]
 
     def add(self, v: int, d: int) -> None:
         """Add v as a leaf hanging from its neighbour in direction d."""
@@ -117,7 +121,7 @@ class SpanningTree:
         u = t.nbr[v][d]
         mu = self.mask[u]
         cu = t.cost[u]
-        self.cost += t.cost[v][1 << d] + cu[mu | 1 << OPP[d]] - cu[mu]
+        self.cost += self.pace * (t.cost[v][1 << d] + cu[mu | 1 << OPP[d]] - cu[mu])
         self.mask[u] = mu | 1 << OPP[d]
         self.mask[v] = 1 << d
         self.frontier.pop(v, None)
@@ -143,15 +147,15 @@ class SpanningTree:
         m = self.mask[v]
         if not more and m & (m - 1) == 0:  # a leaf
             masks: dict[int, int] = {}
-            cost = self.cost - t.cost[v][m]
+            saved = t.cost[v][m]
             if m:
                 d = m.bit_length() - 1
                 u = nbr[v][d]
                 mu = self.mask[u]
                 nm = mu & ~(1 << OPP[d])
                 masks[u] = nm
-                cost += t.cost[u][nm] - t.cost[u][mu]
-            return Removal((v,), masks, cost)
+                saved -= t.cost[u][nm] - t.cost[u][mu]
+            return Removal((v,), masks, self.cost - self.pace * saved)
 
         # The component of the root once the vertices are gone, by tree edges.
         base = {self.root}
@@ -213,10 +217,10 @@ class SpanningTree:
                     heapq.heappush(heap, (t.changed[y], y))
         if left:
             return None
-        cost = self.cost - sum(t.cost[g][mask[g]] for g in gone)
+        change = -sum(t.cost[g][mask[g]] for g in gone)
         for x, nm in new.items():
-            cost += t.cost[x][nm] - t.cost[x][mask[x]]
-        return Removal(tuple(sorted(gone)), new, cost)
+            change += t.cost[x][nm] - t.cost[x][mask[x]]
+        return Removal(tuple(sorted(gone)), new, self.cost + self.pace * change)
 
     def apply_removal(self, rem: Removal) -> None:
         for v in rem.vertices:
@@ -266,4 +270,4 @@ class SpanningTree:
 
     def recompute_cost(self) -> int:
         """C_i from scratch (for checks)."""
-        return self.offset + sum(self.t.cost[v][m] for v, m in self.mask.items())
+        return self.pace * (self.offset + sum(self.t.cost[v][m] for v, m in self.mask.items()))
