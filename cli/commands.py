@@ -228,9 +228,12 @@ def cmd_check(args) -> int:
     if not args.quiet:
         m = res.metrics
         if res.ok:
+            timed = ""
+            if any(r.get("speed", 1) != 1 for r in plan["robots"] if r.get("alive", True)):
+                timed = f", mission time {m['mission_time_s']:.2f} s"
             print(f"{args.plan}: ok: makespan {m['makespan']}, LB {m['lower_bound']:.2f}, "
                   f"Cr {m['coverage_rate']:.3f}, Rc {m['repeated_coverage']:.3f}, "
-                  f"Br {m['bias_ratio']:.3f}")
+                  f"Br {m['bias_ratio']:.3f}{timed}")
     for p in res.problems:
         print(f"{args.plan}: {p}", file=sys.stderr)
     return 0 if res.ok else 1

@@ -29,6 +29,29 @@ def summary_rows(plan: dict) -> list[tuple[str, str]]:
         ("auctions", str(m["auctions"])),
         ("messages", str(m["messages"])),
         ("time (s)", f"{m['runtime_s']:.3f}"),
+        *_speed_rows(plan),
+    ]
+
+
+def _speed_rows(plan: dict) -> list[tuple[str, str]]:
+    """A mixed fleet (issue 16): the speeds, the mission time and its ratio
+    to the speed-weighted LB (reachable free cells / the live robots' total
+    speed); nothing when every robot has speed 1."""
+    robots = [r for r in plan["robots"] if r["alive"]]
+    speeds = [float(r.get("speed", 1)) for r in robots]
+    if all(v == 1 for v in speeds) or "mission_time_s" not in plan["metrics"]:
+        return []
+    m = plan["metrics"]
+    counts: dict[float, int] = {}
+    for v in speeds:
+        counts[v] = counts.get(v, 0) + 1
+    lb = m["lower_bound"] * len(robots) / sum(speeds)
+    mt = m["mission_time_s"]
+    return [
+        ("speeds (cells/s)", ", ".join(f"{v:g} x{k}" for v, k in sorted(counts.items()))),
+        ("speed-weighted LB (s)", f"{lb:.2f}"),
+        ("mission time (s)", f"{mt:.2f}"),
+        ("mission time / LB", f"{mt / lb:.3f}" if lb else "-"),
     ]
 
 

@@ -7,7 +7,12 @@ or puts two robots in one cell at one time step (a robot that has finished
 stays parked in its last cell; a robot may wait, repeating a cell).  With
 travel (issue 15), a robot's path after its ``travel`` steps stays in its
 own cells.  It also checks the trees against the STC
-graph: real edges, each tree connected and acyclic, trees disjoint.
+graph: real edges, each tree connected and acyclic, trees disjoint.  With
+speeds (issue 16: ``robots[].speed``, cells per second) each must be a
+positive number, ``metrics.mission_time_s`` must be the longest path's time,
+and when the speeds differ, collisions are checked in time: robot i holds
+step k of its path from k / speed_i to (k + 1) / speed_i (in the integer
+ticks of ``stc.speeds``).
 """
 from __future__ import annotations
 
@@ -17,6 +22,7 @@ import numpy as np
 
 from .graph import build_graph
 from .metrics import compute_metrics, reachable_cells
+from .speeds import mission_time, paces, timed_conflicts, uniform
 
 TOLERANCE = 1e-6
 
@@ -71,6 +77,7 @@ def _check(plan: dict, max_problems: int) -> CheckResult:
     robots = plan.get("robots", [])
     alive = [r for r in robots if r.get("alive", True)]
     paths: list[list[tuple[int, int]]] = []
+    walkers: list[dict] = []    # the robot of each path
     for rob in robots:
         rid = rob.get("id")
         path = [tuple(int(v) for v in x) for x in rob.get("path", [])]
@@ -95,8 +102,14 @@ def _check(plan: dict, max_problems: int) -> CheckResult:
             if abs(a[0] - b[0]) + abs(a[1] - b[1]) > 1:
                 fail(f"robot {rid}: jump from {list(a)} to {list(b)} at step {t}")
         paths.append(path)
+        walkers.append(rob)
 
-    _check_collisions([r["id"] for r in alive], paths, fail)
+    speeds = _speeds(walkers, fail)
+    if speeds is None or uniform(speeds):
+        _check_collisions([r["id"] for r in alive], paths, fail)
+    else:
+        for msg in timed_conflicts([r["id"] for r in walkers], paths, paces(speeds)):
+            fail(msg)
 
     starts = [tuple(int(v) for v in r["start"]) for r in alive]
     starts = [s for s in starts if 0 <= s[0] < rows and 0 <= s[1] < cols]
@@ -115,11 +128,28 @@ def _check(plan: dict, max_problems: int) -> CheckResult:
 
     est = [float(r.get("estimated_cost", 0)) for r in alive]
     res.metrics = compute_metrics(paths, est, int(reach.sum()), len(alive))
+    if speeds is not None:
+        res.metrics["mission_time_s"] = mission_time(paths, speeds)
     claimed = plan.get("metrics", {})
     for key, val in res.metrics.items():
         if key in claimed and abs(float(claimed[key]) - val) > TOLERANCE * max(1.0, abs(val)) + 1e-6:
             fail(f"metric {key} is {claimed[key]} in the plan but {val:.6g} from the paths")
     return res
+
+
+def _speeds(robots: list[dict], fail) -> list[float] | None:
+    """The robots' speeds (1 where not given); None if none is given or one
+    is not a positive number (named)."""
+    if not any("speed" in r for r in robots):
+        return None
+    out = []
+    for r in robots:
+        v = r.get("speed", 1)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < float("inf"):
+            fail(f"robot {r.get('id')}: speed {v!r} is not a positive number of cells per second")
+            return None
+        out.append(float(v))
+    return out
 
 
 def _check_collisions(ids, paths, fail) -> None:

@@ -125,136 +125,93 @@ def timed_conflicts(ids, paths, pace, limit: int = 20) -> list[str]:
     return out
 
 
-class _Cells:
-    """The ticks each cell is held: sorted (from, to) spans per cell (``to``
-    inf: parked there), and the moves (tick, from, to)."""
-
-    def __init__(self):
-        self.spans: dict[tuple, list[tuple[int, float]]] = {}
-        self.moves: set[tuple] = set()
-
-    def free(self, x, t0: int, t1: float) -> bool:
-        return not any(a < t1 and t0 < b for a, b in self.spans.get(x, ()))
-
-    def add(self, x, t0: int, t1: float) -> None:
-        self.spans.setdefault(x, []).append((t0, t1))
-
-    def remove(self, x, t0: int, t1: float) -> None:
-        self.spans[x].remove((t0, t1))
-
-
-def _follow(res: _Cells, seq: list, p: int, max_wait: int) -> list | None:
-    """``seq`` (no cell twice in a row) walked from tick 0 at pace p, as
-    early as the others allow, waiting whole steps in place where the next
-    cell is taken; the path (a wait repeats a cell), or None when waiting is
-    not possible (someone comes through the cell waited in) or too long."""
-    out = [seq[0]]
-    t = 0                       # when the robot entered out[-1]
-    if not res.free(seq[0], 0, p):
-        return None
-    waited = 0
-    for cur, nxt in zip(seq, seq[1:]):
-        t += p                  # the earliest it can leave cur
-        while not res.free(nxt, t, t + p) or (t, nxt, cur) in res.moves:
-            if waited >= max_wait or not res.free(cur, t, t + p):
-                return None
-            out.append(cur)
-            t += p
-            waited += 1
-        out.append(nxt)
-    if not res.free(seq[-1], t, float("inf")):
-        return None             # someone comes through where it would park
-    return out
-
-
-def _reserve(res: _Cells, path: list, p: int) -> None:
-    for k, x in enumerate(path):
-        last = k == len(path) - 1
-        res.add(x, k * p, float("inf") if last else (k + 1) * p)
-        if not last and path[k + 1] != x:
-            res.moves.add(((k + 1) * p, x, path[k + 1]))
-
-
 def retime(paths: list[list], pace, travel: list[int] | None = None
            ) -> tuple[list[list], list[int] | None]:
     """Timed paths for a fleet of mixed paces (``timed_conflicts`` finds
     none), from paths timed in steps (``stc.roots.retime_lead_ins``,
     ``stc.timing.time_paths``: collision-free when every robot takes one
     step per tick).  Paths that do not meet in ticks are kept as they are.
-    Else every robot walks its cells in the same order, one robot after
-    another (prioritized, as ``stc.timing``): a robot that passes another's
-    start goes after it, else the longest first; each waits whole steps of
-    its own where the next cell is taken.  A robot that cannot is moved to
-    the front and the timing restarts.  ``travel``: the steps before each
-    tour (issue 15), moved along with the waits.  Raises InputError if no
-    order works."""
-    ids = list(range(len(paths)))
-    if not timed_conflicts(ids, paths, pace, limit=1):
-        return paths, travel
+
+    Else each robot keeps its cells in their order and only the times
+    change, as an action dependency graph does when it executes a discrete
+    multi-robot plan on robots of other speeds (Hoenig et al. 2016): the
+    robots enter each cell in the order the step-timed paths enter it, each
+    only once the one before has left.  Every robot moves as early as that
+    and its own pace allow (an enter waits for whole steps of its own: a
+    wait repeats a cell), so the robots keep the step plan's order in every
+    cell; no two are in one cell at once, none passes through another (a
+    swap in ticks would be one in the step plan), and a parked robot is the
+    last in its cell.  ``travel``: the steps before each tour (issue 15),
+    moved with the waits.  Raises InputError if the step plan's order has a
+    cycle (robots moving round a ring in one step)."""
     n = len(paths)
-    seqs, marks = [], []
+    if not timed_conflicts(list(range(n)), paths, pace, limit=1):
+        return paths, travel
+    # visits: per robot, (cell, step entered); consecutive repeats are one visit
+    visits: list[list[tuple[tuple, int]]] = []
+    mark: list[list[int]] = []            # path index -> visit index
     for p in paths:
-        seq, mark = [], []
-        for x in p:
-            if not seq or seq[-1] != x:
-                seq.append(x)
-            mark.append(len(seq) - 1)      # path index -> index in seq
-        seqs.append(seq)
-        marks.append(mark)
-    starts = {tuple(s[0]): i for i, s in enumerate(seqs) if s}
-    after = [set() for _ in range(n)]      # after[i]: robots that go before i
-    for i, seq in enumerate(seqs):
-        for x in seq[1:]:
-            j = starts.get(tuple(x))
-            if j is not None and j != i:
-                after[i].add(j)
-    est = [len(s) * q for s, q in zip(seqs, pace)]
-    order, left = [], set(i for i in range(n) if seqs[i])
-    while left:
-        ready = [j for j in left if not (after[j] & left)] or list(left)
-        j = min(ready, key=lambda j: (-est[j], j))
-        order.append(j)
-        left.discard(j)
-    limit = 4 * max(len(s) for s in seqs if s) + 16
-    for _attempt in range(n + 1):
-        res = _Cells()
-        waiting = {i: (tuple(seqs[i][0]), 0, float("inf")) for i in order}
-        for i, (x, a, b) in waiting.items():
-            res.add(x, a, b)           # not timed yet: on its start
-        out: list[list | None] = [None] * n
-        failed = None
-        for i in order:
-            res.remove(*waiting.pop(i))
-            got = _follow(res, [tuple(x) for x in seqs[i]], pace[i], limit)
-            if got is None:
-                failed = i
-                break
-            _reserve(res, got, pace[i])
-            out[i] = got
-        if failed is None:
-            for i in range(n):
-                if out[i] is None:
-                    out[i] = paths[i]
-            new_travel = None
-            if travel is not None:
-                new_travel = []
-                for i, k in enumerate(travel):
-                    if not paths[i]:
-                        new_travel.append(k)
-                        continue
-                    j = marks[i][k]    # the tour's first cell, in seq
-                    arrived, seen = 0, 0
-                    for t in range(1, len(out[i])):
-                        if out[i][t] != out[i][t - 1]:
-                            seen += 1
-                            if seen == j:
-                                arrived = t
-                                break
-                    new_travel.append(arrived if j else 0)
-            return [list(p) for p in out], new_travel
-        order = [failed] + [i for i in order if i != failed]
-    raise InputError(f"mixed speeds: robot {failed} finds no timing of its path that keeps clear "
-                     "of the others")
+        vs, mk = [], []
+        for k, x in enumerate(p):
+            x = tuple(x)
+            if not vs or vs[-1][0] != x:
+                vs.append((x, k))
+            mk.append(len(vs) - 1)
+        visits.append(vs)
+        mark.append(mk)
+    # who was in each cell before each visit (the step plan's order)
+    order: dict[tuple, list[tuple[int, int, int]]] = {}
+    for i, vs in enumerate(visits):
+        for j, (x, k) in enumerate(vs):
+            order.setdefault(x, []).append((k, i, j))
+    before: dict[tuple[int, int], tuple[int, int]] = {}   # (robot, visit) -> previous visitor's
+    for got in order.values():
+        got.sort()
+        for (_, i0, j0), (_, i1, j1) in zip(got, got[1:]):
+            if i0 != i1:
+                before[(i1, j1)] = (i0, j0)
+    # earliest enter ticks, robot by robot as far as the others allow
+    enter: list[list[int]] = [[0] + [-1] * (len(vs) - 1) if vs else [] for vs in visits]
+    nxt = [1] * n                              # each robot's next visit to time
+    progress = True
+    while progress:
+        progress = False
+        for i in range(n):
+            vs, q, e = visits[i], pace[i], enter[i]
+            while nxt[i] < len(vs):
+                j = nxt[i]
+                t = e[j - 1] + q
+                prev = before.get((i, j))
+                if prev is not None:
+                    pi, pj = prev
+                    if pj + 1 >= len(visits[pi]):
+                        raise InputError(f"mixed speeds: robot {i} would enter {list(vs[j][0])} "
+                                         f"where robot {pi} is parked")
+                    left = enter[pi][pj + 1]   # when the one before leaves the cell
+                    if left < 0:
+                        break                  # not known yet
+                    if left > t:
+                        t += -(-(left - t) // q) * q
+                e[j] = t
+                nxt[i] += 1
+                progress = True
+    stuck = [i for i in range(n) if nxt[i] < len(visits[i])]
+    if stuck:
+        raise InputError(f"mixed speeds: robots {stuck} move round a ring in one step of the "
+                         "step plan; no timing keeps its order")
+    out = []
+    for i in range(n):
+        vs, q, e = visits[i], pace[i], enter[i]
+        path = []
+        for j, (x, _) in enumerate(vs):
+            stay = (e[j + 1] - e[j]) // q if j + 1 < len(vs) else 1
+            path.extend([list(x)] * stay)
+        out.append(path)
+    new_travel = None
+    if travel is not None:
+        new_travel = [enter[i][mark[i][k]] // pace[i] if paths[i] else k
+                      for i, k in enumerate(travel)]
+    return out, new_travel
 
 
 __all__ = ["K", "check_speeds", "paces", "ticks_per_second", "uniform", "mission_time",
