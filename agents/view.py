@@ -35,7 +35,9 @@ class OwnershipView:
         self.pace = list(pace) if pace else [1] * len(roots)
         self.log: list[Entry] = []
         self.snapshot: tuple[list[int], list[int]] | None = None  # (owner, cost) at the Reset
-        self.gone: set[int] = set()    # robots that left (released)
+        # robots that left (released), or were never in the problem (no root:
+        # a re-planning that only some robots take part in)
+        self.gone: set[int] = {r for r, v in enumerate(roots) if v < 0}
         self.restores = 0              # Restore entries so far
         # who else keeps state derived from ownership (the chain search's
         # cache, agents.improver.SearchCache): told of every vertex that
@@ -308,11 +310,12 @@ class OwnershipView:
 
 def root_costs(t: GraphTables, roots: list[int], travel, pace) -> list[int]:
     """Each robot's cost with its root alone: its pace times its travel
-    (issue 15) and its root's Fig. 3 cost."""
+    (issue 15) and its root's Fig. 3 cost (0 for a robot with no root,
+    vertex -1: not in this problem)."""
     n = len(roots)
     travel = travel or (0,) * n
     pace = pace or (1,) * n
-    return [p * (t.cost[v][0] + o) for v, o, p in zip(roots, travel, pace)]
+    return [p * (t.cost[v][0] + o) if v >= 0 else 0 for v, o, p in zip(roots, travel, pace)]
 
 
 def _count(counts: dict[int, int], key: int, by: int) -> None:

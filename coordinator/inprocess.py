@@ -29,6 +29,8 @@ def make_agents(g: StcGraph, roots: list[Root], *, auctioneer: str, max_iter: in
             if shared_view else None)
     out = []
     for i in range(len(roots)):
+        if rv[i] < 0:
+            continue   # not in this problem (a re-planning some robots take part in)
         cfg = AgentConfig(robot=i, roots=tuple(roots), auctioneer=auctioneer,
                           max_iter=max_iter, batch=batch, improve=improve,
                           concurrent=concurrent, travel=tuple(travel), speeds=speeds)

@@ -35,8 +35,9 @@ START, TRAVEL = "start", "travel"
 
 
 def _time(res: PlanResult) -> float:
-    """The plan's mission time (with every speed 1, its makespan)."""
-    return res.plan["metrics"]["mission_time_s"]
+    """The plan's mission time, unrounded (with every speed 1, its makespan)."""
+    return max((len(r["path"]) / r.get("speed", 1) for r in res.plan["robots"] if r["path"]),
+               default=0.0)
 
 
 def _key(res: PlanResult) -> tuple[float, int]:

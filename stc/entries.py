@@ -70,9 +70,11 @@ class Entries:
         ``scale``: real tours per Fig. 3 cost) and the walks; with
         ``speeds`` (issue 16), its time in seconds: shared by speed."""
         cells = int(scale * self.weight + sum(self.travel))
-        if speeds:
+        if speeds and len(set(speeds)) > 1:
             return cells / sum(speeds)
-        return -(-cells // len(self.travel))
+        # (one speed for all: the makespan in whole steps, over that speed)
+        steps = -(-cells // len(self.travel))
+        return steps / speeds[0] if speeds else steps
 
     @property
     def travels(self) -> bool:

@@ -482,6 +482,16 @@ def test_cli_refuses_bad_speeds(args, words):
     assert len(lines) == 1 and words in lines[0], p.stderr
 
 
+def test_cli_refuses_a_mixed_fleet_on_a_mission(tmp_path):
+    """A mission (--execute) runs every robot at one speed: mixed --speeds
+    are refused before anything starts; equal ones are that speed."""
+    p = cli("run", "--map", "office", "--execute", "--out", str(tmp_path / "o"),
+            "--speeds", "1,2,1,2")
+    assert p.returncode == 2, p.stderr
+    assert "mixed --speeds are for planning only" in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1
+
+
 def test_cli_plans_with_speeds(tmp_path):
     out = tmp_path / "o"
     p = cli("run", "--map", "random:20x20:0:mega:1", "--robots", "4", "--seed", "1",
