@@ -48,14 +48,17 @@ def cmd_run(args) -> int:
         raise InputError("--ros2-hold: only with --ros2")
     if args.ros_domain > 232:
         raise InputError(f"--ros-domain: {args.ros_domain}: ROS 2 domain ids are 0..232")
+    if args.speeds is not None and args.speed is not None:
+        raise InputError("give either --speeds or --speed, not both")
     key = read_key(args.key_file, create=True) if args.key_file and not args.in_process else None
     gm, starts = _resolve(args)
+    speeds = _run_speeds(args, len(starts))
     seed = args.seed if args.robots is not None else None
     transport = "in-process" if args.in_process else "zenoh"
     cfg = RunConfig(auctioneer=args.auctioneer, max_iter=args.max_iter, seed=seed,
                     transport=transport, improve=not args.paper,
                     concurrent=None if args.auctions is None else args.auctions == "concurrent",
-                    travel="never" if args.paper else args.travel)
+                    travel="never" if args.paper else args.travel, speeds=speeds)
     done = []
 
     def finish(res) -> None:
@@ -79,7 +82,8 @@ def cmd_run(args) -> int:
                             progress=not args.quiet, key=key,
                             ros2_domain=args.ros_domain if args.ros2 else None,
                             ros2_hold=args.ros2_hold, on_plan=finish,
-                            execute=args.execute, speed=args.speed, out=args.out,
+                            execute=args.execute, speed=speeds[0] if speeds else 1.0,
+                            out=args.out,
                             stuck_after=args.stuck_after)
         if args.no_spawn and not args.quiet:
             print(f"waiting for {len(starts)} agents: astc-swarm agent --connect ENDPOINT "
@@ -97,6 +101,20 @@ def cmd_run(args) -> int:
         code = _finish_mission(args, gm, starts, res)
         return done[0] or code
     return done[0]
+
+
+def _run_speeds(args, n: int) -> tuple[float, ...] | None:
+    """--speeds (one per robot) or --speed (all), checked; None: every robot at 1 cell/s.
+    A mission (--execute) runs at one speed: its hand-overs time every robot alike."""
+    from stc.speeds import check_speeds, uniform
+
+    if args.speed is not None:
+        return check_speeds((args.speed,) * n, n)
+    speeds = check_speeds(args.speeds, n)
+    if args.execute and not uniform(speeds):
+        raise InputError("--execute: a mission runs every robot at one speed (--speed V); "
+                         "mixed --speeds are for planning only")
+    return speeds
 
 
 def _finish_mission(args, gm, starts, res) -> int:
@@ -273,9 +291,12 @@ def cmd_check(args) -> int:
     if not args.quiet:
         m = res.metrics
         if res.ok:
+            timed = ""
+            if any(r.get("speed", 1) != 1 for r in plan["robots"] if r.get("alive", True)):
+                timed = f", mission time {m['mission_time_s']:.2f} s"
             print(f"{args.plan}: ok: makespan {m['makespan']}, LB {m['lower_bound']:.2f}, "
                   f"Cr {m['coverage_rate']:.3f}, Rc {m['repeated_coverage']:.3f}, "
-                  f"Br {m['bias_ratio']:.3f}")
+                  f"Br {m['bias_ratio']:.3f}{timed}")
     for p in res.problems:
         print(f"{args.plan}: {p}", file=sys.stderr)
     return 0 if res.ok else 1

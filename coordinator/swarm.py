@@ -236,7 +236,8 @@ async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptio
                    concurrent=in_rounds(cfg), model=model, speed=opts.speed,
                    stuck_after=opts.stuck_after,
                    travel_roots=tuple((r.vertex, *r.entry) for r in e.roots) if e else (),
-                   travel_offsets=tuple(e.travel) if e else ())
+                   travel_offsets=tuple(e.travel) if e else (),
+                   speeds=tuple(cfg.speeds or ()))
     # Per-run message authentication: spawned agents get the key on their
     # launcher's stdin (never on a command line); hand-started ones from
     # --key-file.  Without a key (hand-started agents, no --key-file) the run
