@@ -20,7 +20,7 @@ from execution.check import check_files
 from test_swarm import (PY, ROOT, describe_group, kill_group, wait_agents,
                         wait_group_gone)
 
-SPEED = 40.0
+SPEED = 80.0
 
 
 def start_mission(tmp_path: Path, map_args: list[str], extra: list[str] = (),
@@ -88,6 +88,7 @@ def test_a_robot_killed_while_it_covers_is_replaced(tmp_path, map_args, n):
     assert len(ex["replan_latency_s"]) == 1
 
 
+@pytest.mark.slow
 def test_three_robots_killed_one_after_another(tmp_path):
     """1, then 2 more, at random moments of the mission."""
     map_args, n = CASES[1]
@@ -111,6 +112,7 @@ def test_three_robots_killed_one_after_another(tmp_path):
     assert ex["covered"] == ex["reachable"]
 
 
+@pytest.mark.slow
 def test_a_robot_frozen_past_its_lease_is_replaced_and_stays_put(tmp_path):
     """SIGSTOP past the 1 s lease, then SIGCONT: the others took it for lost;
     woken, it halts its robot at once and is told to leave."""
@@ -131,12 +133,12 @@ def test_a_robot_frozen_past_its_lease_is_replaced_and_stays_put(tmp_path):
 
 
 def test_a_stuck_robot_is_found_and_replaced(tmp_path):
-    """Robot 3's wheels stick 2 s into the mission (ASTC_ROBOT_FAULTS): it keeps
+    """Robot 3's wheels stick 1 s into the mission (ASTC_ROBOT_FAULTS): it keeps
     reporting its pose but stops advancing; its executor says so after the
     --stuck-after time, and the others take its work."""
     map_args, n = CASES[0]
     proc, out = start_mission(tmp_path, map_args, ["--stuck-after", "0.5"],
-                              env={"ASTC_ROBOT_FAULTS": "stuck=3@2.0"})
+                              env={"ASTC_ROBOT_FAULTS": "stuck=3@1.0"})
     try:
         plan = finish(proc, out, tmp_path)
     finally:
