@@ -50,7 +50,8 @@ def cmd_run(args) -> int:
     cfg = RunConfig(auctioneer=args.auctioneer, max_iter=args.max_iter, seed=seed,
                     transport=transport, improve=not args.paper,
                     concurrent=None if args.auctions is None else args.auctions == "concurrent",
-                    travel="never" if args.paper else args.travel)
+                    travel="never" if args.paper else args.travel,
+                    return_home=args.return_home)
     done = []
 
     def finish(res) -> None:

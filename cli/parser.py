@@ -114,6 +114,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--travel", choices=("auto", "never", "always"), default="auto",
                      help="may robots walk to areas away from their starts? auto (default): the "
                           "better plan of both models when travel may pay; --paper implies never")
+    run.add_argument("--return", dest="return_home", action="store_true",
+                     help="every robot walks back to its start after its tour (timed, "
+                          "collision-free); the makespan counts the way home")
     run.add_argument("--ros2", action="store_true",
                      help="publish /map and every /robot_<i>/plan on the ROS 2 graph over the "
                           "run's Zenoh session, as rmw_zenoh does, and keep them there (transient "

@@ -16,6 +16,14 @@ model only if 2E is below its makespan; else the start model first, and the
 travel model only if that makespan is above a perfect balance of the parts
 and walks (``Entries.balanced``, its Fig. 3 costs scaled by the start plan's
 real path length per cost).
+
+With the way home (``--return``, ``RunConfig.return_home``) the entries
+price every walk twice, and every plan ends where it starts: the start
+model's makespan is then at least 2E + 1 (the closed walk through the
+farthest cell, back to the start), the travel model's too.  The docked test
+reads the entries' estimate with each walk counted once
+(``Entries.one_way``), so a docked fleet still plans the travel model first;
+the start model follows unless 2E + 1 is already the travel plan's makespan.
 """
 from __future__ import annotations
 
@@ -44,18 +52,22 @@ class ModelChoice:
         self.entries: Entries | None = None
         self.twice_e = 0
         self.note: dict = {}
+        self.home = cfg.return_home
         if cfg.improve and cfg.travel != "never":   # (--paper never travels)
-            self.entries = choose_entries(g, free, starts)
+            self.entries = choose_entries(g, free, starts, home=self.home)
             self.note["travel_estimate"] = self.entries.estimate
             if self.entries.travels:
-                self.twice_e = 2 * walking_bound(free, starts)
+                # the start model's least makespan (with the way home: one more cell)
+                self.twice_e = 2 * walking_bound(free, starts) + int(self.home)
             else:
                 self.entries = None
 
     def first(self) -> str:
         if self.entries is None:
             return START
-        if self.mode == "auto" and self.twice_e < self.entries.estimate:
+        e = self.entries
+        if self.mode == "auto" and self.twice_e - int(self.home) < (
+                e.one_way if self.home else e.estimate):
             return START   # scattered: the start model, travel only if it falls short
         return TRAVEL
 

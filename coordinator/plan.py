@@ -11,7 +11,7 @@ from stc.graph import StcGraph
 from stc.grid import GridMap
 from stc.metrics import compute_metrics, free_pockets, reachable_cells
 from stc.roots import Root, assign_roots, retime_lead_ins
-from stc.timing import time_paths
+from stc.timing import time_paths, time_round_trips, walk_home
 
 FORMAT = "astc-plan/1"
 
@@ -32,6 +32,9 @@ class RunConfig:
     # improvement phase): the better plan of both models when travel may pay;
     # "never": areas hold their starts; "always": the travel model alone
     travel: str = "auto"
+    # issue 15's --return: every path ends at its robot's start (a timed walk
+    # home after its tour), and the makespan counts it
+    return_home: bool = False
 
 
 TRAVEL_MODES = ("auto", "never", "always")
@@ -64,18 +67,27 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
     reported = [[tuple(x) for x in reports[i].path] if live[i] else []
                 for i in range(len(starts))]
     travel_steps = None
+    home_steps = None   # --return: the steps of each robot's walk home
     if roots is None:
         walked = retime_lead_ins(gm.free, assign_roots(g, starts), reported)
+        if cfg.return_home:
+            walked, home_steps = walk_home(gm.free, list(starts), walked)
     else:
         # travel: every live robot's tour (after its lead-in), timed afresh
         ids = [i for i in range(len(starts)) if live[i]]
         tours = [reported[i][len(roots[i].lead_in):] for i in ids]
-        timed, pre = time_paths(gm.free, [starts[i] for i in ids], tours)
+        if cfg.return_home:
+            timed, pre, post = time_round_trips(gm.free, [starts[i] for i in ids], tours)
+        else:
+            (timed, pre), post = time_paths(gm.free, [starts[i] for i in ids], tours), None
         walked = [[] for _ in starts]
         travel_steps = [0] * len(starts)
-        for i, p, k in zip(ids, timed, pre):
+        home_steps = [0] * len(starts) if post is not None else None
+        for j, (i, p, k) in enumerate(zip(ids, timed, pre)):
             walked[i] = p
             travel_steps[i] = k
+            if post is not None:
+                home_steps[i] = post[j]
     robots = []
     paths, est = [], []
     for i, s in enumerate(starts):
@@ -94,6 +106,9 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
                 rob["travel"] = k
                 rob["entry"] = g.name(int(g.vertex_of_cell[tuple(walked[i][k])]))
                 rob["root"] = g.name(roots[i].vertex)
+            if home_steps is not None:
+                # --return: the steps (walks and waits) after the tour, back to the start
+                rob["home"] = int(home_steps[i])
             robots.append(rob)
         else:
             robots.append({"id": i, "start": [int(s[0]), int(s[1])], "alive": False, "tree": [],
@@ -126,5 +141,7 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
                    "auctions": "concurrent" if in_rounds(cfg) else "sequential",
                    "model": "travel" if roots is not None else "start"},
     }
+    if cfg.return_home:
+        plan["config"]["return"] = True   # every live path ends at its start
     return PlanResult(plan, free_pockets(gm.free, reach))
 

@@ -6,7 +6,9 @@ cell reachable from a live robot, jumps, leaves the map, enters an obstacle,
 or puts two robots in one cell at one time step (a robot that has finished
 stays parked in its last cell; a robot may wait, repeating a cell).  With
 travel (issue 15), a robot's path after its ``travel`` steps stays in its
-own cells.  It also checks the trees against the STC
+own cells (up to its last ``home`` steps, the way back, when it has them).
+When the plan says ``config.return: true`` (``--return``), every live
+path must end at its robot's start.  It also checks the trees against the STC
 graph: real edges, each tree connected and acyclic, trees disjoint.
 """
 from __future__ import annotations
@@ -97,6 +99,8 @@ def _check(plan: dict, max_problems: int) -> CheckResult:
         paths.append(path)
 
     _check_collisions([r["id"] for r in alive], paths, fail)
+    if plan.get("config", {}).get("return") is True:
+        _check_return(robots, fail)
 
     starts = [tuple(int(v) for v in r["start"]) for r in alive]
     starts = [s for s in starts if 0 <= s[0] < rows and 0 <= s[1] < cols]
@@ -156,6 +160,21 @@ def _check_collisions(ids, paths, fail) -> None:
             fail(f"robots {rid} and {other} swap {list(a)} and {list(b)} at step {t}")
 
 
+def _check_return(robots: list[dict], fail) -> None:
+    """``config.return``: every live robot ends at its start (and parks there);
+    its ``home`` steps, if given, are steps of its path."""
+    for rob in robots:
+        path = rob.get("path", [])
+        if not rob.get("alive", True) or not path:
+            continue
+        start = [int(v) for v in rob["start"]]
+        if [int(v) for v in path[-1]] != start:
+            fail(f"robot {rob['id']}: the plan returns, but its path ends at "
+                 f"{[int(v) for v in path[-1]]}, not at its start {start}")
+        if "home" in rob and not 0 <= int(rob["home"]) < len(path):
+            fail(f"robot {rob['id']}: home {rob['home']} is not a step of its path")
+
+
 def _check_travel(free: np.ndarray, robots: list[dict], fail) -> None:
     """Issue 15: a robot with ``travel`` walks (and waits) that many steps,
     through any free cells, then covers its own cells only: from
@@ -177,7 +196,12 @@ def _check_travel(free: np.ndarray, robots: list[dict], fail) -> None:
             if key in rob:
                 verts.add(g.vertex_by_name(rob[key]))
         own = {x for v in verts for x in g.unit_cells(v)}
-        out = [x for x in path[k:] if x not in own]
+        # (--return: the last ``home`` steps walk back through any free cells)
+        end = len(path) - int(rob.get("home", 0))
+        if not k < end <= len(path):
+            fail(f"robot {rid}: travel {k} and home {rob.get('home')} leave no tour")
+            continue
+        out = [x for x in path[k:end] if x not in own]
         if out:
             fail(f"robot {rid}: after its travel it leaves its own cells, e.g. at {list(out[0])}")
         elif "entry" in rob and g.vertex_of_cell[path[k]] != g.vertex_by_name(rob["entry"]):

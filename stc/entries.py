@@ -37,7 +37,9 @@ enters and how far it walks to get there:
 
 The parts only place the entries: the auction and the improvement phase then
 grow the areas from them, pricing each robot's tree as its tour cost plus
-its travel (``Entries.travel``).
+its travel (``Entries.travel``).  With the way home (``home=True``,
+``--return``) every walk is paid twice: steps 2 and 3 price a part at twice
+its walk, and so does the offset.
 """
 from __future__ import annotations
 
@@ -57,12 +59,14 @@ BIG = 1 << 40
 @dataclass(frozen=True)
 class Entries:
     roots: tuple[Root, ...]   # per robot: root vertex, its first cell, a walk to it
-    travel: tuple[int, ...]   # per robot: the walk to its part (the cost offset)
+    travel: tuple[int, ...]   # per robot: the walk to its part (the cost offset; twice with home)
     estimate: int             # the makespan the parts promise (travel + tour cost, Fig. 3)
     parts: int                # how many parts the map was cut into
     weight: int = 0           # the parts' total weight (Fig. 3 costs)
     part: tuple[int, ...] = ()      # per robot: its part (-1: none, a left-over robot)
     label: tuple[int, ...] = ()     # per vertex: its part (-1: unreachable)
+    home: bool = False        # priced with the way home (walks counted twice)
+    one_way: int = 0          # the estimate with each walk counted once (= estimate without home)
 
     def balanced(self, scale: float = 1.0) -> int:
         """The makespan of a perfect balance of the parts' weights (times
@@ -203,10 +207,11 @@ class _Parts:
 class _Forest:
     """The shortest-path forest of G_s from the start vertices."""
 
-    def __init__(self, g: StcGraph, dvert: np.ndarray, weight: np.ndarray):
+    def __init__(self, g: StcGraph, dvert: np.ndarray, weight: np.ndarray, ways: int = 1):
         V = g.size
         self.g = g
         self.d = dvert
+        self.ways = ways          # 2 with the way home: a part's walk is paid twice
         self.w = weight
         nbr = g.nbr
         dn = np.where(nbr >= 0, dvert[np.maximum(nbr, 0)], BIG)
@@ -238,11 +243,11 @@ class _Forest:
     def cut(self, T: int) -> _Parts | None:
         """Cut the forest into parts of capacity T - D(top); None if some
         vertex alone is too far for T."""
-        d, w, kids = self.dl, self.wl, self.kids
+        d, w, kids, ways = self.dl, self.wl, self.kids, self.ways
         res = [0] * len(d)
         tops: list[int] = []
         for v in self.order:
-            cap = T - d[v]
+            cap = T - ways * d[v]
             wv = w[v]
             if wv > cap:
                 return None
@@ -307,7 +312,7 @@ def _partition(forest: _Forest, n: int) -> tuple[int, _Parts]:
     """The smallest T (bisection) whose parts number at most n."""
     reach = forest.reach
     total = int(forest.w[reach].sum())
-    far = int((forest.d + forest.w)[reach].max())
+    far = int((forest.ways * forest.d + forest.w)[reach].max())
     lo = max(far, -(-total // n))
     hi = lo
     got = forest.cut(hi)
@@ -461,8 +466,13 @@ def _centres(g: StcGraph, label: np.ndarray, dvert: np.ndarray, P: int) -> list[
 
 
 def choose_entries(g: StcGraph, free: np.ndarray, starts: list[Cell],
-                   root_at: str = "centre") -> Entries:
-    """Every robot's entry vertex and travel (see the module's docstring)."""
+                   root_at: str = "centre", home: bool = False) -> Entries:
+    """Every robot's entry vertex and travel (see the module's docstring).
+    ``home`` (``--return``): every robot walks back to its start after its
+    tour, so a part's walk is paid twice: in the parts' capacities, in the
+    assignment's payments and in the offsets."""
+    returns = bool(home)
+    ways = 2 if returns else 1
     n = len(starts)
     if n == 0:
         raise InputError("no robots")
@@ -479,7 +489,7 @@ def choose_entries(g: StcGraph, free: np.ndarray, starts: list[Cell],
     ok = near >= 0
     np.minimum.at(dvert, vcell[ok], near[ok])
     dvert[dvert == BIG] = -1
-    forest = _Forest(g, dvert, vertex_weights(g))
+    forest = _Forest(g, dvert, vertex_weights(g), ways)
     _, parts = _partition(forest, n)
 
     # each robot's walk to each part's nearest cell: the exact walk from
@@ -496,7 +506,7 @@ def choose_entries(g: StcGraph, free: np.ndarray, starts: list[Cell],
     walk[steps >= BIG] = BIG
     home = lab[vstart]                      # a robot in its own part walks nothing
     walk[np.arange(n), home] = np.where(home >= 0, 0, walk[np.arange(n), home])
-    pay = walk + weight[None, :]
+    pay = ways * walk + weight[None, :]
     part_of = assign(pay, walk)
 
     roots: list[Root | None] = [None] * n
@@ -508,7 +518,7 @@ def choose_entries(g: StcGraph, free: np.ndarray, starts: list[Cell],
         j = part_of[i]
         if j < 0:
             continue
-        offset[i] = int(walk[i, j])
+        offset[i] = ways * int(walk[i, j])
         # the root anchors the tree in the middle of its part; the robot
         # enters wherever is nearest (stc.timing), which the offset prices
         v = int(vstart[i]) if home[i] == j and root_at != "centre" else centre[j]
@@ -523,12 +533,14 @@ def choose_entries(g: StcGraph, free: np.ndarray, starts: list[Cell],
         cand = np.nonzero((d >= 0) & ~np.isin(np.arange(g.size), list(taken)))[0]
         v = int(cand[np.lexsort((cand, d[cand]))[0]])
         roots[i] = Root(v, g.unit_cells(v)[0], ())
-        offset[i] = 2 * int(d[v])
+        offset[i] = ways * 2 * int(d[v])
         taken.add(v)
-    est = int(max(pay[i, part_of[i]] for i in range(n) if part_of[i] >= 0))
+    got = [i for i in range(n) if part_of[i] >= 0]
+    est = int(max(pay[i, part_of[i]] for i in got))
+    one_way = int(max(walk[i, part_of[i]] + weight[part_of[i]] for i in got))
     return Entries(tuple(roots), tuple(offset), est, P, int(weight.sum()),
                    tuple(int(j) for j in part_of),
-                   tuple(lab.tolist()))
+                   tuple(lab.tolist()), returns, one_way)
 
 
 def _tops(label: np.ndarray, d: np.ndarray, P: int) -> np.ndarray:

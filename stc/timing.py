@@ -21,6 +21,16 @@ slack).  Robots not planned yet sit on their start cells, which a robot's
 travel keeps clear of.  A robot that finds no way is moved to the front and
 the planning restarts.  Waits are repeated cells in a path; the makespan
 counts them.
+
+The way home (``--return``, ``time_round_trips``): after its tour each
+robot walks back to its start, timed in space-time like its travel (A* over
+(cell, step) with waits), and parks there; the entry cell and the tour's
+rotation are chosen for the shortest whole round trip (walk in, cut tour,
+walk home).  The owner of an area that holds another robot's start goes
+first then: the other robot must leave before the owner's tour passes and
+come home after it.  In the paper's model (areas hold their starts)
+``walk_home`` times the walks home after the paths are known: the closed
+tour already ends next to its start, so only the lead-in is walked back.
 """
 from __future__ import annotations
 
@@ -43,7 +53,9 @@ class Reservations:
         self.parked: dict[Cell, tuple[int, int]] = {}
         self.last: dict[Cell, int] = {}
 
-    def add(self, robot: int, path: list[Cell]) -> None:
+    def add(self, robot: int, path: list[Cell], park: bool = True) -> None:
+        """``path[t]`` is held at step t; then its last cell for good, unless
+        ``park`` is False (the robot's path goes on, planned later)."""
         at, last = self.at, self.last
         for t, x in enumerate(path):
             while len(at) <= t:
@@ -51,7 +63,13 @@ class Reservations:
             at[t][x] = robot
             if last.get(x, -1) < t:
                 last[x] = t
-        self.parked[path[-1]] = (len(path) - 1, robot)
+        if park:
+            self.parked[path[-1]] = (len(path) - 1, robot)
+
+    def unpark(self, robot: int, cell: Cell) -> None:
+        """The robot parked in ``cell`` goes on (its path is extended next)."""
+        if self.parked.get(cell, (0, None))[1] == robot:
+            del self.parked[cell]
 
     def busy(self, t: int, x: Cell) -> bool:
         if t < len(self.at) and x in self.at[t]:
@@ -71,10 +89,12 @@ class Reservations:
         return self.last.get(x, -1) <= t and not (x in self.parked)
 
 
-def _follow(res: Reservations, seq: list[Cell], t0: int, max_wait: int) -> list[Cell] | None:
+def _follow(res: Reservations, seq: list[Cell], t0: int, max_wait: int,
+            park: bool = True) -> list[Cell] | None:
     """``seq`` (seq[0] held at step t0) walked as early as the others allow,
     waiting in place where the next cell is taken; None if a wait is not
-    possible or too long, or the last cell cannot be parked in."""
+    possible or too long, or the last cell cannot be parked in (``park``;
+    else the robot goes on from there)."""
     out = [seq[0]]
     t = t0
     cur = seq[0]
@@ -89,7 +109,7 @@ def _follow(res: Reservations, seq: list[Cell], t0: int, max_wait: int) -> list[
         out.append(nxt)
         t += 1
         cur = nxt
-    while not res.can_park(cur, t):
+    while park and not res.can_park(cur, t):
         if res.busy(t + 1, cur) or waited >= max_wait:
             return None
         out.append(cur)
@@ -117,18 +137,37 @@ def cut_lengths(tour: list[Cell]) -> list[int]:
     return out
 
 
+def _tail_costs(tour: list[Cell], cuts: list[int], index: np.ndarray,
+                home: np.ndarray | None) -> list[int]:
+    """For each rotation k of the tour: the cells of its cut tour, plus the
+    walk home from the cut tour's last cell (``home``: the walk from each
+    cell, by cell index; None: no way home)."""
+    if home is None:
+        return list(cuts)
+    L = len(tour)
+    return [c + int(home[index[tour[(k + c - 1) % L]]]) for k, c in enumerate(cuts)]
+
+
 def _plan_one(cg: CellGraph, res: Reservations, start: Cell, tour: list[Cell],
               cuts: list[int], h: np.ndarray, blocked: set[Cell], max_states: int,
-              max_wait: int, max_tries: int = 24) -> tuple[list[Cell], int] | None:
+              max_wait: int, max_tries: int = 24, *,
+              home: tuple[Cell, np.ndarray] | None = None, home_states: int | None = None):
     """The robot's timed path: A* over (cell, step) to one of its own cells
     x, then its tour from x cut after the last new cell; the entry x and
     its arrival are chosen for the shortest whole path (``h``: walk to a
-    cell of the area plus the cut tour from there)."""
+    cell of the area plus the cut tour from there).  Returns (path, steps
+    before the tour), or None.
+
+    ``home`` = (cell, walk to it from each cell by index): after its tour
+    the robot walks to that cell and parks there (``_walk_to``); ``h`` and
+    the rotation then count that walk too, and the steps of the walk home
+    are returned as well: (path, steps before the tour, steps after it)."""
+    index = cg.index
+    tail = _tail_costs(tour, cuts, index, home[1] if home else None)
     first: dict[Cell, int] = {}
     for k, x in enumerate(tour):
-        if x not in first or cuts[k] < cuts[first[x]]:
+        if x not in first or tail[k] < tail[first[x]]:
             first[x] = k
-    index = cg.index
     rows, cols = cg.shape
     s0 = (start, 0)
     parent: dict[tuple[Cell, int], tuple[Cell, int] | None] = {s0: None}
@@ -149,15 +188,25 @@ def _plan_one(cg: CellGraph, res: Reservations, start: Cell, tour: list[Cell],
         if x in first:
             k = first[x]
             tries += 1
-            rest = _follow(res, (tour[k:] + tour[:k])[:cuts[k]], t, max_wait)
-            if rest is not None and (best is None or t + len(rest) < best[0]):
+            rest = _follow(res, (tour[k:] + tour[:k])[:cuts[k]], t, max_wait, park=home is None)
+            back: list[Cell] = []
+            if rest is not None and home is not None:
+                te = t + len(rest) - 1
+                if best is None or te + 1 + int(home[1][index[rest[-1]]]) < best[0]:
+                    budget = home_states or 50 * (int(home[1][index[rest[-1]]]) + 20)
+                    back = _walk_to(cg, res, rest[-1], te, home[0], home[1], blocked,
+                                    budget, max_wait) or []
+                if not back:
+                    rest = None
+            if rest is not None and (best is None or t + len(rest) + len(back[1:]) < best[0]):
                 walk = []
                 s = (x, t)
                 while s is not None:
                     walk.append(s[0])
                     s = parent[s]
                 walk.reverse()
-                best = (t + len(rest), walk + rest[1:], len(walk) - 1)
+                best = (t + len(rest) + len(back[1:]), walk + rest[1:] + back[1:], len(walk) - 1,
+                        len(back[1:]))
         r, c = x
         for y in ((r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1), x):
             if not (0 <= y[0] < rows and 0 <= y[1] < cols) or index[y] < 0:
@@ -169,7 +218,9 @@ def _plan_one(cg: CellGraph, res: Reservations, start: Cell, tour: list[Cell],
                 continue
             parent[s] = (x, t)
             heapq.heappush(heap, (t + 1 + int(h[index[y]]), -(t + 1), y))
-    return None if best is None else (best[1], best[2])
+    if best is None:
+        return None
+    return (best[1], best[2]) if home is None else (best[1], best[2], best[3])
 
 
 def time_paths(free: np.ndarray, starts: list[Cell], tours: list[list[Cell]], *,
@@ -180,53 +231,212 @@ def time_paths(free: np.ndarray, starts: list[Cell], tours: list[list[Cell]], *,
     robots meet (``stc.checker``'s rules).  Also, per robot, the steps
     before its tour starts.  Raises InputError if no order the planner
     tries works."""
+    paths, pre, _ = _time(free, starts, tours, max_states, max_wait, home=False)
+    return paths, pre
+
+
+def time_round_trips(free: np.ndarray, starts: list[Cell], tours: list[list[Cell]], *,
+                     max_states: int = 200_000, max_wait: int | None = None
+                     ) -> tuple[list[list[Cell]], list[int], list[int]]:
+    """``time_paths`` with the way home (``--return``): each path ends at its
+    robot's start, where the robot parks.  Also, per robot, the steps before
+    its tour and the steps of its walk home after it."""
+    return _time(free, starts, tours, max_states, max_wait, home=True)
+
+
+def _time(free: np.ndarray, starts: list[Cell], tours: list[list[Cell]], max_states: int,
+          max_wait: int | None, home: bool):
     n = len(starts)
     cg = CellGraph(free)
     areas = [set(t) for t in tours]
     owner = {x: i for i, a in enumerate(areas) for x in a}
-    # heuristic: the walk to a cell of the robot's area plus its cut tour from there
+    # heuristic: the walk to a cell of the robot's area plus its cut tour
+    # from there (and with the way home, the walk home from the tour's end)
     cuts = [cut_lengths(t) for t in tours]
+    homes: list[np.ndarray | None] = [None] * n
     hs = []
     for i in range(n):
+        if home:
+            d = cg.bfs([cg.of(starts[i])])
+            homes[i] = np.where(d >= 0, d, 1 << 30)
+        tail = _tail_costs(tours[i], cuts[i], cg.index, homes[i])
         least: dict[int, int] = {}
-        for x, c in zip(tours[i], cuts[i]):
+        for x, c in zip(tours[i], tail):
             k = cg.of(x)
             least[k] = min(c, least.get(k, c))
         d = bfs_from(cg.nbr, list(least), list(least.values()))
         hs.append(np.where(d >= 0, d, 1 << 30))
     est = [int(hs[i][cg.of(starts[i])]) for i in range(n)]
-    # a robot whose area holds another's start goes after that one
+    # a robot whose area holds another's start goes after that one (the
+    # other leaves first); with the way home, before it (the other must also
+    # come back after the owner's tour has passed its start)
     after: list[set[int]] = [set() for _ in range(n)]
     for i, s in enumerate(starts):
         j = owner.get(s)
         if j is not None and j != i:
-            after[j].add(i)
+            if home:
+                after[i].add(j)
+            else:
+                after[j].add(i)
     order = _order(n, after, est)
     limit = max_wait if max_wait is not None else 4 * max(est) + 16
     for _attempt in range(n + 1):
         res = Reservations()
         out: list[list[Cell] | None] = [None] * n
         pre = [0] * n
+        post = [0] * n
         failed = None
         for k, i in enumerate(order):
             blocked = {starts[j] for j in order[k + 1:]}
+            back = (starts[i], homes[i]) if home else None
             # boxed in by waiting robots, a search would use up its budget:
             # a small one first (a few states per step of the walk)
             small = min(max_states, 50 * (est[i] + 20))
-            p = _plan_one(cg, res, starts[i], tours[i], cuts[i], hs[i], blocked, small, limit)
+            p = _plan_one(cg, res, starts[i], tours[i], cuts[i], hs[i], blocked, small, limit,
+                          home=back)
             if p is None:
                 p = _plan_one(cg, res, starts[i], tours[i], cuts[i], hs[i], set(), max_states,
-                              limit)
+                              limit, home=back, home_states=max_states)
             if p is None:
                 failed = i
                 break
-            out[i], pre[i] = p
+            out[i], pre[i] = p[0], p[1]
+            if home:
+                post[i] = p[2]
             res.add(i, p[0])
         if failed is None:
-            return out, pre  # type: ignore[return-value]
+            return out, pre, post
         order = [failed] + [i for i in order if i != failed]
     raise InputError(f"robot {failed} at [{starts[failed][0]}, {starts[failed][1]}] finds no "
-                     "way to its area that keeps clear of the others")
+                     "way to its area" + (" and back" if home else "")
+                     + " that keeps clear of the others")
+
+
+def _walk_to(cg: CellGraph, res: Reservations, x0: Cell, t0: int, goal: Cell, h: np.ndarray,
+             blocked: set[Cell], max_states: int, max_wait: int) -> list[Cell] | None:
+    """A timed walk from ``x0`` (held at step t0) to ``goal``, where the
+    robot parks: A* over (cell, step) with waits, ``h`` the walk to the
+    goal from each cell (by index; a lower bound will do), keeping clear of
+    the others and of the cells ``blocked`` (but the goal).  The cells from
+    x0 to the goal, or None (no way within ``max_states`` states and
+    ``max_wait`` steps beyond ``h``)."""
+    if goal in res.parked:
+        return None
+    index = cg.index
+    # the goal is free for good after the last step anyone is in it: no
+    # arrival counts before.  First: wait where the tour ends, then go, to
+    # arrive just after that (the others have passed the way home too, as a
+    # rule); else a search whose every state's estimate is at least that
+    # (or it would try every wait of every way there), the deepest first
+    # among equal estimates, then the nearest the goal
+    clear = res.last.get(goal, -1)
+    h0 = int(h[index[x0]])
+    w = clear + 1 - t0 - h0
+    if w > 0 and w <= max_wait and not any(res.busy(t0 + k, x0) for k in range(1, w + 1)):
+        rest = _walk_to_from(cg, res, x0, t0 + w, goal, h, blocked, max_states,
+                             max_wait - w, clear)
+        if rest is not None:
+            return [x0] * w + rest
+    return _walk_to_from(cg, res, x0, t0, goal, h, blocked, max_states, max_wait, clear)
+
+
+def _walk_to_from(cg: CellGraph, res: Reservations, x0: Cell, t0: int, goal: Cell,
+                  h: np.ndarray, blocked: set[Cell], max_states: int, max_wait: int,
+                  clear: int) -> list[Cell] | None:
+    index = cg.index
+    rows, cols = cg.shape
+    h0 = int(h[index[x0]])
+    deadline = max(t0 + h0, clear) + max_wait
+    parent: dict[tuple[Cell, int], tuple[Cell, int] | None] = {(x0, t0): None}
+    heap = [(max(t0 + h0, clear), -t0, h0, x0)]
+    closed = set()
+    while heap and len(parent) < max_states:
+        _, negt, _, x = heapq.heappop(heap)
+        t = -negt
+        if (x, t) in closed:
+            continue
+        closed.add((x, t))
+        if x == goal and res.can_park(x, t):
+            out = []
+            s: tuple[Cell, int] | None = (x, t)
+            while s is not None:
+                out.append(s[0])
+                s = parent[s]
+            return out[::-1]
+        r, c = x
+        for y in ((r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1), x):
+            if not (0 <= y[0] < rows and 0 <= y[1] < cols) or index[y] < 0:
+                continue
+            if y in blocked and y != goal:
+                continue
+            s = (y, t + 1)
+            hy = int(h[index[y]])
+            if t + 1 + hy > deadline or s in parent or res.busy(t + 1, y) or (
+                    y != x and res.swap(t + 1, x, y)):
+                continue
+            parent[s] = (x, t)
+            heapq.heappush(heap, (max(t + 1 + hy, clear), -(t + 1), hy, y))
+    return None
+
+
+def walk_home(free: np.ndarray, starts: list[Cell], paths: list[list[Cell]], *,
+              max_states: int = 200_000, max_wait: int | None = None
+              ) -> tuple[list[list[Cell]], list[int]]:
+    """The timed paths ``paths`` (collision-free, each robot parked at its
+    end), each followed by a walk back to its robot's start, where it parks
+    (``--return`` in the paper's model); empty paths (dead robots) stay
+    empty.  The walks are planned one robot after another against all the
+    paths and the walks planned before, the longest round trip first; a
+    robot not yet walked home waits at its path's end.  Returns the paths
+    and each one's steps home.  Raises InputError if no order tried works."""
+    n = len(paths)
+    cg = CellGraph(free)
+    ids = [i for i in range(n) if paths[i]]
+    ends = {i: paths[i][-1] for i in ids}
+
+    def far(i: int) -> int:
+        (a, b), (c, d) = ends[i], starts[i]
+        return len(paths[i]) + abs(a - c) + abs(b - d)
+
+    # a robot that waits at its end on another's start walks home first
+    after = {i: {j for j in ids if j != i and ends[j] == starts[i]} for i in ids}
+    order = [ids[k] for k in _order(len(ids), [{ids.index(j) for j in after[i]} for i in ids],
+                                    [far(i) for i in ids])]
+    limit = max_wait if max_wait is not None else 4 * max((far(i) for i in ids), default=0) + 16
+    rc = cg.cells
+    hs: dict[int, np.ndarray] = {}
+    for i in ids:
+        (a, b), (c, d) = ends[i], starts[i]
+        if abs(a - c) + abs(b - d) <= 1:   # (the tour's last move): the walk is the distance
+            hs[i] = np.abs(rc[:, 0] - c) + np.abs(rc[:, 1] - d)
+        else:                              # (a lead-in walked back): the walk over free cells
+            dist = cg.bfs([cg.of(starts[i])])
+            hs[i] = np.where(dist >= 0, dist, 1 << 30)
+    for _attempt in range(2 * len(ids) + 2):
+        res = Reservations()
+        for i in ids:
+            res.add(i, paths[i])
+        out = [list(p) for p in paths]
+        back = [0] * n
+        failed = None
+        for i in order:
+            res.unpark(i, ends[i])
+            leg = _walk_to(cg, res, ends[i], len(paths[i]) - 1, starts[i], hs[i], set(),
+                           max_states, limit)
+            if leg is None:
+                failed = i
+                break
+            out[i] = paths[i] + leg[1:]
+            back[i] = len(leg) - 1
+            res.add(i, out[i])
+        if failed is None:
+            return out, back
+        # blocked by robots walked home before it: first; by robots still
+        # waiting at their ends: last
+        rest = [i for i in order if i != failed]
+        order = [failed] + rest if order[0] != failed else rest + [failed]
+    raise InputError(f"robot {failed} at [{starts[failed][0]}, {starts[failed][1]}] finds no "
+                     "way back to its start that keeps clear of the others")
 
 
 def _order(n: int, after: list[set[int]], est: list[int]) -> list[int]:
@@ -246,4 +456,4 @@ def _order(n: int, after: list[set[int]], est: list[int]) -> list[int]:
     return out
 
 
-__all__ = ["Reservations", "time_paths"]
+__all__ = ["Reservations", "time_paths", "time_round_trips", "walk_home"]

@@ -344,6 +344,23 @@ async def test_zenoh_travel_plan_equals_in_process(concurrent):
     assert chk.ok and chk.metrics["coverage_rate"] == 1.0, chk.problems
 
 
+async def test_zenoh_return_plan_equals_in_process():
+    """--return over Zenoh: the agents get the roots and offsets priced with
+    the way home, and the plan comes back to the dock, as in one process."""
+    from stc.maps.starts import docked_starts
+
+    gm = load_map("office")
+    starts = docked_starts(gm, 6)
+    cfg = RunConfig(improve=True, return_home=True)
+    ref = plan_in_process(gm, starts, cfg)
+    res = await zrun(gm, starts, cfg)
+    assert_same_plan(res.plan, ref.plan)
+    assert res.plan["config"]["return"] is True and res.plan["config"]["model"] == "travel"
+    assert all(r["path"][-1] == r["start"] for r in res.plan["robots"])
+    chk = check_plan(res.plan)
+    assert chk.ok and chk.metrics["coverage_rate"] == 1.0, chk.problems
+
+
 async def test_zenoh_equals_in_process_with_small_max_iter():
     """A run cut short by maxIter ends the same way on both transports."""
     gm, starts = setup("office", 6, 5)
