@@ -8,7 +8,7 @@ from outputs.files import check_out_dir
 from stc.errors import InputError
 
 from .paper import BenchError
-from .rows import MODES, QUICK_REAL, benchmarks_dir
+from .rows import DEFAULT, MODES, QUICK_REAL, benchmarks_dir
 from .runner import Progress
 from .suite import default_suite, run_bench
 
@@ -40,7 +40,9 @@ def main_from_args(args) -> int:
     check_out_dir(args.out)
     progress = Progress(True)
     suite = default_suite(maps, args.quick, args.seeds)
-    progress(f"{len(suite.rows)} rows x {len(MODES)} modes"
+    plans = sum(len(suite.modes_of(r)) for r in suite.rows)
+    progress(f"{len(suite.rows)} rows ({len(suite.travel)} of issue 15's in the default mode), "
+             f"{plans} plans in the modes {', '.join(MODES + (DEFAULT,))}"
              + (" (+ Zenoh where they fit)" if args.transport == "zenoh" else "")
              + f", then the sweeps; maps from {maps}; writing to {args.out}")
     try:

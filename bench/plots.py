@@ -57,7 +57,41 @@ def write_plots(out: Path, records: list[dict], fig7: list[dict], fig8: list[dic
     t3 = table3_summary(records)
     if t3:
         files.append(_plot_table3(out / "table3_ratio.png", t3))
+    tr = [r for r in records if r["section"] == "travel" and r["transport"] == "in-process"
+          and r["makespan"] != ""]
+    if tr:
+        files.append(_plot_travel(out / "travel_ratio.png", tr))
     return files
+
+
+def _plot_travel(path: Path, recs: list[dict]) -> Path:
+    """Issue 15's instances: makespan / (LB + E), by model, with the targets."""
+    from .summary import DOCKED_FACTOR, MAZE_MEDIAN, MAZE_WORST
+
+    fig, ax = _axes(max(7.0, 0.28 * len(recs) + 2), 4.5)
+    x = np.arange(len(recs))
+    colour = {"travel": "tab:green", "start": "tab:orange"}
+    for model, c in colour.items():
+        idx = [i for i, r in enumerate(recs) if r["model"] == model]
+        if idx:
+            ax.bar(x[idx], [recs[i]["ratio_lb_e"] for i in idx], 0.7, color=c, alpha=0.75,
+                   label=f"{model} model chosen")
+    for i, r in enumerate(recs):   # each class's target over its instances
+        tgt = DOCKED_FACTOR if r["group"] == "docked" else MAZE_WORST
+        ax.plot([i - 0.4, i + 0.4], [tgt, tgt], color="red", linewidth=1.2,
+                label="target (docked: every instance; mazes: worst)" if i == 0 else None)
+    if any(r["group"] != "docked" for r in recs):
+        ax.axhline(MAZE_MEDIAN, color="red", linewidth=0.6, linestyle=":",
+                   label=f"mazes: median target {MAZE_MEDIAN}")
+    ax.axhline(1.0, color="black", linewidth=0.6)
+    ax.set_xticks(x)
+    ax.set_xticklabels([r["id"] for r in recs], rotation=70, ha="right", fontsize=6)
+    ax.set_ylabel("makespan / (LB + E)")
+    ax.set_ylim(0, max(1.3, max(r["ratio_lb_e"] for r in recs) * 1.05))
+    ax.set_title("Issue 15: the default mode against LB + E")
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=7, loc="lower right")
+    return _save(fig, path)
 
 
 def _by_map_mode(points: list[dict]):

@@ -15,9 +15,24 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .plots import write_plots
-from .rows import MODES, REAL_RANDOM_SEED, TABLE2_START_SEED
+from .rows import DEFAULT, MODES, REAL_RANDOM_SEED, TABLE2_START_SEED
 from .runner import CSV_COLUMNS, ZENOH_MAX_ROBOTS, ZENOH_MAX_SIDE
-from .summary import above, by, fig7_stats, mean, ok_mark, table3_summary, targets
+from .summary import (
+    DOCKED_FACTOR,
+    MAZE_MEDIAN,
+    MAZE_WORST,
+    above,
+    by,
+    fig7_stats,
+    mean,
+    ok_mark,
+    runtime_side_by_side,
+    table2_default,
+    table3_summary,
+    targets,
+    travel_classes,
+    travel_targets,
+)
 from .sweeps import FIG_START_SEED0
 
 if TYPE_CHECKING:
@@ -99,7 +114,14 @@ COLUMN_NOTES = """\
 - **modes**: *paper* = `RunConfig(improve=False)`, the paper's A-STC alone; *improved* =
   `RunConfig(improve=True)` (issue 6's improvement phase). *changed* = the improved plan's paths
   differ from the paper mode's.
-- **pockets**: free areas no robot can reach (count and cells): reported, not covered, not failed."""
+- **pockets**: free areas no robot can reach (count and cells): reported, not covered, not failed.
+- **default mode** (issue 15): `RunConfig(improve=True)`, the command line's default: the
+  improvement phase, and robots may travel to areas away from their starts when that pays
+  (`travel="auto"`: the better plan of the start and travel models; *model* says which).
+  *paper* and *improved* keep every area holding its start (`travel="never"`), as before.
+- **E** (issue 15): the longest walk, over reachable free cells, from the nearest start: some
+  robot must walk there, so no plan's makespan is below E + 1 cells. **LB + E** is the yardstick
+  of issue 15's targets (**ratio** there = makespan / (LB + E))."""
 
 
 def loadavg() -> float | None:
@@ -157,6 +179,12 @@ def write_report(out: Path, records: list[dict], fig7: list[dict], fig8: list[di
     if measured:
         md += ["## Issue 6 targets (improved mode)", "",
                md_table(["target", "measured", ""], [list(t) for t in measured]), ""]
+    measured15 = travel_targets(records, starts, suite.table2)
+    if measured15:
+        md += ["## Issue 15 targets (default mode)", "",
+               "Measured in the default mode (travel when it pays); the figures are in the "
+               "section *Travel* below.", "",
+               md_table(["target", "measured", ""], [list(t) for t in measured15]), ""]
 
     t2 = by(records, section="table2", transport="in-process")
     if t2:
@@ -238,6 +266,8 @@ def write_report(out: Path, records: list[dict], fig7: list[dict], fig8: list[di
                           "mode", "LB", "mega bound", "makespan", "ratio", "Rc", "Cr", "runtime s",
                           "check"], body), ""]
 
+    md += _travel_sections(records, starts, suite, pngs)
+
     z = [r for r in records if r["transport"] == "zenoh"]
     if z:
         md += ["## Over Zenoh", "",
@@ -288,10 +318,88 @@ def write_report(out: Path, records: list[dict], fig7: list[dict], fig8: list[di
            "- `report.csv`: one line per row, mode and transport (the columns above, plus "
            "`auctions`, `wall_s`, `error`).",
            "- `fig7.csv`, `fig8.csv`, `table2_starts.csv`: every sweep run (map, robots, mode, "
-           "start seed or order, makespan, LB, Br, Rc, runtime).", ""]
+           "start seed or order, makespan, LB, Br, Rc, runtime, model).",
+           "- `travel_ratio.png`: issue 15's instances, makespan / (LB + E) by model chosen.", ""]
     (out / "report.md").write_text("\n".join(md))
     files.insert(0, out / "report.md")
     return files
+
+
+def _travel_sections(records: list[dict], starts: list[dict], suite: Suite,
+                     pngs: list[Path]) -> list[str]:
+    """Issue 15's section: its instances in the default mode, Table 2 and
+    Table 3 in the default mode, and the runtime side by side."""
+    md: list[str] = []
+    tr = by(records, section="travel", mode=DEFAULT, transport="in-process")
+    if tr:
+        md += ["## Travel (issue 15): docked fleets and mazes, default mode", "",
+               "Docked starts: `stc.maps.docked_starts` (the robots on the free cells nearest one "
+               "dock cell, one per mega cell; the dock is the map's top-left free cell, the "
+               "warehouse's the middle of its dock room): every built-in map with its default "
+               "robot count, `benchmarks/maps/warehouse.map` and every real map with its "
+               "`.starts` robot count (`indoor_real.yaml` at 0.5 m: 8). Mazes: "
+               "`random:64x64:0.31:mega:S` with 20 robots and `random:100x100:0.31:mega:S` with "
+               "60, starts `random_starts(map, n, S)`. Round-robin auctioneer. Targets: docked "
+               f"<= {DOCKED_FACTOR} (LB + E) on every instance; mazes, per class, median <= "
+               f"{MAZE_MEDIAN} and worst <= {MAZE_WORST} (LB + E).", ""]
+        body = []
+        for r in tr:
+            tgt = DOCKED_FACTOR if r["group"] == "docked" else MAZE_WORST
+            body.append([r["id"], r["map"], r["robots"], r["starts"],
+                         num(r["lower_bound"], "{:.2f}"), num(r["walking_bound"], "{}"),
+                         num(r["lb_plus_e"], "{:.2f}"),
+                         num(r["makespan"], "{}"), num(r["ratio_lb_e"]),
+                         ("" if r["ratio_lb_e"] == "" else
+                          "yes" if r["ratio_lb_e"] <= tgt + 1e-9 else "NO"),
+                         r["model"] or "-", num(r["ratio"]), num(r["runtime_s"], "{:.3f}"),
+                         "ok" if r["check_ok"] is True else f"FAIL: {r['error']}"])
+        md += [md_table(["instance", "map", "robots", "starts", "LB", "E", "LB + E", "makespan",
+                          "ratio to LB + E", f"within {DOCKED_FACTOR} / {MAZE_WORST}", "model",
+                          "makespan / LB", "runtime s", "check"], body), ""]
+        cls = travel_classes(records)
+        md += [md_table(["class", "instances", "within", "median ratio", "worst ratio",
+                          "worst instance", "travel chosen", "runtime s (sum)", "target"],
+                        [[c["group"], c["instances"], c["within"], f"{c['median']:.3f}",
+                          f"{c['worst']:.3f}", c["worst_id"], f"{c['travel']}/{c['instances']}",
+                          f"{c['runtime_s']:.1f}", ok_mark(c["pass"])] for c in cls]), ""]
+        if any(p.name == "travel_ratio.png" for p in pngs):
+            md += ["![ratio to LB + E](travel_ratio.png)", ""]
+    t2 = table2_default(records, starts, suite.table2)
+    if t2:
+        md += ["### Table 2 in the default mode", "",
+               "Rows with the map's default starts: one plan; rows with random starts: the plans "
+               "from start seeds 0..S-1 (the sweep above, min-cost auctioneer), their median and "
+               "worst. Target: median no worse than the paper's makespan.", "",
+               md_table(["row", "paper makespan", "starts", "plans", "best", "median", "worst",
+                          "at or under the paper", "improved median", "travel chosen", "median ok"],
+                        [[r["id"], num(r["paper"], "{:.0f}"), r["starts"], r["runs"], r["best"],
+                          f"{r['median']:g}", r["worst"], f"{r['at_or_under']}/{r['runs']}",
+                          num(r["improved_median"], "{:g}"), f"{r['travel']}/{r['runs']}",
+                          ok_mark(r["pass"])] for r in t2]), ""]
+    t3 = table3_summary(records, (DEFAULT,))
+    if t3:
+        imp = {s["group"]: s for s in table3_summary(records) if s["mode"] == "improved"}
+        md += ["### Table 3 in the default mode", "",
+               "The same maps, starts and seeds as Table 3 above; *improved* is its improved "
+               "mode (no travel).", "",
+               md_table(["class", "robots", "seeds", "target", "improved makespan", "default makespan",
+                          "worst ratio", "travel chosen", "runtime s", "pass"],
+                        [[s["map"], s["robots"], s["seeds"], f"{s['target']:.1f}",
+                          num(imp[s["group"]]["makespan"] if s["group"] in imp else "", "{:.1f}"),
+                          f"{s['makespan']:.1f}", f"{s['worst_ratio']:.3f}",
+                          f"{s['travel']}/{s['seeds']}", f"{s['runtime_s']:.3f}",
+                          ok_mark(s["pass"])] for s in t3]), ""]
+    rt = runtime_side_by_side(records)
+    if rt:
+        md += ["### Runtime, side by side", "",
+               f"`{rt['group']}` (Table 3's seeds 0..{rt['seeds'] - 1}), in-process planner "
+               "runtime summed over the seeds; each seed's three modes ran one after another. "
+               "See the load average at the top: on a shared machine the seconds move from run "
+               "to run, their ratios less.", "",
+               md_table(["mode", "runtime s (sum)", "default / mode"],
+                        [[m, f"{rt[m]:.3f}", f"{rt[DEFAULT] / rt[m]:.2f}x"]
+                         for m in (*MODES, DEFAULT) if rt.get(m)]), ""]
+    return md
 
 
 def _mode_cells(r: dict | None, t2_cols: bool = False) -> list[str]:

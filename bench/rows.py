@@ -13,9 +13,17 @@ from stc.grid import GridMap
 
 from .paper import BUILTIN_FOR, PAPER_TABLE2, PAPER_TABLE3, BenchError
 
-# Every row runs in two modes: the paper's A-STC alone (RunConfig(improve=False))
-# and with the improvement phase (improve=True).
+# Every row of Table 2, Table 3 and the real maps runs in two modes: the
+# paper's A-STC alone (RunConfig(improve=False)) and with the improvement
+# phase (improve=True), both with every area holding its start (issue 6's
+# modes, kept as they were when travel came: travel="never").
 MODES = ("paper", "improved")
+# Issue 15's section runs the command line's default: the improvement phase
+# and travel when it pays (travel="auto"); Table 2 and Table 3 run in it too.
+DEFAULT = "default"
+MODE_CONFIG = {"paper": {"improve": False, "travel": "never"},
+               "improved": {"improve": True, "travel": "never"},
+               DEFAULT: {"improve": True, "travel": "auto"}}
 # Seeds fixed here so that every run of the bench plans the same inputs.
 TABLE2_START_SEED = 0     # random starts for Table 2 counts other than a map's default
 REAL_RANDOM_SEED = 0      # random starts of the ROS map
@@ -34,6 +42,19 @@ REAL_MAPS = (
 )
 
 QUICK_REAL = ("floor_large.map", "terrain_large.map", "indoor_real.yaml")
+
+# Issue 15's instances.  Docked starts (stc.maps.docked_starts: the robots
+# packed round one free cell, one per mega cell): every built-in map with its
+# default robot count, the warehouse of benchmarks/maps (docked in the middle
+# of its dock room) and every real map with its .starts robot count; mazes
+# with random starts, seeds 0..9.
+WAREHOUSE = Path(__file__).resolve().parent.parent / "benchmarks" / "maps" / "warehouse.map"
+WAREHOUSE_ROBOTS, WAREHOUSE_DOCK = 10, (32, 6)
+MAZES = (("64x64", 0.31, 20), ("100x100", 0.31, 60))
+MAZE_SEEDS = 10
+QUICK_TRAVEL_BUILTIN = ("office", "living-room")
+QUICK_TRAVEL_REAL = ("floor_large.map",)
+QUICK_MAZE_SEEDS = 2
 # The shared benchmark maps beside a checkout (../shared/benchmarks).  A
 # non-editable install has no source tree, hence --maps and ASTC_BENCHMARKS.
 SOURCE_TREE_BENCHMARKS = Path(__file__).resolve().parent.parent.parent / "shared" / "benchmarks"
@@ -43,13 +64,14 @@ BENCHMARKS_ENV = "ASTC_BENCHMARKS"
 @dataclass(frozen=True)
 class Row:
     """One planning instance of the bench."""
-    section: str                 # "table2" | "table3" | "real"
+    section: str                 # "table2" | "table3" | "real" | "travel"
     id: str                      # unique in a suite
-    group: str                   # aggregation key (a Table 3 class; else = id)
+    group: str                   # aggregation key (a Table 3 class, a travel class; else = id)
     map_spec: str                # for stc.maps.load_map
     robots: int
-    starts: str = "default"      # "default" | "random" | path of a .starts file
+    starts: str = "default"      # "default" | "random" | "docked" | path of a .starts file
     start_seed: int | None = None
+    dock: tuple[int, int] | None = None   # docked starts: round this cell (None: the map's top-left)
     cell_size: float | None = None
     auctioneer: str = "round-robin"
     label: str = ""              # the map as the report names it
@@ -110,6 +132,41 @@ def real_rows(base: Path, names: tuple[str, ...] | None = None) -> list[Row]:
     return out
 
 
+def travel_rows(base: Path | None, quick: bool = False, seeds: int | None = None) -> list[Row]:
+    """Issue 15's instances: docked starts on every built-in map, the
+    warehouse (when the source tree's benchmarks/maps has it) and the real
+    maps of ``base`` (None: none), and the mazes, ``seeds`` seeds each
+    (default 10; ``quick``: a few of each kind)."""
+    from stc.maps import builtin_names, load_starts_file
+
+    out = []
+    for name in builtin_names():
+        if quick and name not in QUICK_TRAVEL_BUILTIN:
+            continue
+        n = load(name, None).default_robots
+        out.append(Row("travel", f"{name}/docked", "docked", name, n, starts="docked",
+                       label=f"{name} (built-in)"))
+    if WAREHOUSE.is_file():
+        out.append(Row("travel", "warehouse/docked", "docked", str(WAREHOUSE), WAREHOUSE_ROBOTS,
+                       starts="docked", dock=WAREHOUSE_DOCK, label="warehouse.map (benchmarks/maps)"))
+    for fname, starts, n, cell in REAL_MAPS if base is not None else ():
+        if quick and fname not in QUICK_TRAVEL_REAL:
+            continue
+        stem = fname.rsplit(".", 1)[0]
+        if starts is not None:
+            n = len(load_starts_file(base / starts))
+        out.append(Row("travel", f"{stem}/docked", "docked", str(base / fname), n,
+                       starts="docked", cell_size=cell,
+                       label=fname + (f" @ {cell} m" if cell else "")))
+    k = seeds if seeds is not None else (QUICK_MAZE_SEEDS if quick else MAZE_SEEDS)
+    for size, density, n in MAZES:
+        for s in range(k if size == MAZES[0][0] or not quick else 1):
+            out.append(Row("travel", f"maze {size}/{n}/s{s}", f"maze {size}/{n}",
+                           f"random:{size}:{density}:mega:{s}", n, starts="random", start_seed=s,
+                           label=f"maze {size}, {density:.0%} of mega cells blocked"))
+    return out
+
+
 def benchmarks_dir(maps: Path | None, names: tuple[str, ...] | None = None,
                    env: dict | None = None) -> Path:
     """Where the shared benchmark maps are: ``maps`` (--maps) if given, else
@@ -155,5 +212,10 @@ def resolve(row: Row) -> tuple[GridMap, list[tuple[int, int]], str]:
         return gm, list(gm.default_starts), "default"
     if row.starts == "random":
         return gm, random_starts(gm, row.robots, row.start_seed or 0), f"random seed {row.start_seed}"
+    if row.starts == "docked":
+        from stc.maps import docked_starts
+
+        starts = docked_starts(gm, row.robots, row.dock)
+        return gm, starts, f"docked round [{starts[0][0]}, {starts[0][1]}]"
     starts = load_starts_file(row.starts)
     return gm, starts, Path(row.starts).name

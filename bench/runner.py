@@ -6,14 +6,14 @@ import sys
 import time
 
 from coordinator.plan import RunConfig
+from stc.entries import walking_bound
 from stc.grid import GridMap
 from stc.metrics import reachable_cells
 
 from .bounds import mega_bound, start_bound, target
 from .paper import check_paper_lb
-from .rows import MODES, Row, load, resolve
+from .rows import MODE_CONFIG, MODES, Row, load, resolve
 
-# Zenoh runs only the rows that fit this 2-core machine.
 # Zenoh runs only the rows that fit this 2-core machine.
 ZENOH_MAX_ROBOTS = 20
 ZENOH_MAX_SIDE = 64
@@ -25,12 +25,15 @@ CSV_COLUMNS = (
     "repeated_coverage", "bias_ratio", "auctions", "messages", "runtime_s", "wall_s",
     "check_ok", "changed_by_improve", "same_as_in_process", "error",
     "paper_lower_bound", "paper_makespan", "paper_rc", "paper_runtime_s",
+    # issue 15: E (the longest walk from the nearest start to a free cell),
+    # LB + E, makespan / (LB + E), and the model of the plan (start | travel)
+    "walking_bound", "lb_plus_e", "ratio_lb_e", "model",
 )
 
 
 def _config(row: Row, mode: str, transport: str) -> RunConfig:
     return RunConfig(auctioneer=row.auctioneer, seed=row.start_seed, transport=transport,
-                     improve=(mode == "improved"), travel="never")
+                     **MODE_CONFIG[mode])
 
 
 def plan_row(row: Row, mode: str, transport: str = "in-process"):
@@ -70,6 +73,7 @@ def run_row(row: Row, mode: str, transport: str = "in-process") -> tuple[dict, d
     reach = reachable_cells(gm.free, starts)
     lb = float(reach.sum()) / len(starts)
     check_paper_lb(row, lb)
+    e = walking_bound(gm.free, starts)
     mb = mega_bound(gm.free, starts)
     sb = start_bound(gm, starts).makespan if row.section == "table2" else ""
     rec = {c: "" for c in CSV_COLUMNS}
@@ -81,7 +85,8 @@ def run_row(row: Row, mode: str, transport: str = "in-process") -> tuple[dict, d
                paper_lower_bound=row.paper.get("lower_bound", ""),
                paper_makespan=row.paper.get("makespan", ""),
                paper_rc=row.paper.get("repeated_coverage", ""),
-               paper_runtime_s=row.paper.get("runtime_s", ""))
+               paper_runtime_s=row.paper.get("runtime_s", ""),
+               walking_bound=e, lb_plus_e=round(lb + e, 6))
     try:
         res, wall = plan_row(row, mode, transport)
     except Exception as e:  # a failed row is reported, the bench goes on
@@ -95,11 +100,17 @@ def run_row(row: Row, mode: str, transport: str = "in-process") -> tuple[dict, d
                coverage_rate=m["coverage_rate"], repeated_coverage=m["repeated_coverage"],
                bias_ratio=m["bias_ratio"], auctions=m["auctions"], messages=messages,
                runtime_s=m["runtime_s"], wall_s=round(wall, 4), check_ok=chk.ok,
-               error="; ".join(chk.problems)[:300])
+               error="; ".join(chk.problems)[:300],
+               ratio_lb_e=round(m["makespan"] / (lb + e), 6),
+               model=res.plan["config"].get("model", "start"))
     if abs(m["lower_bound"] - lb) > 1e-4:
         rec["error"] = (rec["error"] + f"; plan LB {m['lower_bound']} != {lb:.6f}").strip("; ")
         rec["check_ok"] = False
-    if sb != "" and m["makespan"] < sb:  # the bound or the plan is wrong
+    if m["makespan"] < e:  # some robot walks to the cell farthest from every start
+        rec["error"] = (rec["error"] + f"; makespan under E = {e}").strip("; ")
+        rec["check_ok"] = False
+    # (the start bound holds for areas that hold their starts: not for travel)
+    if sb != "" and m["makespan"] < sb and rec["model"] == "start":  # the bound or the plan is wrong
         rec["error"] = (rec["error"] + f"; makespan under the start bound {sb}").strip("; ")
         rec["check_ok"] = False
     return rec, res.plan
@@ -158,5 +169,7 @@ def _row_line(k: int, total: int, rec: dict) -> str:
     if rec["makespan"] == "":
         return f"{head} FAILED {rec['error']}"
     ok = "ok" if rec["check_ok"] else f"CHECK FAILED {rec['error']}"
-    return (f"{head} makespan {rec['makespan']} ({rec['ratio']:.3f} LB), "
+    lbe = (f", {rec['ratio_lb_e']:.3f} (LB + E), {rec['model']} model"
+           if rec["section"] == "travel" else "")
+    return (f"{head} makespan {rec['makespan']} ({rec['ratio']:.3f} LB{lbe}), "
             f"{rec['wall_s']:.2f} s, {ok}")

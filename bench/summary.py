@@ -6,7 +6,15 @@ import statistics
 from collections import defaultdict
 
 from .paper import digits4_unit
-from .rows import MODES
+from .rows import DEFAULT, MODES
+
+# Issue 15's targets, in the default mode: docked fleets within 1.1 (LB + E)
+# on every instance; mazes, per class, median within 1.1 and worst within 1.2
+# (LB + E); Table 2's median over the start seeds no worse than the paper's
+# makespan; on 100x100 / 60 robots / 1612 blocked, the default at most 2x
+# the improved mode (today's default before travel), run side by side.
+DOCKED_FACTOR, MAZE_MEDIAN, MAZE_WORST = 1.1, 1.1, 1.2
+RUNTIME_FACTOR, RUNTIME_CLASS = 2.0, "100x100/60r/1612b"
 
 
 def mean(xs) -> float:
@@ -26,12 +34,12 @@ def above(bound, makespan) -> bool:
     return bound != "" and makespan != "" and bound > makespan
 
 
-def table3_summary(records: list[dict]) -> list[dict]:
+def table3_summary(records: list[dict], modes=MODES) -> list[dict]:
     """One dict per Table 3 class and mode (in-process runs)."""
     out = []
     groups = list(dict.fromkeys(r["group"] for r in records if r["section"] == "table3"))
     for g in groups:
-        for mode in MODES:
+        for mode in modes:
             rs = [r for r in by(records, section="table3", group=g, mode=mode,
                                  transport="in-process") if r["makespan"] != ""]
             if not rs:
@@ -54,6 +62,7 @@ def table3_summary(records: list[dict]) -> list[dict]:
                 "runtime_s": mean(r["runtime_s"] for r in rs),
                 "messages": mean(r["messages"] for r in rs),
                 "check_ok": all(r["check_ok"] is True for r in rs),
+                "travel": sum(r.get("model") == "travel" for r in rs),
             })
     return out
 
@@ -118,3 +127,119 @@ def fig7_stats(fig7: list[dict]) -> dict[tuple[str, int], dict]:
                 "lb": mean(x["lower_bound"] for x in v),
                 "rc": mean(x["repeated_coverage"] for x in v), "runs": len(v)}
             for k, v in sorted(acc.items())}
+
+
+# -- issue 15: the default mode ----------------------------------------------------
+
+def travel_classes(records: list[dict]) -> list[dict]:
+    """Issue 15's instances per class (docked, each maze class): how many,
+    within target, median and worst ratio to LB + E, models chosen."""
+    out = []
+    rs_all = [r for r in by(records, section="travel", mode=DEFAULT, transport="in-process")
+              if r["makespan"] != ""]
+    for g in dict.fromkeys(r["group"] for r in rs_all):
+        rs = [r for r in rs_all if r["group"] == g]
+        ratios = [r["ratio_lb_e"] for r in rs]
+        worst = max(rs, key=lambda r: r["ratio_lb_e"])
+        docked = g == "docked"
+        within = sum(x <= (DOCKED_FACTOR if docked else MAZE_WORST) + 1e-9 for x in ratios)
+        med = statistics.median(ratios)
+        ok = (within == len(rs)) if docked else (med <= MAZE_MEDIAN + 1e-9
+                                                 and worst["ratio_lb_e"] <= MAZE_WORST + 1e-9)
+        out.append({"group": g, "instances": len(rs), "within": within, "median": med,
+                    "worst": worst["ratio_lb_e"], "worst_id": worst["id"],
+                    "travel": sum(r["model"] == "travel" for r in rs),
+                    "runtime_s": sum(r["runtime_s"] for r in rs),
+                    "check_ok": all(r["check_ok"] is True for r in rs), "pass": ok})
+    return out
+
+
+def table2_default(records: list[dict], starts: list[dict], table2) -> list[dict]:
+    """Table 2 in the default mode, row by row: the plan from the default
+    starts, or the median and worst over the start seeds (random-start rows),
+    against the paper's makespan; the improved mode's median beside it."""
+    out = []
+    for row in table2:
+        paper = row.paper.get("makespan")
+        if row.starts == "random":
+            got = {m: sorted(r["makespan"] for r in starts if (r["map"], r["robots"], r["mode"])
+                             == (row.map_spec, row.robots, m)) for m in (DEFAULT, "improved")}
+            travel = sum(r.get("model") == "travel" for r in starts
+                         if (r["map"], r["robots"], r["mode"]) == (row.map_spec, row.robots, DEFAULT))
+            how = f"start seeds 0..{len(got[DEFAULT]) - 1}" if got[DEFAULT] else ""
+        else:
+            recs = {m: [r for r in by(records, section="table2", id=row.id, mode=m,
+                                      transport="in-process") if r["makespan"] != ""]
+                    for m in (DEFAULT, "improved")}
+            got = {m: [r["makespan"] for r in v] for m, v in recs.items()}
+            travel = sum(r["model"] == "travel" for r in recs[DEFAULT])
+            how = "default starts"
+        mk = got[DEFAULT]
+        if not mk:
+            continue
+        med = statistics.median(mk)
+        imp = got["improved"]
+        out.append({"id": row.id, "paper": paper, "starts": how, "runs": len(mk),
+                    "median": med, "worst": max(mk), "best": min(mk),
+                    "at_or_under": sum(m <= paper for m in mk),
+                    "improved_median": statistics.median(imp) if imp else "",
+                    "travel": travel, "pass": med <= paper})
+    return out
+
+
+def runtime_side_by_side(records: list[dict], group: str = RUNTIME_CLASS) -> dict | None:
+    """Planner runtime summed over a Table 3 class's seeds in each mode (the
+    three modes of a seed run one after another, so side by side)."""
+    tot = {}
+    for mode in (*MODES, DEFAULT):
+        rs = [r for r in by(records, section="table3", group=group, mode=mode,
+                            transport="in-process") if r["runtime_s"] != ""]
+        if rs:
+            tot[mode] = (sum(r["runtime_s"] for r in rs), len(rs))
+    if DEFAULT not in tot or "improved" not in tot:
+        return None
+    return {"group": group, "seeds": tot[DEFAULT][1], **{m: v[0] for m, v in tot.items()}}
+
+
+def travel_targets(records: list[dict], starts: list[dict], table2) -> list[tuple[str, str, str]]:
+    """Issue 15's 'done when' items the bench measures: (item, figure, pass/FAIL)."""
+    out = []
+    for c in travel_classes(records):
+        if c["group"] == "docked":
+            out.append((f"docked starts: makespan <= {DOCKED_FACTOR} (LB + E) on every instance",
+                        f"{c['within']}/{c['instances']} instances; worst {c['worst']:.3f} "
+                        f"({c['worst_id']}); median {c['median']:.3f}", ok_mark(c["pass"])))
+        else:
+            out.append((f"{c['group']}: median <= {MAZE_MEDIAN}, worst <= {MAZE_WORST} (LB + E)",
+                        f"{c['instances']} seeds: median {c['median']:.3f}, worst "
+                        f"{c['worst']:.3f} ({c['worst_id']})", ok_mark(c["pass"])))
+    t3 = table3_summary(records, (DEFAULT,))
+    if t3:
+        n_ok = sum(s["pass"] for s in t3)
+        out.append(("Table 3 in the default mode: every class (all seeds) within max(1.05 LB, "
+                    "mega bound)", f"{n_ok}/{len(t3)} classes; travel chosen on "
+                    f"{sum(s['travel'] for s in t3)} of {sum(s['seeds'] for s in t3)} plans",
+                    ok_mark(n_ok == len(t3))))
+    t2 = table2_default(records, starts, table2)
+    if t2:
+        worse = [f"{r['id']} ({r['median']:g} > {r['paper']:.0f})" for r in t2 if not r["pass"]]
+        out.append(("Table 2 in the default mode: median over the start seeds no worse than the "
+                    "paper's makespan", f"{len(t2) - len(worse)}/{len(t2)} rows"
+                    + (f" (worse: {', '.join(worse)})" if worse else ""), ok_mark(not worse)))
+    rt = runtime_target(records)
+    if rt:
+        out.append(rt)
+    return out
+
+
+def runtime_target(records: list[dict]) -> tuple[str, str, str] | None:
+    """The runtime item of ``travel_targets`` (None: not measured)."""
+    rt = runtime_side_by_side(records)
+    if not rt:
+        return None
+    d, i = rt[DEFAULT], rt["improved"]
+    extra = f"; paper mode {rt['paper']:.2f} s ({d / rt['paper']:.2f}x)" if rt.get("paper") else ""
+    return (f"runtime {rt['group']}: default <= {RUNTIME_FACTOR:g}x the improved mode "
+            "(today's default without travel), side by side",
+            f"{d:.2f} s vs {i:.2f} s over {rt['seeds']} seeds ({d / i:.2f}x){extra}",
+            ok_mark(d <= RUNTIME_FACTOR * i))

@@ -10,7 +10,7 @@ import numpy as np
 from coordinator.plan import RunConfig
 
 from .bounds import start_bound
-from .rows import MODES, Row, load
+from .rows import MODE_CONFIG, MODES, Row, load
 from .runner import Progress
 
 FIG_START_SEED0 = 100     # Fig. 7 start sets use seeds 100, 101, ...
@@ -56,13 +56,13 @@ def _sweep_task(task: tuple) -> list[dict]:
             k, order = item
             base = random_starts(gm, n, FIG_START_SEED0)
             starts = [base[i] for i in order]
-        res = plan_in_process(gm, starts, RunConfig(auctioneer=auctioneer,
-                                                    improve=(mode == "improved")))
+        res = plan_in_process(gm, starts, RunConfig(auctioneer=auctioneer, **MODE_CONFIG[mode]))
         m = res.plan["metrics"]
         rec = {"map": spec, "robots": n, "mode": mode, "makespan": m["makespan"],
                "lower_bound": m["lower_bound"], "bias_ratio": m["bias_ratio"],
                "repeated_coverage": m["repeated_coverage"],
-               "coverage_rate": m["coverage_rate"], "runtime_s": m["runtime_s"]}
+               "coverage_rate": m["coverage_rate"], "runtime_s": m["runtime_s"],
+               "model": res.plan["config"]["model"]}
         if kind in ("fig7", "starts"):
             rec["start_seed"] = item
             if kind == "starts":
@@ -75,9 +75,11 @@ def _sweep_task(task: tuple) -> list[dict]:
 
 
 def run_sweeps(sw: Sweeps, modes=MODES, jobs: int = 1, progress: Progress | None = None,
-               table2: list[Row] = ()) -> tuple[list[dict], list[dict], list[dict]]:
+               table2: list[Row] = (), start_modes=None
+               ) -> tuple[list[dict], list[dict], list[dict]]:
     """Fig. 7, Fig. 8 and the Table 2 start seeds (rows of ``table2`` with
-    random starts), each a list of records."""
+    random starts, in ``start_modes``, default ``modes``), each a list of
+    records."""
     progress = progress or Progress(False)
     tasks = []
     for spec in sw.fig7_maps:
@@ -93,7 +95,7 @@ def run_sweeps(sw: Sweeps, modes=MODES, jobs: int = 1, progress: Progress | None
                     tasks.append(("fig8", spec, n, mode, orders[i:i + 25], "round-robin"))
     for row in table2:
         if row.starts == "random":
-            for mode in modes:
+            for mode in (start_modes or modes):
                 seeds = list(range(sw.table2_start_seeds))
                 for i in range(0, len(seeds), 10):
                     tasks.append(("starts", row.map_spec, row.robots, mode, seeds[i:i + 10],

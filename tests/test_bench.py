@@ -16,7 +16,7 @@ from bench.command import command_line
 from bench.paper import PAPER_TABLE2, PAPER_TABLE3, BenchError, check_paper_lb, same_to_4_digits
 from bench import rows
 from bench.rows import (BENCHMARKS_ENV, MODES, QUICK_REAL, REAL_MAPS, Row, benchmarks_dir, load,
-                        real_rows, resolve, table2_rows, table3_rows)
+                        real_rows, resolve, table2_rows, table3_rows, travel_rows)
 from bench.runner import CSV_COLUMNS, plan_row, run_row, run_rows, zenoh_fits
 from bench.suite import Suite, default_suite, run_bench
 from bench.summary import targets
@@ -424,3 +424,196 @@ def test_zenoh_rows_run_over_zenoh_too():
     assert z["check_ok"] is True, z["error"]
     assert z["same_as_in_process"] is True
     assert z["makespan"] == ip["makespan"] and z["messages"] > 0
+
+
+# -- issue 15: docked fleets and mazes in the default mode -------------------------
+
+def _bfs_far(free, starts) -> int:
+    """The longest walk from the nearest start (plain BFS, not stc's)."""
+    from collections import deque
+
+    d = -np.ones(free.shape, dtype=int)
+    q = deque()
+    for s in starts:
+        d[s] = 0
+        q.append(s)
+    while q:
+        r, c = q.popleft()
+        for y in ((r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1)):
+            if 0 <= y[0] < free.shape[0] and 0 <= y[1] < free.shape[1] and free[y] and d[y] < 0:
+                d[y] = d[r, c] + 1
+                q.append(y)
+    return int(d.max())
+
+
+def test_issue15_rows_are_every_docked_map_and_the_maze_classes():
+    from stc.maps import load_starts_file
+
+    full = travel_rows(BENCHMARKS)
+    docked = [r for r in full if r.group == "docked"]
+    assert {r.map_spec for r in docked if r.map_spec in builtin_names()} == set(builtin_names())
+    for r in docked:
+        assert r.section == "travel" and r.starts == "docked"
+        if r.map_spec in builtin_names():
+            assert r.robots == load(r.map_spec, None).default_robots
+    wh = next(r for r in docked if r.id == "warehouse/docked")
+    assert (wh.robots, wh.dock) == (10, (32, 6)) and Path(wh.map_spec).name == "warehouse.map"
+    real = {Path(r.map_spec).name: r for r in docked if Path(r.map_spec).parent == BENCHMARKS}
+    assert set(real) == {f for f, *_ in REAL_MAPS}
+    for fname, starts, n, cell in REAL_MAPS:
+        want = n if starts is None else len(load_starts_file(BENCHMARKS / starts))
+        assert (real[fname].robots, real[fname].cell_size) == (want, cell)
+    mazes = [r for r in full if r.group.startswith("maze")]
+    assert sorted((r.map_spec, r.robots, r.start_seed) for r in mazes) == sorted(
+        [(f"random:64x64:0.31:mega:{s}", 20, s) for s in range(10)]
+        + [(f"random:100x100:0.31:mega:{s}", 60, s) for s in range(10)])
+    assert len({r.id for r in full}) == len(full)
+    quick = travel_rows(BENCHMARKS, quick=True)
+    assert {r.id for r in quick} < {r.id for r in full} and len(quick) <= 8
+    assert {r.group for r in quick} == {r.group for r in full}   # every class, a few of each
+    suite = default_suite(BENCHMARKS)
+    assert [r.id for r in suite.travel] == [r.id for r in full] and suite.default_mode
+    assert [r.id for r in default_suite(BENCHMARKS, quick=True).travel] == [r.id for r in quick]
+
+
+def test_docked_starts_are_resolved_round_the_dock():
+    row = next(r for r in travel_rows(None) if r.id == "warehouse/docked")
+    gm, starts, how = resolve(row)
+    assert len(starts) == 10 and starts[0] == (32, 6) and how == "docked round [32, 6]"
+    assert len({(r // 2, c // 2) for r, c in starts}) == 10
+
+
+def test_the_old_modes_never_travel_and_the_default_does():
+    """paper and improved keep every area holding its start (issue 6's
+    tables stay comparable); the default mode travels where it pays."""
+    row = next(r for r in travel_rows(None) if r.id == "office/docked")
+    recs = {m: run_row(row, m)[0] for m in ("paper", "improved", "default")}
+    assert recs["paper"]["model"] == recs["improved"]["model"] == "start"
+    assert recs["default"]["model"] == "travel"
+    assert recs["default"]["makespan"] < recs["improved"]["makespan"]
+    assert all(r["check_ok"] is True for r in recs.values())
+
+
+def tiny_travel_suite() -> Suite:
+    t2 = [r for r in table2_rows() if r.id in ("free/2", "living-room/4")]
+    keep = ("office/docked", "living-room/docked", "warehouse/docked")
+    travel = [r for r in travel_rows(None) if r.id in keep]
+    travel.append(Row("travel", "maze 24x24/6/s1", "maze 24x24/6", "random:24x24:0.31:mega:1", 6,
+                      starts="random", start_seed=1))
+    sweeps = Sweeps(fig7_maps=(), fig8_maps=(), table2_start_seeds=3)
+    return Suite(table2=t2, table3=table3_rows(1, (2,)), travel=travel, sweeps=sweeps,
+                 default_mode=True)
+
+
+@pytest.fixture(scope="module")
+def tiny_travel(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench15")
+    suite = tiny_travel_suite()
+    res = run_bench(out, suite, jobs=1, command="astc-swarm bench --out Y (test)")
+    return out, suite, res
+
+
+def test_issue15_records_have_lb_and_e_from_the_maps(tiny_travel):
+    out, suite, res = tiny_travel
+    assert res.ok
+    rows = read_csv(out / "report.csv")
+    got = sorted((r["id"], r["mode"]) for r in rows)
+    want = sorted([(row.id, m) for row in suite.table2 + suite.table3
+                   for m in (*MODES, "default")] + [(row.id, "default") for row in suite.travel])
+    assert got == want
+    for row in suite.travel:
+        rec = next(r for r in rows if r["id"] == row.id)
+        gm, starts, _ = resolve(row)
+        lb = lower_bound(gm, starts)
+        e = _bfs_far(gm.free, starts)
+        assert float(rec["lower_bound"]) == pytest.approx(lb, abs=1e-6)
+        assert int(rec["walking_bound"]) == e
+        assert float(rec["lb_plus_e"]) == pytest.approx(lb + e, abs=1e-6)
+        assert float(rec["ratio_lb_e"]) == pytest.approx(int(rec["makespan"]) / (lb + e), abs=1e-6)
+        assert int(rec["makespan"]) > e          # someone walks to the farthest cell
+        plan = plan_row(row, "default")[0].plan   # the same row, re-planned directly
+        assert rec["model"] == plan["config"]["model"]
+        assert int(rec["makespan"]) == plan["metrics"]["makespan"]
+    docked = {r["id"]: r for r in rows if r["section"] == "travel"}
+    assert docked["office/docked"]["model"] == "travel"
+    starts = read_csv(out / "table2_starts.csv")
+    assert sorted({(r["map"], r["mode"]) for r in starts}) == sorted(
+        ("living-room", m) for m in (*MODES, "default"))
+    assert all(r["model"] == "start" for r in starts if r["mode"] != "default")
+
+
+def test_issue15_report_has_its_section_and_targets(tiny_travel):
+    out, suite, res = tiny_travel
+    md = (out / "report.md").read_text()
+    for needle in ("## Issue 15 targets (default mode)", "## Travel (issue 15)",
+                   "### Table 2 in the default mode", "### Table 3 in the default mode",
+                   "(travel_ratio.png)"):
+        assert needle in md, needle
+    rows = {r["id"]: r for r in read_csv(out / "report.csv") if r["section"] == "travel"}
+    for rid, r in rows.items():
+        line = next(ln for ln in md.splitlines() if ln.startswith(f"| {rid} |"))
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        assert cells[7] == r["makespan"] and cells[8] == f"{float(r['ratio_lb_e']):.3f}"
+        assert cells[10] == r["model"]
+    wh = float(rows["warehouse/docked"]["ratio_lb_e"])
+    target = next(ln for ln in md.splitlines() if ln.startswith("| docked starts:"))
+    assert target.rstrip().endswith("| pass |" if wh <= 1.1 and all(
+        float(r["ratio_lb_e"]) <= 1.1 for r in rows.values() if "docked" in r["id"]) else "| FAIL |")
+    with Image.open(out / "travel_ratio.png") as im:
+        assert im.format == "PNG" and im.size[0] > 300
+
+
+def _rec(group, rid, ratio, model="travel", **kw):
+    return {"section": "travel", "group": group, "id": rid, "mode": "default",
+            "transport": "in-process", "makespan": 100, "ratio_lb_e": ratio, "model": model,
+            "runtime_s": 1.0, "check_ok": True, **kw}
+
+
+def test_issue15_targets_are_judged_from_the_records():
+    from bench.summary import runtime_side_by_side, runtime_target, travel_classes, travel_targets
+
+    recs = [_rec("docked", "a", 1.0), _rec("docked", "b", 1.12, "start"),
+            *[_rec("maze m/1", f"m{i}", x) for i, x in enumerate((1.0, 1.05, 1.19))],
+            *[_rec("maze n/2", f"n{i}", x) for i, x in enumerate((1.0, 1.11, 1.12))],
+            _rec("maze w/3", "w0", 1.0), _rec("maze w/3", "w1", 1.21)]
+    cls = {c["group"]: c for c in travel_classes(recs)}
+    assert (cls["docked"]["within"], cls["docked"]["worst_id"], cls["docked"]["pass"]) == (1, "b", False)
+    assert cls["docked"]["travel"] == 1
+    assert cls["maze m/1"]["pass"] and cls["maze m/1"]["median"] == 1.05
+    assert not cls["maze n/2"]["pass"]          # median 1.11 > 1.1
+    assert not cls["maze w/3"]["pass"]          # worst 1.21 > 1.2, median 1.105 > 1.1 too
+    assert cls["maze w/3"]["median"] == pytest.approx(1.105)
+    t = travel_targets(recs, [], [])
+    assert [x[2] for x in t] == ["FAIL", "pass", "FAIL", "FAIL"]
+    assert "1/2 instances; worst 1.120 (b)" in t[0][1]
+    recs[1]["ratio_lb_e"] = 1.1                  # at the target: within it
+    assert travel_targets(recs, [], [])[0][2] == "pass"
+    # runtime: the default mode against the improved one, summed over the seeds
+    rt = [{"section": "table3", "group": "100x100/60r/1612b", "mode": m, "transport": "in-process",
+           "runtime_s": s} for m, s in (("paper", 1.0), ("improved", 2.0), ("default", 4.5),
+                                         ("paper", 1.0), ("improved", 2.0), ("default", 3.0))]
+    got = runtime_side_by_side(rt)
+    assert (got["paper"], got["improved"], got["default"], got["seeds"]) == (2.0, 4.0, 7.5, 2)
+    line = runtime_target(rt)
+    assert "7.50 s vs 4.00 s over 2 seeds (1.88x); paper mode 2.00 s (3.75x)" in line[1]
+    assert line[2] == "pass"
+    rt[-1]["runtime_s"] = 4.0                    # 8.5 > 2 x 4
+    assert runtime_target(rt)[2] == "FAIL"
+
+
+def test_table2_in_the_default_mode_is_the_median_over_the_start_seeds():
+    from bench.summary import table2_default
+
+    rows = {r.id: r for r in table2_rows()}
+    t2 = [rows["free/2"], rows["office/6"]]
+    recs = [{"section": "table2", "id": "free/2", "mode": m, "transport": "in-process",
+             "makespan": 200, "model": "start"} for m in ("improved", "default")]
+    starts = [{"map": "office", "robots": 6, "mode": "default", "makespan": mk,
+               "model": "travel" if mk < 240 else "start"} for mk in (230, 250, 248, 260)]
+    starts += [{"map": "office", "robots": 6, "mode": "improved", "makespan": 270}]
+    got = {r["id"]: r for r in table2_default(recs, starts, t2)}
+    assert (got["free/2"]["median"], got["free/2"]["pass"]) == (200, True)
+    o = got["office/6"]
+    assert (o["median"], o["worst"], o["best"], o["runs"]) == (249, 260, 230, 4)
+    assert (o["paper"], o["pass"], o["at_or_under"], o["travel"]) == (248, False, 2, 1)
+    assert o["improved_median"] == 270 and o["starts"] == "start seeds 0..3"
