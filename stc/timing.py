@@ -193,8 +193,11 @@ def _plan_one(cg: CellGraph, res: Reservations, start: Cell, tour: list[Cell],
             if rest is not None and home is not None:
                 te = t + len(rest) - 1
                 if best is None or te + 1 + int(home[1][index[rest[-1]]]) < best[0]:
+                    # (not kept off the waiting robots' starts: in a packed dock
+                    # they can wall a start in, and the robots have long left
+                    # them by then; one that comes home later waits for it)
                     budget = home_states or 50 * (int(home[1][index[rest[-1]]]) + 20)
-                    back = _walk_to(cg, res, rest[-1], te, home[0], home[1], blocked,
+                    back = _walk_to(cg, res, rest[-1], te, home[0], home[1], set(),
                                     budget, max_wait) or []
                 if not back:
                     rest = None
