@@ -50,6 +50,9 @@ def cmd_run(args) -> int:
         raise InputError(f"--ros-domain: {args.ros_domain}: ROS 2 domain ids are 0..232")
     if args.speeds is not None and args.speed is not None:
         raise InputError("give either --speeds or --speed, not both")
+    if args.return_home and args.execute:
+        raise InputError("--return: not with --execute yet (the hand-overs after a failure "
+                         "do not plan the way home); plan with --return, or execute without it")
     key = read_key(args.key_file, create=True) if args.key_file and not args.in_process else None
     gm, starts = _resolve(args)
     speeds = _run_speeds(args, len(starts))
@@ -58,7 +61,8 @@ def cmd_run(args) -> int:
     cfg = RunConfig(auctioneer=args.auctioneer, max_iter=args.max_iter, seed=seed,
                     transport=transport, improve=not args.paper,
                     concurrent=None if args.auctions is None else args.auctions == "concurrent",
-                    travel="never" if args.paper else args.travel, speeds=speeds)
+                    travel="never" if args.paper else args.travel, speeds=speeds,
+                    return_home=args.return_home)
     done = []
 
     def finish(res) -> None:
@@ -111,6 +115,9 @@ def _run_speeds(args, n: int) -> tuple[float, ...] | None:
     if args.speed is not None:
         return check_speeds((args.speed,) * n, n)
     speeds = check_speeds(args.speeds, n)
+    if args.return_home and speeds is not None and not uniform(speeds):
+        raise InputError("--return: the walks home are timed at one speed; give --speed V "
+                         "or no speeds with --return")
     if args.execute and not uniform(speeds):
         raise InputError("--execute: a mission runs every robot at one speed (--speed V); "
                          "mixed --speeds are for planning only")

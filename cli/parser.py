@@ -131,6 +131,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="each robot's speed in cells per second, one per robot (a mixed "
                           "fleet: costs, bids and the mission time are times, so a fast robot "
                           "takes more area)")
+    run.add_argument("--return", dest="return_home", action="store_true",
+                     help="every robot walks back to its start after its tour (timed, "
+                          "collision-free); the makespan counts the way home")
     run.add_argument("--ros2", action="store_true",
                      help="publish /map and every /robot_<i>/plan on the ROS 2 graph over the "
                           "run's Zenoh session, as rmw_zenoh does, and keep them there (transient "

@@ -20,6 +20,14 @@ real path length per cost).
 With speeds (issue 16) every figure here is a time in seconds: plans compare
 by ``mission_time_s``, the estimate is the parts' largest payment in time, 2E
 is walked by the fastest robot, and the balance shares by speed.
+
+With the way home (``--return``, ``RunConfig.return_home``) the entries
+price every walk twice, and every plan ends where it starts: the start
+model's makespan is then at least 2E + 1 (the closed walk through the
+farthest cell, back to the start), the travel model's too.  The docked test
+reads the entries' estimate with each walk counted once
+(``Entries.one_way``), so a docked fleet still plans the travel model first;
+the start model follows unless 2E + 1 is already the travel plan's makespan.
 """
 from __future__ import annotations
 
@@ -56,21 +64,27 @@ class ModelChoice:
         self.twice_e = 0
         self.note: dict = {}
         self.speeds = cfg.speeds
-        self.estimate = 0.0
+        self.home = cfg.return_home
+        self.estimate = self.one_way = 0.0
+        self.vmax = max(cfg.speeds or (1,))
         if cfg.improve and cfg.travel != "never":   # (--paper never travels)
             self.entries = choose_entries(g, free, starts,
-                                          pace=paces(cfg.speeds, len(starts)))
-            self.estimate = self.entries.estimate / ticks_per_second(cfg.speeds)
+                                          pace=paces(cfg.speeds, len(starts)), home=self.home)
+            tps = ticks_per_second(cfg.speeds)
+            self.estimate = self.entries.estimate / tps
+            self.one_way = self.entries.one_way / tps
             self.note["travel_estimate"] = self.estimate if cfg.speeds else self.entries.estimate
             if self.entries.travels:
-                self.twice_e = 2 * walking_bound(free, starts) / max(cfg.speeds or (1,))
+                # the start model's least makespan (with the way home: one more cell)
+                self.twice_e = (2 * walking_bound(free, starts) + int(self.home)) / self.vmax
             else:
                 self.entries = None
 
     def first(self) -> str:
         if self.entries is None:
             return START
-        if self.mode == "auto" and self.twice_e < self.estimate:
+        if self.mode == "auto" and self.twice_e - int(self.home) / self.vmax < (
+                self.one_way if self.home else self.estimate):
             return START   # scattered: the start model, travel only if it falls short
         return TRAVEL
 

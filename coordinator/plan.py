@@ -12,7 +12,7 @@ from stc.grid import GridMap
 from stc.metrics import compute_metrics, free_pockets, reachable_cells
 from stc.roots import Root, assign_roots, retime_lead_ins
 from stc.speeds import mission_time, paces, retime, uniform
-from stc.timing import time_paths
+from stc.timing import time_paths, time_round_trips, walk_home
 
 FORMAT = "astc-plan/1"
 
@@ -36,6 +36,9 @@ class RunConfig:
     # issue 16: each robot's speed in cells/s (None: all 1); the robots'
     # costs, bids and comparisons are then times (stc.speeds)
     speeds: tuple[float, ...] | None = None
+    # issue 15's --return: every path ends at its robot's start (a timed walk
+    # home after its tour), and the makespan counts it
+    return_home: bool = False
 
 
 TRAVEL_MODES = ("auto", "never", "always")
@@ -68,22 +71,32 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
     reported = [[tuple(x) for x in reports[i].path] if live[i] else []
                 for i in range(len(starts))]
     travel_steps = None
+    home_steps = None   # --return: the steps of each robot's walk home
     if roots is None:
         walked = retime_lead_ins(gm.free, assign_roots(g, starts), reported)
+        if cfg.return_home:
+            walked, home_steps = walk_home(gm.free, list(starts), walked)
     else:
         # travel: every live robot's tour (after its lead-in), timed afresh
         ids = [i for i in range(len(starts)) if live[i]]
         tours = [reported[i][len(roots[i].lead_in):] for i in ids]
-        timed, pre = time_paths(gm.free, [starts[i] for i in ids], tours)
+        if cfg.return_home:
+            timed, pre, post = time_round_trips(gm.free, [starts[i] for i in ids], tours)
+        else:
+            (timed, pre), post = time_paths(gm.free, [starts[i] for i in ids], tours), None
         walked = [[] for _ in starts]
         travel_steps = [0] * len(starts)
-        for i, p, k in zip(ids, timed, pre):
+        home_steps = [0] * len(starts) if post is not None else None
+        for j, (i, p, k) in enumerate(zip(ids, timed, pre)):
             walked[i] = p
             travel_steps[i] = k
+            if post is not None:
+                home_steps[i] = post[j]
     speeds = tuple(cfg.speeds) if cfg.speeds else (1.0,) * len(starts)
     pace = paces(speeds)
     if not uniform(speeds):
         # paths timed in steps may meet once each robot keeps its own pace
+        # (--return is refused with mixed speeds: RunConfig users check it)
         walked, travel_steps = retime(walked, pace, travel_steps)
     robots = []
     paths, est = [], []
@@ -104,6 +117,9 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
                 rob["travel"] = k
                 rob["entry"] = g.name(int(g.vertex_of_cell[tuple(walked[i][k])]))
                 rob["root"] = g.name(roots[i].vertex)
+            if home_steps is not None:
+                # --return: the steps (walks and waits) after the tour, back to the start
+                rob["home"] = int(home_steps[i])
             robots.append(rob)
         else:
             robots.append({"id": i, "start": [int(s[0]), int(s[1])], "alive": False, "tree": [],
@@ -141,5 +157,7 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
                    "auctions": "concurrent" if in_rounds(cfg) else "sequential",
                    "model": "travel" if roots is not None else "start"},
     }
+    if cfg.return_home:
+        plan["config"]["return"] = True   # every live path ends at its start
     return PlanResult(plan, free_pockets(gm.free, reach))
 
