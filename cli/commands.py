@@ -137,9 +137,12 @@ def _finish_mission(args, gm, starts, res) -> int:
     entries = read_timeline(out / "timeline.csv")
     fails = read_failures(out / "failures.csv")
     alive = {r["id"] for r in res.plan["robots"] if r["alive"] and r["path"]}
+    # a robot close behind one that dies may bump into it before any re-plan
+    # can reach it (the splices start a margin ahead): counted, not failed
     chk = check_timeline(entries, gm.free, {r: tuple(starts[r]) for r in alive}, fails,
-                         tolerance=0.002)
+                         tolerance=0.002, grace=float(ex.get("margin_s", 1.0)))
     ex["check"] = "ok" if chk.ok else chk.problems[:5]
+    ex["bumps"] = chk.metrics.get("bumps", 0)
     res.plan["execution"] = ex
     write_plan(res.plan, out)
     from execution.mission import curve_of

@@ -84,15 +84,25 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     survivor that can start soonest walks everything after its own path)."""
     obstacles = {paths[r][min(s, len(paths[r]) - 1)]: s for r, s in dead.items()}
     walks = orphaned_walks(paths, now, dead, covered, obstacles)
-    if not walks:
-        return None
-    cg = CellGraph(_walkable(free, obstacles))
     alive = [r for r in paths if r not in dead]
-    if not alive:
+    # A survivor whose path runs into a dead robot (planned when that one was
+    # to move on) must leave it before: its new path starts at the latest
+    # before the obstacle, even with no piece to take (a re-route).
+    # One that reaches it within the margin cannot be told in time: it keeps
+    # its path (it will bump into the dead robot; execution.check counts it).
+    last_ok = {r: _last_clear(paths[r], now, obstacles) for r in alive}
+    late = {r for r in alive if last_ok[r] < min(now + margin, len(paths[r]) - 1)}
+    reroute = {r for r in alive if last_ok[r] < len(paths[r]) - 1} - late
+    alive = [r for r in alive if r not in late]
+    if not alive or (not walks and not reroute):
         return None
+    first = {r: min(now + margin, len(paths[r]) - 1) for r in alive}
+    if not walks:
+        return Handover({r: [] for r in reroute}, {r: last_ok[r] for r in reroute},
+                        obstacles, max(len(paths[r]) - 1 for r in alive))
+    cg = CellGraph(_walkable(free, obstacles))
     src = sorted({x for w in walks for x in w})
     d = bfs_from(cg.nbr, [cg.of(x) for x in src], [0] * len(src))
-    first = {r: min(now + margin, len(paths[r]) - 1) for r in alive}
 
     def near_dist(r: int) -> int:
         ds = [int(d[cg.of(x)]) for x in paths[r][first[r]:] if d[cg.of(x)] >= 0]
@@ -111,7 +121,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
         p = paths[r]
         da, db = dist_from(a), dist_from(b)
         best = None
-        for i in range(first[r], len(p)):
+        for i in range(first[r], last_ok[r] + 1):
             x = p[i]
             ka = int(da[cg.of(x)])
             if ka < 0:
@@ -127,8 +137,8 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                 best = (extra, i)
         if best is None:
             return None
-        if whole:   # the takeover: after its own path
-            i = len(p) - 1
+        if whole:   # the takeover: after its own path (or before a dead robot in it)
+            i = last_ok[r]
             ka = int(da[cg.of(p[i])])
             return (ka, i) if ka >= 0 else None
         return best
@@ -192,8 +202,21 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                 hi = min(mid, finish)
             else:
                 lo = mid + 1
-    return Handover({r: [piece] for r, (at, piece) in used.items()},
-                    {r: at for r, (at, piece) in used.items()}, obstacles, finish)
+    pieces = {r: [piece] for r, (at, piece) in used.items()}
+    starts = {r: at for r, (at, piece) in used.items()}
+    for r in reroute - set(used):
+        pieces[r], starts[r] = [], last_ok[r]
+    return Handover(pieces, starts, obstacles, finish)
+
+
+def _last_clear(path: list[Cell], now: int, obstacles: dict[Cell, int]) -> int:
+    """The last step of ``path`` before it runs into a dead robot's cell
+    (from ``now`` on; the whole path's last step if it never does), at
+    least ``now`` (a robot already next to one can only stop there)."""
+    for i in range(max(1, now + 1), len(path)):
+        if path[i] in obstacles:
+            return max(now, i - 1) if now < len(path) else len(path) - 1
+    return len(path) - 1
 
 
 def timed_paths(ho: Handover, free: np.ndarray, paths: dict[int, list[Cell]],
@@ -221,7 +244,7 @@ def timed_paths(ho: Handover, free: np.ndarray, paths: dict[int, list[Cell]],
             path += _walk_seq(cg, res, path[-1], len(path) - 1, piece, r)
         if at + 1 < len(p):
             path += _walk_seq(cg, res, path[-1], len(path) - 1, p[at + 1:], r)
-        path += _park(res, path[-1], len(path) - 1)
+        path += _park(res, path[-1], len(path) - 1, cg)
         res.add(r, path)
         out[r] = path
     return out
@@ -253,15 +276,43 @@ def _walk_seq(cg: CellGraph, res: Reservations, start: Cell, t0: int, seq: list[
     return out
 
 
-def _park(res: Reservations, cell: Cell, t: int, max_wait: int = 10_000) -> list[Cell]:
-    """Waits in the last cell until nobody else is to come through it (a
-    robot that has finished stays where it is)."""
-    out: list[Cell] = []
-    while not res.can_park(cell, t + len(out)) and len(out) < max_wait:
-        if res.busy(t + len(out) + 1, cell):
-            break   # (someone must come through: it stays, and they wait for it)
-        out.append(cell)
-    return out
+def _park(res: Reservations, cell: Cell, t: int, cg: CellGraph | None = None,
+          max_states: int = 200_000) -> list[Cell]:
+    """The steps after ``cell`` (held at step t) to a cell the robot may
+    stay in for good (a robot that has finished stays where it is): waits
+    where it is if nobody comes through later, else steps aside, by a
+    search over (cell, step) for the nearest cell nobody enters after."""
+    if res.can_park(cell, t):
+        return []
+    if cg is None:
+        raise RuntimeError(f"no cell to park in from {list(cell)}")
+    import heapq
+
+    index = cg.index
+    rows, cols = cg.shape
+    parent = {(cell, t): None}
+    heap = [(0, t, cell)]
+    while heap and len(parent) < max_states:
+        _, u, x = heapq.heappop(heap)
+        if res.can_park(x, u):
+            way = []
+            s = (x, u)
+            while s is not None:
+                way.append(s[0])
+                s = parent[s]
+            return way[::-1][1:]
+        r, c = x
+        for y in (x, (r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1)):
+            if not (0 <= y[0] < rows and 0 <= y[1] < cols) or index[y] < 0:
+                continue
+            s = (y, u + 1)
+            if s in parent or res.busy(u + 1, y) or (y != x and res.swap(u + 1, x, y)):
+                continue
+            parent[s] = (x, u)
+            # fewest moves first, then the earliest (a wait is cheap: the
+            # others' paths are fixed and only have to go by)
+            heapq.heappush(heap, (u + 1 - t + (2 if y != x else 0), u + 1, y))
+    raise RuntimeError(f"no cell to park in from {list(cell)} at step {t}")
 
 
 def _reach(cg: CellGraph, res: Reservations, start: Cell, t0: int, goal: Cell,

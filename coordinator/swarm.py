@@ -487,7 +487,8 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
             "covered": tr.covered_count, "reachable": tr.reachable,
             "failures": [{"t": round(f.t, 3), "robot": f.robot, "kind": f.kind}
                          for f in tr.failures],
-            "replan_latency_s": latencies, "strategy": core.strategy}
+            "replan_latency_s": latencies, "strategy": core.strategy,
+            "margin_s": core.margin_s}
 
 
 async def _publish_on_ros2(session: zenoh.Session, plan: dict, opts: SwarmOptions,

@@ -28,10 +28,15 @@ Cell = tuple[int, int]
 
 def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int, Cell],
                    failures: Sequence[Failure] = (), *, tolerance: float = 0.0,
-                   max_problems: int = 20) -> CheckResult:
+                   grace: float = 0.0, max_problems: int = 20) -> CheckResult:
     """``starts``: robot id -> start cell, for the robots that executed.
     ``tolerance`` (s): entries this close in time count as one instant (for
-    clocks of whole milliseconds)."""
+    clocks of whole milliseconds).  ``grace`` (s): a robot that enters the
+    cell of a robot that died there, no later than ``grace`` after that
+    failure was seen, bumped into it before any re-plan could reach it (a
+    robot close behind another that dies): such entries are counted
+    (``metrics["bumps"]``), not problems.  Any later one is a problem, as is
+    every meeting of two live robots."""
     res = CheckResult()
     bad = res.problems
 
@@ -86,7 +91,8 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
     if len(missed):
         fail(f"{len(missed)} reachable free cells never entered, e.g. {missed[0].tolist()}")
 
-    _check_occupancy(by_robot, tolerance, fail)
+    bumps: list[str] = []
+    _check_occupancy(by_robot, tolerance, fail, died, grace, bumps)
     n_entries = sum(len(es) for es in by_robot.values())
     n_cov = int((covered & reach).sum())
     res.metrics = {
@@ -96,14 +102,20 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
         "entries": n_entries,
         "repeated": n_entries - int(covered.sum()),
         "completion_s": max((e.t for es in by_robot.values() for e in es), default=0.0),
+        "bumps": len(bumps),
     }
     return res
 
 
-def _check_occupancy(by_robot: dict[int, list[Entry]], tol: float, fail) -> None:
+def _check_occupancy(by_robot: dict[int, list[Entry]], tol: float, fail,
+                     died: dict[int, float] | None = None, grace: float = 0.0,
+                     bumps: list[str] | None = None) -> None:
     """Sweep the entries in time order, keeping who is in each cell.  Entries
     within ``tol`` of each other are one instant: everyone moving then leaves
-    first, then arrives (following a robot out of a cell is no meeting)."""
+    first, then arrives (following a robot out of a cell is no meeting).
+    Entering a dead robot's cell up to ``grace`` after its failure was seen
+    is a bump (``bumps``), not a problem (see ``check_timeline``)."""
+    died = died or {}
     events = sorted((e.t, r, i) for r, es in by_robot.items() for i, e in enumerate(es))
     where: dict[int, Cell] = {}
     holder: dict[Cell, int] = {}
@@ -127,7 +139,11 @@ def _check_occupancy(by_robot: dict[int, list[Entry]], tol: float, fail) -> None
                     continue
                 o = holder.get(c)
                 if o is not None and o != r:
-                    fail(f"robots {o} and {r} are both in {list(c)} at t={t0:g}")
+                    msg = f"robots {o} and {r} are both in {list(c)} at t={t0:g}"
+                    if o in died and t0 <= died[o] + grace and bumps is not None:
+                        bumps.append(msg)
+                    else:
+                        fail(msg)
                 if prev is not None:
                     moves[(prev, c)] = r
                 prev = c

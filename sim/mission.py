@@ -19,7 +19,7 @@ import numpy as np
 
 from coordinator.mission import MissionCore
 from coordinator.replan import plan_in_memory
-from execution.executor import ExecConfig, Executor
+from execution.executor import ExecConfig, Executor, SpliceError
 from execution.robot import SimulatedRobot
 from protocol.messages import COORD, Execute, ProgressAck, Splice
 
@@ -45,6 +45,7 @@ class MissionResult:
     end: float            # mission time the last live robot finished
     core: MissionCore
     replan_latency: list[float]
+    refused: list = field(default_factory=list)   # (t, robot): splices that came too late
 
 
 def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list[Cell]],
@@ -79,6 +80,7 @@ def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list
     wire: list[tuple[float, int, int, object]] = []   # (arrive, src, dest, msg)
     waiting: list[tuple[float, object, dict]] = []    # re-plannings in flight: (due, rp, tours)
     latencies: list[float] = []
+    refused: list[tuple[float, int]] = []             # splices that came too late
     rows = []
 
     def send(src: int, dest: int, msg: object, now: float) -> None:
@@ -124,7 +126,10 @@ def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list
                 if isinstance(msg, ProgressAck):
                     ex.on_ack(msg.step)
                 elif isinstance(msg, Splice) and not ex.halted:
-                    ex.splice(msg.step, msg.path, msg.at_ms / 1000)
+                    try:
+                        ex.splice(msg.step, msg.path, msg.at_ms / 1000)
+                    except SpliceError:
+                        refused.append((t, dest))   # (the agent refuses it too, and goes on)
         for dest, msg in core.tick(t):
             send(COORD, dest, msg, t)
         # re-planning: the agents plan the work left (strategy "full"), or
@@ -157,4 +162,4 @@ def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list
             break
     rows.extend(core.take_rows())
     return MissionResult(rows, list(core.tracker.failures), end if end is not None else t,
-                         core, latencies)
+                         core, latencies, refused)

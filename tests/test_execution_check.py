@@ -83,6 +83,25 @@ def test_a_stopped_robot_stays_where_it_stopped():
     assert "robots 1 and 0 are both in [1, 2] at t=3" in problems(rows, [Failure(1.0, 1, "killed")])
 
 
+def test_a_bump_into_a_robot_that_just_died_is_counted_within_the_grace_only():
+    """Robot 1 dies in (1,2), seen at t=1.0; robot 0 enters (1,2) at t=3:
+    within a grace of 2.5 s (no re-plan could have reached it) a bump,
+    counted; with 1.5 s, or none, a meeting like any other."""
+    rows = [Entry(0.0, 0, 0, 0), Entry(0.0, 1, 1, 3), Entry(1.0, 1, 1, 2),
+            Entry(1.0, 0, 0, 1), Entry(2.0, 0, 0, 2), Entry(3.0, 0, 1, 2)]
+    dead = [Failure(1.0, 1, "killed")]
+    res = check_timeline(rows, FREE, STARTS, dead, grace=2.5)
+    assert "robots 1 and 0 are both in [1, 2] at t=3" not in " ".join(res.problems)
+    assert res.metrics["bumps"] == 1
+    for grace in (1.5, 0.0):
+        res = check_timeline(rows, FREE, STARTS, dead, grace=grace)
+        assert "robots 1 and 0 are both in [1, 2] at t=3" in res.problems
+        assert res.metrics["bumps"] == 0
+    # two live robots that meet are never a bump, whatever the grace
+    live = [Entry(0.0, 0, 0, 0), Entry(0.0, 1, 0, 2), Entry(1.0, 0, 0, 1), Entry(1.0, 1, 0, 1)]
+    assert any("both in [0, 1]" in p for p in problems(live, grace=100.0))
+
+
 def test_a_dead_robot_must_not_move_and_time_must_not_run_back():
     out = problems(ok_rows(), [Failure(1.5, 1, "killed")])
     assert "robot 1 was lost at t=1.5 but enters [1, 1] at t=2" in out

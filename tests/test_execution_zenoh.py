@@ -59,7 +59,7 @@ def finish(proc: subprocess.Popen, out: Path, tmp_path: Path, timeout: float = 1
     assert rc == 0, f"exit {rc}: {text[-3000:]}"
     assert "Traceback" not in text, text
     chk = check_files(out / "timeline.csv", out / "plan.json", out / "failures.csv",
-                      tolerance=0.002)
+                      tolerance=0.002, grace=1.0)
     assert chk.ok, chk.problems
     assert wait_group_gone(proc.pid, 15.0), f"left behind: {describe_group(proc.pid)}"
     return json.loads((out / "plan.json").read_text())

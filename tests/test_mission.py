@@ -145,3 +145,25 @@ def test_the_hand_over_beats_one_survivor_taking_everything(office):
         assert chk.ok, chk.problems
         ends[strategy] = m.end
     assert ends["handover"] < ends["takeover"]
+
+
+@pytest.mark.parametrize("kills,detect,latency", [
+    # a survivor given a piece parked at its end where another still had to
+    # come through (it must step aside)
+    ([(0.3473, 7), (0.3744, 2), (0.4998, 5)], 0.0997, 0.1017),
+    # a survivor's own path, planned when the dead robot was to move on, ran
+    # into the cell where that one stopped (it must be re-routed before it)
+    ([(0.4301, 2), (0.5711, 1), (0.6467, 0)], 0.0753, 0.1769),
+], ids=["step-aside-to-park", "re-route-round-the-dead"])
+def test_three_kills_at_80_cells_per_s_keep_every_robot_apart(random_map, kills, detect, latency):
+    """Found by fuzzing the 3-kill mission (CI saw the first over Zenoh): the
+    kills at these fractions of the longest path, 80 cells/s."""
+    gm, starts, paths = random_map
+    speed = 80.0
+    T = max(len(p) for p in paths.values()) / speed
+    faults = MissionFaults(kills=[(f * T, r) for f, r in kills], detect=detect)
+    m = simulate_mission(gm.free, starts, paths, faults, speed=speed, replan_latency=latency)
+    chk = check_timeline(m.rows, gm.free, {r: starts[r] for r in paths}, m.failures,
+                         tolerance=0.002)
+    assert chk.ok, chk.problems
+    assert chk.metrics["covered"] == chk.metrics["reachable"] > 0
