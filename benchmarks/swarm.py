@@ -15,8 +15,11 @@ sends and receives (``ASTC_TRACE``) to measure:
 * auction period: the auction phase's wall time divided by the auctions
   (turn hand-over, bidding and all processing).
 
-The last column is the end-to-end wall time of the default ``astc-swarm run``
-(the auction, then the improvement phase).
+The last columns are the end-to-end wall time of the default ``astc-swarm
+run`` (the auction in concurrent rounds, then the improvement phase), and
+the critical path in hops (plan.json's ``metrics.critical_path_hops``: the
+longest chain of messages each sent after the one before arrived) with the
+message count, for ``--paper`` (one auction at a time) and the default.
 """
 from __future__ import annotations
 
@@ -102,20 +105,23 @@ def main() -> int:
             assert tplan["robots"] == plan["robots"], "traced run differs"
             a = analyse(prefix)
             wall_improved = run_cli(args, Path(tmp) / "improved")
-            rows.append((name, len(plan["robots"]), m, wall, a, wall_improved))
+            mi = json.loads((Path(tmp) / "improved" / "plan.json").read_text())["metrics"]
+            rows.append((name, len(plan["robots"]), m, wall, a, wall_improved, mi))
             print(f"done: {name}", file=sys.stderr)
     print("| case | robots | auctions | messages | messages/auction | auctions with bidders "
           "| round median (ms) | round p99 (ms) | hop median (ms) | hop p99 (ms) "
-          "| auction period (ms) | wall, end to end (s) | wall with the improvement (s) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for name, n, m, wall, a, wall_improved in rows:
+          "| auction period (ms) | wall, end to end (s) | wall with the improvement (s) "
+          "| critical path, --paper (hops / messages) | critical path, default (hops / messages) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for name, n, m, wall, a, wall_improved, mi in rows:
         r, h = a["rounds"], a["hops"]
         period = a["auction_s"] * 1e3 / max(1, m["auctions"])
         print(f"| {name} | {n} | {m['auctions']} | {m['messages']} | "
               f"{m['messages'] / max(1, m['auctions']):.2f} | {len(r)} | "
               f"{statistics.median(r) if r else float('nan'):.2f} | {pct(r, 0.99):.2f} | "
               f"{statistics.median(h):.2f} | {pct(h, 0.99):.2f} | {period:.2f} | {wall:.1f} | "
-              f"{wall_improved:.1f} |")
+              f"{wall_improved:.1f} | {m.get('critical_path_hops', '?')} / {m['messages']} | "
+              f"{mi.get('critical_path_hops', '?')} / {mi['messages']} |")
     return 0
 
 

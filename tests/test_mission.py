@@ -167,3 +167,28 @@ def test_three_kills_at_80_cells_per_s_keep_every_robot_apart(random_map, kills,
                          tolerance=0.002)
     assert chk.ok, chk.problems
     assert chk.metrics["covered"] == chk.metrics["reachable"] > 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(12))
+def test_three_kills_at_random_moments_fuzzed(random_map, seed):
+    """Three robots killed at random moments, at 80 cells/s, with random
+    detection and re-plan latencies (the fuzzing that found the two cases
+    above): every cell covered, no two live robots ever meet, and a robot
+    meets a dead one only by bumping into it before any re-plan could
+    reach it (the margin after the failure was seen, plus the latency)."""
+    gm, starts, paths = random_map
+    rng = random.Random(1000 + seed)
+    speed = 80.0
+    L = max(len(p) for p in paths.values())
+    victims = rng.sample(sorted(paths), 3)
+    ts = sorted(rng.uniform(0.05, 0.9) * L / speed for _ in victims)
+    latency = rng.uniform(0.01, 0.2)
+    faults = MissionFaults(kills=list(zip(ts, victims)), detect=rng.uniform(0.005, 0.1))
+    m = simulate_mission(gm.free, starts, paths, faults, speed=speed, seed=seed,
+                         replan_latency=latency)
+    chk = check_timeline(m.rows, gm.free, {r: starts[r] for r in paths}, m.failures,
+                         tolerance=0.002, grace=0.25 + latency)
+    assert chk.ok, chk.problems
+    assert not m.refused
+    assert chk.metrics["covered"] == chk.metrics["reachable"]
