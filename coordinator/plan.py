@@ -115,8 +115,10 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
                 # vertex the tour starts in, and the tree's root
                 k = int(travel_steps[i])
                 rob["travel"] = k
-                rob["entry"] = g.name(int(g.vertex_of_cell[tuple(walked[i][k])]))
-                rob["root"] = g.name(roots[i].vertex)
+                # (``entry`` is the tree's root, as plan-format.md foresaw it;
+                # the tour may start in another vertex of the area, nearer)
+                rob["entry"] = g.name(roots[i].vertex)
+                rob["tour_start"] = g.name(int(g.vertex_of_cell[tuple(walked[i][k])]))
             if home_steps is not None:
                 # --return: the steps (walks and waits) after the tour, back to the start
                 rob["home"] = int(home_steps[i])

@@ -222,7 +222,7 @@ def _check_travel(free: np.ndarray, robots: list[dict], fail) -> None:
             fail(f"robot {rid}: travel {k} is not a step of its path")
             continue
         verts = {g.vertex_by_name(x) for e in rob.get("tree", []) for x in e}
-        for key in ("entry", "root"):
+        for key in ("entry", "tour_start"):
             if key in rob:
                 verts.add(g.vertex_by_name(rob[key]))
         own = {x for v in verts for x in g.unit_cells(v)}
@@ -234,8 +234,12 @@ def _check_travel(free: np.ndarray, robots: list[dict], fail) -> None:
         out = [x for x in path[k:end] if x not in own]
         if out:
             fail(f"robot {rid}: after its travel it leaves its own cells, e.g. at {list(out[0])}")
-        elif "entry" in rob and g.vertex_of_cell[path[k]] != g.vertex_by_name(rob["entry"]):
-            fail(f"robot {rid}: its tour starts at {list(path[k])}, not in its entry vertex")
+        elif "tour_start" in rob and \
+                g.vertex_of_cell[path[k]] != g.vertex_by_name(rob["tour_start"]):
+            fail(f"robot {rid}: its tour starts at {list(path[k])}, not in its tour_start vertex")
+        tree_verts = {g.vertex_by_name(x) for e in rob.get("tree", []) for x in e}
+        if "entry" in rob and tree_verts and g.vertex_by_name(rob["entry"]) not in tree_verts:
+            fail(f"robot {rid}: its entry {rob['entry']} (its tree's root) is not in its tree")
 
 
 def _check_trees(free: np.ndarray, robots: list[dict], fail) -> None:

@@ -180,7 +180,7 @@ def test_timed_paths_keep_clear_and_cover_each_area():
     # paths that are as clean
     closed = []
     for rob in plan["robots"]:
-        root = g.vertex_by_name(rob["root"])
+        root = g.vertex_by_name(rob["entry"])
         mask = {root: 0}
         for a, b in rob["tree"]:
             va, vb = g.vertex_by_name(a), g.vertex_by_name(b)
@@ -188,14 +188,14 @@ def test_timed_paths_keep_clear_and_cover_each_area():
             mask[vb] = mask.get(vb, 0) | 1 << g.direction(vb, va)
         closed.append(coverage_path(g, mask, root, g.unit_cells(root)[0]))
     paths, pre = time_paths(gm.free, starts, closed)
-    again = dict(plan, robots=[{**{x: y for x, y in r.items() if x != "entry"},
+    again = dict(plan, robots=[{**{x: y for x, y in r.items() if x != "tour_start"},
                                 "path": [list(x) for x in p], "travel": k}
                                for r, p, k in zip(plan["robots"], paths, pre)])
     again["metrics"] = {}
     assert check_plan(again).ok
     for rob in plan["robots"]:
         verts = {g.vertex_by_name(x) for e in rob["tree"] for x in e} | {
-            g.vertex_by_name(rob["root"])}
+            g.vertex_by_name(rob["entry"])}
         assert {tuple(x) for x in rob["path"][rob["travel"]:]} == {
             x for v in verts for x in g.unit_cells(v)}     # its tour covers its area
 
@@ -206,7 +206,7 @@ def _tiny_plan(p0, p1, travel0):
     return {"format": "astc-plan/1",
             "map": {"name": "tiny", "rows": 2, "cols": 4, "grid": ["....", "...."]},
             "robots": [{"id": 0, "start": [0, 0], "alive": True, "tree": [], "path": p0,
-                        "travel": travel0, "entry": [0, 1], "root": [0, 1]},
+                        "travel": travel0, "entry": [0, 1], "tour_start": [0, 1]},
                        {"id": 1, "start": [1, 0], "alive": True, "tree": [], "path": p1}],
             "metrics": {}}
 
@@ -225,6 +225,28 @@ def test_checker_allows_waits_but_not_jumps_or_leaving_the_area():
     assert any("both in [0, 1] at step 2" in x for x in met.problems)
     late = check_plan(_tiny_plan([[0, 0], [0, 1], [0, 2], [0, 3], [1, 3], [1, 2]], p1, 5))
     assert late.ok                                          # the last step is its own
+
+
+def test_checker_checks_tour_start_and_entry():
+    """``tour_start``: the vertex the tour starts in; ``entry``: the tree's
+    root (plan-format.md's foreseen field), a vertex of the tree."""
+    p1 = [[1, 0], [1, 0], [1, 1], [0, 1], [0, 0]]
+    two = {"format": "astc-plan/1",
+           "map": {"name": "w", "rows": 2, "cols": 6, "grid": ["......", "......"]},
+           "robots": [{"id": 0, "start": [0, 0], "alive": True, "tree": [[[0, 1], [0, 2]]],
+                       "path": [[0, 0], [0, 1], [0, 2], [0, 3], [0, 4], [0, 5], [1, 5],
+                                [1, 4], [1, 3], [1, 2]], "travel": 2,
+                       "entry": [0, 2], "tour_start": [0, 1]},
+                      {"id": 1, "start": [1, 0], "alive": True, "tree": [], "path": p1}],
+           "metrics": {}}
+    assert check_plan(two).ok, check_plan(two).problems
+    wrong_start = json.loads(json.dumps(two))
+    wrong_start["robots"][0]["tour_start"] = [0, 2]
+    assert any("not in its tour_start vertex" in x for x in check_plan(wrong_start).problems)
+    wrong_entry = json.loads(json.dumps(two))
+    wrong_entry["robots"][0]["entry"] = [0, 0]
+    assert any("its entry [0, 0] (its tree's root) is not in its tree" in x
+               for x in check_plan(wrong_entry).problems)
 
 
 # -- plans ----------------------------------------------------------------------------

@@ -217,7 +217,7 @@ def _tiny(p1, ret=True, home0=3):
     plan = {"format": "astc-plan/1",
             "map": {"name": "tiny", "rows": 2, "cols": 4, "grid": ["....", "...."]},
             "robots": [{"id": 0, "start": [0, 0], "alive": True, "tree": [], "path": p0,
-                        "travel": 2, "entry": [0, 1], "root": [0, 1]},
+                        "travel": 2, "entry": [0, 1], "tour_start": [0, 1]},
                        {"id": 1, "start": [1, 0], "alive": True, "tree": [], "path": p1}],
             "metrics": {}, "config": {"return": True} if ret else {}}
     if home0 is not None:
