@@ -488,7 +488,11 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
             "failures": [{"t": round(f.t, 3), "robot": f.robot, "kind": f.kind}
                          for f in tr.failures],
             "replan_latency_s": latencies, "strategy": core.strategy,
-            "margin_s": core.margin_s}
+            "margin_s": core.margin_s,
+            # each robot at the mission's end (robots[].alive keeps the plan's
+            # meaning: false there means no path, and the plan is kept whole)
+            "alive": [r in tr.robots and tr.robots[r].alive for r in range(len(starts))],
+            "steps": [tr.robots[r].step if r in tr.robots else 0 for r in range(len(starts))]}
 
 
 async def _publish_on_ros2(session: zenoh.Session, plan: dict, opts: SwarmOptions,
