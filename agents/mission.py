@@ -15,9 +15,9 @@ the survivors now cover, and waits to be told to leave.
 """
 from __future__ import annotations
 
-from execution.executor import ExecConfig, Executor, SpliceError
+from execution.executor import ExecConfig, Executor, SpliceError, ms
 from execution.robot import Frame, RobotAdapter, SimulatedRobot
-from protocol.messages import Execute, ProgressAck, Splice
+from protocol.messages import COORD, Execute, Fault, ProgressAck, Splice
 
 
 class MissionDriver:
@@ -57,7 +57,13 @@ class MissionDriver:
                 try:
                     self.executor.splice(msg.step, msg.path, msg.at_ms / 1000)
                 except SpliceError:
+                    # too late to follow: the coordinator's plan for this robot
+                    # and what it drives now differ, so it must not go on; it
+                    # says so and stops (its work is handed over like a loss)
                     self.refused += 1
+                    self.executor.halt()
+                    t = max(0.0, wall - (self.t0 or wall))
+                    return [(COORD, Fault(self.robot, self.executor.step, ms(t), "refused"))]
         return []
 
     def tick(self, wall: float) -> list:

@@ -232,7 +232,7 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                 quit_(msg.reason)
                 return
             if isinstance(msg, mission_msgs):
-                driver.on_message(msg, time.monotonic())
+                send_all(driver.on_message(msg, time.monotonic()))
                 return
             if isinstance(msg, Replan):
                 if msg.epoch > me["agent"].epoch:
@@ -280,7 +280,9 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                 now = time.monotonic()
                 send_all(driver.tick(now))
                 emit(me["agent"].tick(now))
-                if now - last_msg[0] > idle_timeout:
+                # (a robot on its mission, done or not, waits for the end: the
+                # coordinator's presence is checked below when it is quiet)
+                if now - last_msg[0] > idle_timeout and driver.executor is None:
                     quit_(f"no message for {idle_timeout:.0f} s")
                 elif now - last_msg[0] > QUIET_CHECK_S and now - last_check > QUIET_CHECK_S:
                     # Quiet for a while: is the coordinator still there?  (If it

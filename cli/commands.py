@@ -140,9 +140,11 @@ def _finish_mission(args, gm, starts, res) -> int:
     # a robot close behind one that dies may bump into it before any re-plan
     # can reach it (the splices start a margin ahead): counted, not failed
     chk = check_timeline(entries, gm.free, {r: tuple(starts[r]) for r in alive}, fails,
-                         tolerance=0.002, grace=float(ex.get("margin_s", 1.0)))
+                         tolerance=0.002, grace=float(ex.get("margin_s", 1.0))
+                         + max(ex.get("replan_latency_s") or [0.0]))
     ex["check"] = "ok" if chk.ok else chk.problems[:5]
     ex["bumps"] = chk.metrics.get("bumps", 0)
+    ex["cut_off"] = chk.metrics.get("cut_off", 0)
     res.plan["execution"] = ex
     write_plan(res.plan, out)
     from execution.mission import curve_of

@@ -78,9 +78,9 @@ def orphaned_walks(paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
 def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
               covered: set[Cell], *, margin: int = 2, candidates: int = 24,
               whole: bool = False) -> Handover | None:
-    """The pieces of the work left and who takes them, each survivor one
-    piece at most, walked as a detour from the step of its own path that
-    makes the detour shortest (``whole``: the takeover baseline, the one
+    """The pieces of the work left and who takes them, walked as a detour
+    from the step of its own path that makes the detour shortest (a
+    survivor may take several pieces, one after another) (``whole``: the takeover baseline, the one
     survivor that can start soonest walks everything after its own path)."""
     obstacles = {paths[r][min(s, len(paths[r]) - 1)]: s for r, s in dead.items()}
     walks = orphaned_walks(paths, now, dead, covered, obstacles)
@@ -101,6 +101,14 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
         return Handover({r: [] for r in reroute}, {r: last_ok[r] for r in reroute},
                         obstacles, max(len(paths[r]) - 1 for r in alive))
     cg = CellGraph(_walkable(free, obstacles))
+    # cells a dead robot cuts off (behind it in a door) nobody can cover:
+    # the walks go on without them
+    here = [paths[r][min(now, len(paths[r]) - 1)] for r in paths if r not in dead]
+    reach = bfs_from(cg.nbr, [cg.of(x) for x in here], [0] * len(here))
+    walks = [w for w in _split(walks, lambda x: reach[cg.of(x)] >= 0) if w]
+    if not walks:
+        return Handover({r: [] for r in reroute}, {r: last_ok[r] for r in reroute},
+                        obstacles, max(len(paths[r]) - 1 for r in alive)) if reroute else None
     src = sorted({x for w in walks for x in w})
     d = bfs_from(cg.nbr, [cg.of(x) for x in src], [0] * len(src))
 
@@ -116,71 +124,92 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
             got = bfs[x] = bfs_from(cg.nbr, [cg.of(x)], [0])
         return got
 
-    def detour(r: int, a: Cell, b: Cell) -> tuple[int, int] | None:
-        """(extra steps, the step after which r leaves its path) for a stretch a..b."""
+    def back_to(r: int, at: int, b: Cell) -> int | None:
+        """Steps from b back to r's path after step ``at``, less the step
+        from p[at] to p[at + 1] it replaces (0 after its path's end)."""
         p = paths[r]
-        da, db = dist_from(a), dist_from(b)
-        best = None
-        for i in range(first[r], last_ok[r] + 1):
-            x = p[i]
-            ka = int(da[cg.of(x)])
-            if ka < 0:
-                continue
-            back = 0
-            if i + 1 < len(p):
-                kb = int(db[cg.of(p[i + 1])])
-                if kb < 0:
-                    continue
-                back = kb - 1        # (instead of the step to p[i + 1])
-            extra = ka + back
-            if best is None or extra < best[0]:
-                best = (extra, i)
-        if best is None:
-            return None
+        if at + 1 >= len(p):
+            return 0
+        kb = int(dist_from(b)[cg.of(p[at + 1])])
+        return kb - 1 if kb >= 0 else None
+
+    def detour(r: int, a: Cell, b: Cell) -> tuple[int, int, int] | None:
+        """(extra steps, the step after which r leaves its path, the part of
+        the extra that is the way back) for a stretch a..b."""
+        p = paths[r]
+        da = dist_from(a)
         if whole:   # the takeover: after its own path (or before a dead robot in it)
             i = last_ok[r]
             ka = int(da[cg.of(p[i])])
-            return (ka, i) if ka >= 0 else None
+            return (ka, i, 0) if ka >= 0 else None
+        best = None
+        for i in range(first[r], last_ok[r] + 1):
+            ka = int(da[cg.of(p[i])])
+            if ka < 0:
+                continue
+            back = back_to(r, i, b)
+            if back is None:
+                continue
+            if best is None or ka + back < best[0]:
+                best = (ka + back, i, back)
         return best
 
     end = {r: max(len(paths[r]) - 1, now) for r in alive}
 
     def assign(limit: int | None):
-        used: dict[int, tuple[int, list[Cell]]] = {}
+        """Stretches of the walks to survivors, from the start of each walk:
+        each the longest that keeps its taker's finish under ``limit`` (None:
+        the one that finishes earliest).  A survivor may take several, each
+        after the one before (then back to its path)."""
+        used: dict[int, list] = {}     # r -> [at, pieces, finish, its way back]
         finish = max(end.values())
         for w in walks:
             i = 0
             while i < len(w):
                 best = None
                 for r in near:
-                    if r in used:
-                        continue
-                    j = len(w) if limit is None else None
-                    # the longest stretch from i that keeps r under the limit
-                    dt = detour(r, w[i], w[i])
-                    if dt is None:
-                        continue
-                    base = end[r] + dt[0]
+                    u = used.get(r)
+                    if u is None:
+                        dt = detour(r, w[i], w[i])
+                        if dt is None:
+                            continue
+                        base = end[r] + dt[0] - dt[2]
+                    else:
+                        k0 = int(dist_from(u[1][-1][-1])[cg.of(w[i])])
+                        if k0 < 0:
+                            continue
+                        base = u[2] - u[3] + k0
                     if limit is None:
                         j = len(w)
                     else:
                         j = min(len(w), i + (limit - base))
                         if j <= i:
                             continue
-                    dt = detour(r, w[i], w[j - 1])
-                    if dt is None:
-                        continue
-                    fin = end[r] + dt[0] + (j - i)
+                    if u is None:
+                        dt = detour(r, w[i], w[j - 1])
+                        if dt is None:
+                            continue
+                        at, back = dt[1], dt[2]
+                        fin = end[r] + dt[0] + (j - i)
+                    else:
+                        at, back = u[0], back_to(r, u[0], w[j - 1])
+                        if back is None:
+                            continue
+                        fin = base + (j - i) + back
                     key = (-(j - i) if limit is not None else fin, fin, r)
                     if best is None or key < best[0]:
-                        best = (key, r, j, dt[1], fin)
+                        best = (key, r, j, at, fin, back)
                 if best is None:
                     return None
-                _, r, j, at, fin = best
-                used[r] = (at, w[i:j])
+                _, r, j, at, fin, back = best
+                if r in used:
+                    used[r][1].append(w[i:j])
+                    used[r][2], used[r][3] = fin, back
+                else:
+                    used[r] = [at, [w[i:j]], fin, back]
                 finish = max(finish, fin)
                 i = j
-        return used, finish
+        return {r: (u[0], u[1]) for r, u in used.items()}, finish
 
     if whole:
         got = assign(None)
@@ -189,8 +218,11 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
         used, finish = got
     else:
         got = assign(None)
-        if got is None:
-            return None
+        if got is None:   # (a piece no survivor can reach: the re-routes still go)
+            if not reroute:
+                return None
+            return Handover({r: [] for r in reroute}, {r: last_ok[r] for r in reroute},
+                            obstacles, max(end.values()))
         used, finish = got
         lo, hi = max(end[r] for r in near) if near else 0, finish
         lo = min(lo, hi)
@@ -202,11 +234,27 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                 hi = min(mid, finish)
             else:
                 lo = mid + 1
-    pieces = {r: [piece] for r, (at, piece) in used.items()}
-    starts = {r: at for r, (at, piece) in used.items()}
+    pieces = {r: list(ps) for r, (at, ps) in used.items()}
+    starts = {r: at for r, (at, ps) in used.items()}
     for r in reroute - set(used):
         pieces[r], starts[r] = [], last_ok[r]
     return Handover(pieces, starts, obstacles, finish)
+
+
+def _split(walks: list[list[Cell]], keep) -> list[list[Cell]]:
+    """The walks cut where ``keep`` says no (those cells dropped)."""
+    out = []
+    for w in walks:
+        cur: list[Cell] = []
+        for x in w:
+            if keep(x):
+                cur.append(x)
+            elif cur:
+                out.append(cur)
+                cur = []
+        if cur:
+            out.append(cur)
+    return out
 
 
 def _last_clear(path: list[Cell], now: int, obstacles: dict[Cell, int]) -> int:
@@ -270,6 +318,8 @@ def _walk_seq(cg: CellGraph, res: Reservations, start: Cell, t0: int, seq: list[
             if way is None:
                 if x in res.parked:
                     continue   # a robot that has finished stays there: it covered it
+                if bfs_from(cg.nbr, [cg.of(x)], [0])[cg.of(cur)] < 0:
+                    continue   # cut off by a dead robot (in a door): nobody can cover it
                 raise RuntimeError(f"robot {robot} finds no way to {list(x)} from {list(cur)}")
             out += way[1:]
         cur, t = x, t0 + len(out)

@@ -61,6 +61,9 @@ class MissionCore:
         self.dead: dict[int, int] = {}       # robot -> the step it stopped at
         self.pending: list[tuple[float, int]] = []   # failures not yet planned for
         self.planning: Replanning | None = None
+        # the largest margin a splice was given (s): a robot close behind one
+        # that dies can bump into it this long after (execution.check's grace)
+        self.margin_used_s = max(2, math.ceil(self.margin_s * self.speed)) / self.speed
 
     # -- the mission's life -------------------------------------------------
     def start(self) -> Out:
@@ -140,18 +143,25 @@ class MissionCore:
         margin = max(2, math.ceil(self.margin_s * self.speed))
         for _attempt in range(4):
             now_step = self.step_at(now)
-            ho = handover.hand_over(self.free, self.paths, now_step, self.dead, covered,
+            # a survivor whose path ends within the margin waits in its last
+            # cell until then: a splice can only start a margin ahead
+            paths = {r: (p if r in self.dead else
+                         p + [p[-1]] * max(0, now_step + margin - (len(p) - 1)))
+                     for r, p in self.paths.items()}
+            ho = handover.hand_over(self.free, paths, now_step, self.dead, covered,
                                     margin=margin, whole=self.strategy == "takeover")
             if ho is None:
                 return []
-            new = handover.timed_paths(ho, self.free, self.paths, self.dead)
+            new = handover.timed_paths(ho, self.free, paths, self.dead)
             steps = {r: min(at, len(self.paths[r]) - 1) for r, at in ho.starts.items()}
             if clock is None:
                 break
             now = clock()
-            if all(steps[r] > self.step_at(now) for r in steps):
+            # (a padded path's splice is at its last step, its detour later)
+            if all(ho.starts[r] > self.step_at(now) for r in steps):
                 break
             margin *= 2
+        self.margin_used_s = max(self.margin_used_s, margin / self.speed)
         return self._splice(new, steps)
 
     def _splice(self, new: dict[int, list[Cell]], steps: dict[int, int]) -> Out:

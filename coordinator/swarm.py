@@ -459,7 +459,12 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
                         emit(core.on_failure(r, f"process exited ({code})", now))
             if core.pending:
                 seen = min(t for t, _ in core.pending)
-                emit(core.replan(now, clock=lambda: time.monotonic() - mission["t0"]))
+                try:
+                    emit(core.replan(now, clock=lambda: time.monotonic() - mission["t0"]))
+                except Exception as e:   # (a bug must not end the mission: the rest goes on)
+                    core.pending = []
+                    print(f"astc-swarm: re-planning after a loss failed ({type(e).__name__}: "
+                          f"{e}); the survivors keep their paths", file=sys.stderr)
                 latencies.append(round(time.monotonic() - mission["t0"] - seen, 4))
                 for r in core.dead:
                     dismiss(r)
@@ -488,7 +493,7 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
             "failures": [{"t": round(f.t, 3), "robot": f.robot, "kind": f.kind}
                          for f in tr.failures],
             "replan_latency_s": latencies, "strategy": core.strategy,
-            "margin_s": core.margin_s,
+            "margin_s": round(core.margin_used_s, 3),
             # each robot at the mission's end (robots[].alive keeps the plan's
             # meaning: false there means no path, and the plan is kept whole)
             "alive": [r in tr.robots and tr.robots[r].alive for r in range(len(starts))],

@@ -7,7 +7,9 @@ entered; each robot starts at its start at t=0, steps only to a free
 are in one cell at once (a robot is in its last-entered cell until its next
 entry; a robot that stopped, finished or dead, stays there, a dead robot
 being an obstacle where it died); no two robots swap cells at one instant;
-and a robot lost at time t enters nothing after t.  Problems are one line
+and a robot lost at time t enters nothing after t.  Cells that a dead robot
+cut off for good (it stopped in the only way to them, and no live robot is
+beyond it) are counted (``cut_off``), not missed.  Problems are one line
 each, like ``stc.checker``.
 """
 from __future__ import annotations
@@ -32,11 +34,12 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
     """``starts``: robot id -> start cell, for the robots that executed.
     ``tolerance`` (s): entries this close in time count as one instant (for
     clocks of whole milliseconds).  ``grace`` (s): a robot that enters the
-    cell of a robot that died there, no later than ``grace`` after that
-    failure was seen, bumped into it before any re-plan could reach it (a
-    robot close behind another that dies): such entries are counted
-    (``metrics["bumps"]``), not problems.  Any later one is a problem, as is
-    every meeting of two live robots."""
+    cell where a robot stopped for good (its last entry), within ``grace``
+    of that robot's failure being seen (before or after: it may have died
+    a little before it was seen), bumped into it before any re-plan could
+    reach it (a robot close behind another that dies): such entries are
+    counted (``metrics["bumps"]``), not problems.  Any other is a problem,
+    as is every meeting of two live robots."""
     res = CheckResult()
     bad = res.problems
 
@@ -87,7 +90,18 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
 
     reach = reachable_cells(free, [tuple(s) for s in starts.values()
                                    if 0 <= s[0] < rows and 0 <= s[1] < cols])
-    missed = np.argwhere(reach & ~covered)
+    # Cells a dead robot cut off for good (it stopped in the door to them,
+    # and no live robot is behind it) nobody could enter after: counted.
+    lost = np.zeros_like(free)
+    if died:
+        open_ = free.copy()
+        for r in died:
+            if by_robot.get(r):
+                open_[by_robot[r][-1].row, by_robot[r][-1].col] = False
+        ends = [(es[-1].row, es[-1].col) for r, es in by_robot.items()
+                if es and r not in died and open_[es[-1].row, es[-1].col]]
+        lost = reach & ~covered & ~reachable_cells(open_, ends) if ends else reach & ~covered
+    missed = np.argwhere(reach & ~covered & ~lost)
     if len(missed):
         fail(f"{len(missed)} reachable free cells never entered, e.g. {missed[0].tolist()}")
 
@@ -103,6 +117,7 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
         "repeated": n_entries - int(covered.sum()),
         "completion_s": max((e.t for es in by_robot.values() for e in es), default=0.0),
         "bumps": len(bumps),
+        "cut_off": int(lost.sum()),
     }
     return res
 
@@ -140,7 +155,7 @@ def _check_occupancy(by_robot: dict[int, list[Entry]], tol: float, fail,
                 o = holder.get(c)
                 if o is not None and o != r:
                     msg = f"robots {o} and {r} are both in {list(c)} at t={t0:g}"
-                    if o in died and t0 <= died[o] + grace and bumps is not None:
+                    if bumps is not None and _bump(by_robot[o], died.get(o), c, t0, grace):
                         bumps.append(msg)
                     else:
                         fail(msg)
@@ -153,6 +168,17 @@ def _check_occupancy(by_robot: dict[int, list[Entry]], tol: float, fail,
             o = moves.get((b, a))
             if o is not None and o != r and r < o:
                 fail(f"robots {r} and {o} swap {list(a)} and {list(b)} at t={t0:g}")
+
+
+def _bump(es: list[Entry], died: float | None, cell: Cell, t: float, grace: float) -> bool:
+    """Is entering ``cell`` at ``t`` a bump into robot ``es``'s, dead there?
+    Only where it stopped for good (its last entry), after it got there, and
+    within ``grace`` of its failure being seen, before or after."""
+    if died is None or not es:
+        return False
+    last = es[-1]
+    return ((last.row, last.col) == cell and t >= last.t
+            and died - grace <= t <= died + grace)
 
 
 def check_files(timeline_csv: str | Path, plan_json: str | Path,

@@ -230,11 +230,17 @@ class SimulatedRobot(RobotAdapter):
     def _next_time(self) -> float:
         """When the robot reaches step + 1: 1/speed of motion after it set off
         (when it reached ``step``, or got a new next waypoint; time inside
-        fault windows does not count), not before the waypoint's ``at``, and
-        not inside a window."""
+        fault windows does not count; a wait in its cell takes none), not
+        before the waypoint's ``at``, and not inside a window."""
         if self._next is None:
-            t = self._after_motion(self._go_from, 1.0 / self.speed)
             at = self.waypoints[self.step + 1].at
+            if at is not None and \
+                    self.waypoints[self.step + 1].cell == self.waypoints[self.step].cell:
+                # a timed wait takes no motion: a robot that got its waits
+                # late (a splice) is back on its schedule once they are due
+                t = self._out_of_windows(self._go_from)
+            else:
+                t = self._after_motion(self._go_from, 1.0 / self.speed)
             if at is not None and at > t:
                 t = self._out_of_windows(at)
             # Rounded to a nanosecond: sums of 1/speed would drift past the

@@ -97,9 +97,35 @@ def test_a_bump_into_a_robot_that_just_died_is_counted_within_the_grace_only():
         res = check_timeline(rows, FREE, STARTS, dead, grace=grace)
         assert "robots 1 and 0 are both in [1, 2] at t=3" in res.problems
         assert res.metrics["bumps"] == 0
+    # a meeting long before the robot died, or not in the cell it died in,
+    # is no bump, whatever the grace (review: it used to be)
+    early = [Entry(0.0, 0, 0, 0), Entry(0.0, 1, 0, 2), Entry(1.0, 0, 0, 1), Entry(2.0, 1, 0, 1),
+             Entry(3.0, 1, 0, 2), Entry(4.0, 0, 0, 0)]
+    res = check_timeline(early, np.ones((1, 4), dtype=bool), {0: (0, 0), 1: (0, 2)},
+                         [Failure(9.0, 0, "killed")], grace=5.0)
+    assert "robots 0 and 1 are both in [0, 1] at t=2" in res.problems
+    assert res.metrics["bumps"] == 0
     # two live robots that meet are never a bump, whatever the grace
     live = [Entry(0.0, 0, 0, 0), Entry(0.0, 1, 0, 2), Entry(1.0, 0, 0, 1), Entry(1.0, 1, 0, 1)]
     assert any("both in [0, 1]" in p for p in problems(live, grace=100.0))
+
+
+def test_cells_a_dead_robot_cuts_off_are_counted_not_missed():
+    """A 1x5 corridor: robot 1 steps from (0,1) into (0,2) and dies there;
+    (0,3) and (0,4) are behind it, out of robot 0's reach for good."""
+    free = np.ones((1, 5), dtype=bool)
+    starts = {0: (0, 0), 1: (0, 1)}
+    rows = [Entry(0.0, 0, 0, 0), Entry(0.0, 1, 0, 1), Entry(1.0, 1, 0, 2)]
+    res = check_timeline(rows, free, starts, [Failure(1.5, 1, "killed")])
+    assert res.ok, res.problems
+    assert res.metrics["cut_off"] == 2
+    # alive, it just stopped: the cells are missed
+    res = check_timeline(rows, free, starts)
+    assert "2 reachable free cells never entered, e.g. [0, 3]" in res.problems
+    # a live robot beyond it could have covered them: missed too
+    starts3 = {0: (0, 0), 1: (0, 1), 2: (0, 4)}
+    res = check_timeline(rows + [Entry(0.0, 2, 0, 4)], free, starts3, [Failure(1.5, 1, "killed")])
+    assert "1 reachable free cells never entered, e.g. [0, 3]" in res.problems
 
 
 def test_a_dead_robot_must_not_move_and_time_must_not_run_back():

@@ -84,7 +84,7 @@ def test_a_robot_killed_while_it_covers_is_replaced(tmp_path, map_args, n):
         kill_group(proc.pid)
     ex = plan["execution"]
     assert [f["robot"] for f in ex["failures"]] == [victim]
-    assert ex["covered"] == ex["reachable"] and ex["check"] == "ok"
+    assert ex["covered"] + ex["cut_off"] == ex["reachable"] and ex["check"] == "ok"
     assert ex["alive"] == [r != victim for r in range(n)]
     assert len(ex["replan_latency_s"]) == 1
 
@@ -109,7 +109,7 @@ def test_three_robots_killed_one_after_another(tmp_path):
     ex = plan["execution"]
     assert sorted(f["robot"] for f in ex["failures"]) == sorted(victims)
     assert ex["alive"] == [r not in victims for r in range(n)]
-    assert ex["covered"] == ex["reachable"]
+    assert ex["covered"] + ex["cut_off"] == ex["reachable"]
 
 
 @pytest.mark.slow
@@ -129,7 +129,7 @@ def test_a_robot_frozen_past_its_lease_is_replaced_and_stays_put(tmp_path):
         kill_group(proc.pid)
     ex = plan["execution"]
     assert [f["robot"] for f in ex["failures"]] == [2]
-    assert ex["covered"] == ex["reachable"]
+    assert ex["covered"] + ex["cut_off"] == ex["reachable"]
     assert ex["alive"] == [r != 2 for r in range(n)]
 
 
@@ -146,5 +146,5 @@ def test_a_stuck_robot_is_found_and_replaced(tmp_path):
         kill_group(proc.pid)
     ex = plan["execution"]
     assert [(f["robot"], f["kind"]) for f in ex["failures"]] == [(3, "stuck")]
-    assert ex["covered"] == ex["reachable"]
+    assert ex["covered"] + ex["cut_off"] == ex["reachable"]
     assert ex["alive"] == [r != 3 for r in range(n)]

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import random
 
+import numpy as np
 import pytest
 
 from coordinator.plan import RunConfig
@@ -192,3 +193,77 @@ def test_three_kills_at_random_moments_fuzzed(random_map, seed):
     assert chk.ok, chk.problems
     assert not m.refused
     assert chk.metrics["covered"] == chk.metrics["reachable"]
+
+
+# -- the review's findings (hand-overs) ----------------------------------------------
+
+def _sim80(case, kills, detect, latency):
+    gm, starts, paths = case
+    speed = 80.0
+    T = max(len(p) for p in paths.values()) / speed
+    m = simulate_mission(gm.free, starts, paths,
+                         MissionFaults(kills=[(f * T, r) for f, r in kills], detect=detect),
+                         speed=speed, replan_latency=latency)
+    chk = check_timeline(m.rows, gm.free, {r: starts[r] for r in paths}, m.failures,
+                         tolerance=0.002, grace=0.25 + latency)
+    return m, chk
+
+
+def test_more_pieces_than_survivors_are_chained(office):
+    """Office, 2 of 4 robots killed: the dead robots' walks fall into 4
+    pieces for 2 survivors; each survivor takes several, one after another
+    (one each, at most, left 256 cells uncovered)."""
+    m, chk = _sim80(office, [(0.0935, 0), (0.4053, 2)], 0.1003, 0.0279)
+    assert chk.ok, chk.problems
+    assert chk.metrics["covered"] + chk.metrics["cut_off"] == chk.metrics["reachable"]
+    assert not m.refused
+
+
+@pytest.fixture(scope="module")
+def short_paths():
+    return _plan("random:30x30:0.15:mega:5", 14, 1)
+
+
+def test_a_robot_at_the_end_of_its_path_is_given_work_a_margin_ahead(short_paths):
+    """14 robots with 52-56 steps each: robots that have finished, or will
+    within the margin, get detours that start a margin ahead (they wait in
+    their last cell till then), and a late splice's waits cost no time: no
+    robot runs behind the schedule the others were planned against."""
+    m, chk = _sim80(short_paths, [(0.1264, 13), (0.7124, 1), (0.8019, 0)], 0.0837, 0.0685)
+    assert chk.ok, chk.problems
+    assert not m.refused
+
+
+def test_a_robot_rerouted_round_a_dead_robot_in_a_door_skips_what_it_cut_off():
+    """3x7, a 1-cell door at (1,3): robot 0 dies in it; robot 1, which was
+    to go through it into the east room, is re-routed and stays west (the
+    east room's cells it did not cover are cut off), without an error."""
+    from coordinator.handover import hand_over, timed_paths
+
+    free = np.ones((3, 7), bool)
+    free[0, 3] = free[2, 3] = False
+    west = [(0, 0), (1, 0), (2, 0), (2, 1), (1, 1), (0, 1), (0, 2), (1, 2), (2, 2)]
+    b = west + [(1, 2), (1, 3), (1, 4), (0, 4), (0, 5), (0, 6), (1, 6), (2, 6), (2, 5),
+                (2, 4), (1, 4), (1, 5)]
+    paths = {0: [(1, 5), (1, 4), (1, 3)], 1: b}
+    ho = hand_over(free, paths, 3, {0: 2}, covered={(1, 5), (1, 4), (1, 3)} | set(b[:4]),
+                   margin=2)
+    assert ho is not None and ho.pieces == {1: []}
+    new = timed_paths(ho, free, paths, {0: 2})
+    assert (1, 3) not in new[1] and all(c <= 2 for _, c in new[1])
+    assert new[1][:ho.starts[1] + 1] == b[:ho.starts[1] + 1]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("spec,n,sseed", [("office", 0, 0), ("random:30x30:0.15:mega:5", 14, 1)],
+                         ids=["office-4", "30x30-14"])
+@pytest.mark.parametrize("seed", range(6))
+def test_three_kills_fuzzed_on_few_robots_and_short_paths(spec, n, sseed, seed):
+    """The review's fuzzing: three kills on office (one survivor left) and on
+    a map whose paths are short (robots finish early)."""
+    case = _plan(spec, n or None, sseed)
+    rng = random.Random(seed)
+    kills = sorted((round(rng.uniform(0.05, 0.95), 4), r) for r in rng.sample(sorted(case[2]), 3))
+    m, chk = _sim80(case, kills, round(rng.uniform(0.01, 0.12), 4), round(rng.uniform(0.01, 0.2), 4))
+    assert chk.ok, chk.problems
+    assert not m.refused
