@@ -16,11 +16,15 @@ def _driving(speed=10.0):
     return d
 
 
+def _at_step(d: MissionDriver, k: int) -> None:
+    for j in range(1, k + 1):
+        d.tick(100.0 + j * 0.1 + 0.001)
+    assert d.executor.step == k
+
+
 def test_a_timely_splice_is_followed():
     d = _driving()
-    for k in range(1, 4):
-        d.tick(100.0 + k * 0.1 + 0.001)
-    assert d.executor.step == 3
+    _at_step(d, 3)
     out = d.on_message(Splice(0, 5, ((0, 5), (1, 5)), 500), 100.35)
     assert out == [] and d.running and d.refused == 0
     assert d.executor.path[5:] == [(0, 5), (1, 5)]
@@ -28,9 +32,7 @@ def test_a_timely_splice_is_followed():
 
 def test_a_late_splice_stops_the_robot_and_is_reported():
     d = _driving()
-    for k in range(1, 7):
-        d.tick(100.0 + k * 0.1 + 0.001)
-    assert d.executor.step == 6
+    _at_step(d, 6)
     out = d.on_message(Splice(0, 4, ((0, 4), (1, 4)), 400), 100.62)
     assert d.refused == 1 and not d.running
     assert len(out) == 1
