@@ -404,3 +404,41 @@ def test_astc_swarm_run_ros2_puts_every_plan_on_the_graph(tmp_path):
         for s in reversed(sessions):
             s.close()
         router.close()
+
+
+def test_astc_swarm_run_without_ros2_puts_nothing_on_the_ros2_keys(tmp_path):
+    """Without --ros2 a run on the same router publishes no ROS 2 topic and no
+    ROS 2 token (issue 18: nothing changes for runs without it); the run's
+    own traffic is seen, so the subscriber was listening."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = zenoh.open(zenoh_config(mode="router", listen=[endpoint]))
+    sessions = []
+    try:
+        sub_s = zenoh.open(zenoh_config(mode="client", connect=[endpoint]))
+        sessions.append(sub_s)
+        ros = Collector(lambda items: False)
+        toks = Collector(lambda items: False)
+        own = Collector(lambda items: len(items) >= 1)
+        subs = [sub_s.declare_subscriber("0/**", on_sample(ros)),
+                sub_s.liveliness().declare_subscriber("@ros2_lv/**", on_token(toks),
+                                                      history=True),
+                sub_s.declare_subscriber("astc/**", on_sample(own))]
+        out = tmp_path / "out"
+        rc = subprocess.run(
+            [sys.executable, "-m", "cli", "run", "--map", "office", "--connect", endpoint,
+             "--quiet", "--out", str(out)], cwd=root, stdin=subprocess.DEVNULL,
+            capture_output=True, timeout=180)
+        assert rc.returncode == 0, rc.stderr.decode()[-2000:]
+        assert own.wait(), "the run's own messages were not seen"
+        assert ros.items == [] and toks.items == []
+        assert (out / "rosbag2" / "metadata.yaml").is_file()   # the bag is still written
+        del subs
+    finally:
+        for s in reversed(sessions):
+            s.close()
+        router.close()
