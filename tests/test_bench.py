@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,10 @@ from cli import main
 from stc.errors import InputError
 from stc.maps import builtin_names, random_starts
 
-BENCHMARKS = Path(__file__).resolve().parent.parent.parent / "shared" / "benchmarks"
+BENCHMARKS = Path(os.environ.get("ASTC_BENCHMARKS")
+                  or Path(__file__).resolve().parent.parent.parent / "shared" / "benchmarks")
+needs_shared = pytest.mark.skipif(not (BENCHMARKS / "indoor_real.yaml").is_file(),
+                                  reason="../shared/benchmarks is not here (ASTC_BENCHMARKS)")
 
 
 def grid(text: str) -> np.ndarray:
@@ -289,6 +293,7 @@ def test_a_row_whose_start_bound_is_above_the_papers_makespan_is_named_out_of_re
 
 # -- suites and the command --------------------------------------------------------
 
+@needs_shared
 def test_default_suites():
     full = default_suite(BENCHMARKS)
     assert len(full.table2) == 15
@@ -446,6 +451,7 @@ def _bfs_far(free, starts) -> int:
     return int(d.max())
 
 
+@needs_shared
 def test_issue15_rows_are_every_docked_map_and_the_maze_classes():
     from stc.maps import load_starts_file
 
