@@ -46,8 +46,14 @@ def cmd_run(args) -> int:
                          "mission runs)")
     if args.ros2_hold is not None and not args.ros2:
         raise InputError("--ros2-hold: only with --ros2")
-    if args.ros_domain > 232:
+    if args.ros_domain is not None and not args.ros2:
+        raise InputError("--ros-domain: only with --ros2")
+    if args.ros_domain is not None and args.ros_domain > 232:
         raise InputError(f"--ros-domain: {args.ros_domain}: ROS 2 domain ids are 0..232")
+    if args.stuck_after is not None and not args.execute:
+        raise InputError("--stuck-after: only with --execute")
+    if args.no_spawn and args.in_process:
+        raise InputError("--no-spawn: waits for agent processes; not with --in-process")
     if args.speeds is not None and args.speed is not None:
         raise InputError("give either --speeds or --speed, not both")
     if args.return_home and args.execute:
@@ -84,11 +90,11 @@ def cmd_run(args) -> int:
                             zenoh_config=args.zenoh_config, spawn=not args.no_spawn,
                             run_id=args.run_id, lease_ms=args.lease_ms,
                             progress=not args.quiet, key=key,
-                            ros2_domain=args.ros_domain if args.ros2 else None,
+                            ros2_domain=(args.ros_domain or 0) if args.ros2 else None,
                             ros2_hold=args.ros2_hold, on_plan=finish,
                             execute=args.execute, speed=speeds[0] if speeds else 1.0,
                             out=args.out,
-                            stuck_after=args.stuck_after)
+                            stuck_after=args.stuck_after if args.stuck_after is not None else 5.0)
         if args.no_spawn and not args.quiet:
             print(f"waiting for {len(starts)} agents: astc-swarm agent --connect ENDPOINT "
                   f"--run {opts.run_id or '<run id>'} --robot I", file=sys.stderr)
@@ -99,12 +105,23 @@ def cmd_run(args) -> int:
             return 1
         except zenoh.ZError as e:
             where = " ".join(args.connect or args.listen or []) or "the embedded hub"
-            raise InputError(f"zenoh: cannot open a session ({where}): "
-                             f"{str(e).splitlines()[0] if str(e) else type(e).__name__}")
+            raise InputError(f"zenoh: cannot open a session ({where}): {zenoh_reason(e)}")
     if args.execute and "execution" in res.stats:
         code = _finish_mission(args, gm, starts, res)
         return done[0] or code
     return done[0]
+
+
+def zenoh_reason(e: Exception) -> str:
+    """Zenoh's error, in one line, without the Rust source locations it cites
+    (and the wrapper around a JSON5 message)."""
+    import re
+
+    text = str(e).splitlines()[0] if str(e) else type(e).__name__
+    m = re.search(r'msg: "(.*?)", location', text)
+    if m:
+        text = m.group(1)
+    return re.sub(r"\s+at /\S+\.rs:\d+\.?", "", text).strip()
 
 
 def _run_speeds(args, n: int) -> tuple[float, ...] | None:

@@ -61,6 +61,14 @@ def _speeds(text: str) -> tuple[float, ...]:
     return tuple(out)
 
 
+def _lease_ms(text: str) -> int:
+    v = _nonneg_int(text)
+    if v < 500:
+        raise argparse.ArgumentTypeError(f"{text!r}: a lease under 500 ms drops sessions that "
+                                         "are only busy (at least 500)")
+    return v
+
+
 def _nonneg_int(text: str) -> int:
     try:
         v = int(text)
@@ -94,8 +102,9 @@ def _add_zenoh_args(p: argparse.ArgumentParser) -> None:
                    help="where the embedded hub listens (default tcp/127.0.0.1:<free port>)")
     p.add_argument("--zenoh-config", type=Path, metavar="FILE",
                    help="a Zenoh JSON5 config file (TLS, user/password, ...)")
-    p.add_argument("--lease-ms", type=_nonneg_int, metavar="MS",
-                   help="Zenoh lease of the agents' sessions")
+    p.add_argument("--lease-ms", type=_lease_ms, metavar="MS",
+                   help="Zenoh lease of the agents' sessions: a robot silent this long is "
+                        "taken for lost (default Zenoh's, 10000; at least 500)")
     p.add_argument("--key-file", type=Path, metavar="FILE",
                    help="the run's message key (hex); `run` creates it if missing.  Local agents "
                         "get a fresh key anyway; agents started by hand need this file")
@@ -138,7 +147,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="publish /map and every /robot_<i>/plan on the ROS 2 graph over the "
                           "run's Zenoh session, as rmw_zenoh does, and keep them there (transient "
                           "local) until Ctrl-C or --ros2-hold")
-    run.add_argument("--ros-domain", type=_nonneg_int, default=0, metavar="N",
+    run.add_argument("--ros-domain", type=_nonneg_int, metavar="N",
                      help="the ROS 2 domain id for --ros2 (default 0)")
     run.add_argument("--ros2-hold", type=_positive_float, metavar="SECONDS",
                      help="with --ros2: stop publishing after this long (default: at Ctrl-C)")
@@ -150,7 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--speed", type=_positive_float, metavar="CELLS_PER_S",
                      help="every robot's speed, planned and on the mission (default 1 cell "
                           "per second)")
-    run.add_argument("--stuck-after", type=_positive_float, default=5.0, metavar="SECONDS",
+    run.add_argument("--stuck-after", type=_positive_float, metavar="SECONDS",
                      help="on the mission, a robot this late for its next cell is taken as "
                           "stuck and replaced (default 5)")
     _add_zenoh_args(run)
@@ -164,7 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     ag.add_argument("--run", required=True, help="the run id")
     ag.add_argument("--robot", type=_nonneg_int, required=True, help="this robot's id")
     ag.add_argument("--zenoh-config", type=Path, metavar="FILE")
-    ag.add_argument("--lease-ms", type=_nonneg_int, metavar="MS")
+    ag.add_argument("--lease-ms", type=_lease_ms, metavar="MS")
     ag.add_argument("--key-file", type=Path, metavar="FILE",
                     help="the run's message key, as given to the coordinator")
 

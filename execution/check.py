@@ -215,6 +215,10 @@ def main(argv: list[str] | None = None) -> int:
         print("usage: python -m execution.check timeline.csv plan.json [failures.csv]",
               file=sys.stderr)
         return 2
+    missing = [a for a in args if not Path(a).is_file()]
+    if missing:
+        print(f"{missing[0]}: no such file", file=sys.stderr)
+        return 2
     res = check_files(*args)
     for p in res.problems:
         print(p)

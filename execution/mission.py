@@ -149,6 +149,9 @@ class MissionTracker:
         st = self.robots.get(robot)
         if st is None or not st.alive:
             return False
+        # (a robot lost before mission time 0, between planning and the
+        # start, is lost at 0: the timeline has no earlier time)
+        t = max(0.0, t)
         st.alive = False
         st.failed_at = t
         self.failures.append(Failure(t, robot, kind))

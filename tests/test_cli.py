@@ -503,3 +503,29 @@ def test_module_entry_point_bad_input_exits_2_without_traceback(tmp_path):
         assert len(lines) == 1, p.stderr
         assert p.stdout == ""
     assert lines[0].startswith("astc-swarm")
+
+
+@pytest.mark.parametrize("extra,needle", [
+    (["--ros-domain", "3"], "--ros-domain: only with --ros2"),
+    (["--stuck-after", "2"], "--stuck-after: only with --execute"),
+    (["--no-spawn", "--in-process"], "--no-spawn: waits for agent processes"),
+    (["--lease-ms", "1"], "at least 500"),
+])
+def test_options_that_make_no_sense_alone_are_refused(capsys, tmp_path, extra, needle):
+    """The new user's trial: these were accepted (or failed late, in many lines)."""
+    rc, out, err = cli(["run", "--map", "office", "--out", tmp_path / "o", *extra], capsys)
+    assert_bad_input(rc, out, err, needle)
+    assert not (tmp_path / "o").exists()
+
+
+def test_zenoh_errors_say_what_without_rust_source_paths(capsys, tmp_path):
+    rc, out, err = cli(["run", "--map", "office", "--connect", "garbage", "--quiet"], capsys)
+    line = assert_bad_input(rc, out, err, "garbage", "Endpoints must be of the form")
+    assert ".rs:" not in line and "Json5Err" not in line
+
+
+def test_the_timeline_checker_says_a_missing_file_is_bad_input(tmp_path, capsys):
+    from execution.check import main as check_main
+
+    assert check_main([str(tmp_path / "none.csv"), str(tmp_path / "plan.json")]) == 2
+    assert "none.csv: no such file" in capsys.readouterr().err

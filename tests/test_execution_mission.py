@@ -96,6 +96,18 @@ def test_a_fault_message_is_a_failure_at_its_time():
     assert tr.rejected == 1 and len(tr.failures) == 1
 
 
+def test_a_robot_lost_before_the_mission_starts_is_lost_at_zero(tmp_path):
+    """Its token went between planning and mission time 0 (trial: failures.csv
+    had -0.496, which its own reader refused): the failure is at t=0."""
+    tr = tracker()
+    assert tr.on_failure(-0.496, 1, "token gone")
+    assert tr.failures == [Failure(0.0, 1, "token gone")]
+    fw = FailuresWriter(tmp_path / "failures.csv")
+    fw.write(tr.failures, 0.0)
+    fw.close()
+    assert read_failures(tmp_path / "failures.csv") == [Failure(0.0, 1, "token gone")]
+
+
 def test_acks_follow_the_steps_at_most_every_ack_every_and_again_after_copies():
     tr = tracker(ack_every=0.2)
     # The starts are known: acknowledged at once (the executors need not send them).
