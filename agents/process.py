@@ -129,7 +129,8 @@ def build_agent(spec: RunSpec, robot: int, key: bytes | None = None,
         roots, travel = assign_roots(g, list(spec.starts)), ()
     cfg = AgentConfig(robot=robot, roots=tuple(roots), auctioneer=spec.auctioneer,
                       max_iter=spec.max_iter, batch=spec.batch, improve=spec.improve,
-                      concurrent=spec.concurrent, travel=travel, speeds=spec.speeds)
+                      concurrent=spec.concurrent_travel if model == "travel" else spec.concurrent,
+                      travel=travel, speeds=spec.speeds)
     return Agent(g, tables, cfg), Limits(spec.robots, g.size, key)
 
 

@@ -26,8 +26,8 @@ class RunConfig:
     batch: int = 64
     improve: bool = False         # run the improvement phase after the paper's auction
     # auctions in rounds (agents.rounds), not one at a time; None (the
-    # default): in rounds with the improvement phase, one at a time without
-    # it, as the paper (--paper)
+    # default): in rounds with the improvement phase in the start model, one
+    # at a time in the travel model and without it, as the paper (in_rounds)
     concurrent: bool | None = None
     # issue 15: may robots travel to their areas?  "auto" (the default, with the
     # improvement phase): the better plan of both models when travel may pay;
@@ -44,9 +44,16 @@ class RunConfig:
 TRAVEL_MODES = ("auto", "never", "always")
 
 
-def in_rounds(cfg: RunConfig) -> bool:
-    """Are the auctions held in rounds (agents.rounds)?"""
-    return cfg.improve if cfg.concurrent is None else cfg.concurrent
+def in_rounds(cfg: RunConfig, model: str | None = None) -> bool:
+    """Are the auctions of ``model`` ("start" or "travel") held in rounds
+    (agents.rounds)?  By default (``concurrent`` None) in rounds with the
+    improvement phase in the start model; the travel model's auction keeps
+    one at a time, where rounds plan worse (issue 17's rule: the concurrent
+    mode is the default where its plans are as good; docked warehouse 214
+    in rounds against 196)."""
+    if cfg.concurrent is not None:
+        return cfg.concurrent
+    return cfg.improve and model != "travel"
 
 
 def default_max_iter(reachable_free_cells: int) -> int:
@@ -156,7 +163,8 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
         "config": {"auctioneer": cfg.auctioneer, "max_iter": int(max_iter), "seed": cfg.seed,
                    "transport": cfg.transport,
                    "algorithm": "a-stc+improve" if cfg.improve else "a-stc",
-                   "auctions": "concurrent" if in_rounds(cfg) else "sequential",
+                   "auctions": ("concurrent" if in_rounds(cfg, "start" if roots is None else "travel")
+                                else "sequential"),
                    "model": "travel" if roots is not None else "start"},
     }
     if cfg.return_home:

@@ -24,7 +24,8 @@ class RunSpec:
     resolution_m: float | None = None
     origin_m: tuple[float, float] | None = None
     improve: bool = False
-    concurrent: bool = False
+    concurrent: bool = False          # the start model's auctions in rounds
+    concurrent_travel: bool = False   # ... and the travel model's
     model: str = "start"              # the model planned first (start | travel)
     speed: float = 1.0                # cells per second, on a mission (--execute)
     stuck_after: float = 5.0          # a robot this late for its next step is taken as stuck
@@ -46,7 +47,8 @@ def encode_spec(s: RunSpec) -> bytes:
         "starts": [list(x) for x in s.starts], "auctioneer": s.auctioneer,
         "max_iter": s.max_iter, "batch": s.batch, "resolution_m": s.resolution_m,
         "origin_m": list(s.origin_m) if s.origin_m is not None else None,
-        "improve": s.improve, "concurrent": s.concurrent, "model": s.model, "speed": s.speed,
+        "improve": s.improve, "concurrent": s.concurrent,
+        "concurrent_travel": s.concurrent_travel, "model": s.model, "speed": s.speed,
         "stuck_after": s.stuck_after,
         "travel_roots": [list(x) for x in s.travel_roots],
         "travel_offsets": list(s.travel_offsets),
@@ -68,6 +70,8 @@ def decode_spec(raw: bytes) -> RunSpec:
                        origin_m=None if d["origin_m"] is None else tuple(float(v) for v in d["origin_m"]),
                        improve=bool(d.get("improve", False)),
                        concurrent=bool(d.get("concurrent", False)),
+                       concurrent_travel=bool(d.get("concurrent_travel",
+                                                    d.get("concurrent", False))),
                        model=str(d.get("model", "start")),
                        speed=float(d.get("speed", 1.0)),
                        stuck_after=float(d.get("stuck_after", 5.0)),

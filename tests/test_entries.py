@@ -350,3 +350,32 @@ def test_every_cost_the_agents_compare_includes_the_travel():
     # and with no travel, nothing changes: the root alone costs its Fig. 3 cost
     plain = make_agents(g, list(e.roots), auctioneer="round-robin", max_iter=600)
     assert [a.tree.cost for a in plain] == [a.t.cost[r.vertex][0] for a, r in zip(plain, e.roots)]
+
+
+def test_the_travel_models_auction_is_one_at_a_time_by_default():
+    """Issue 17's rule, per model: rounds are the default where they plan as
+    well (the start model); the travel model's auction keeps one at a time
+    (the docked warehouse: 214 in rounds, 1.125 (LB + E); 196 one at a time,
+    1.030).  --auctions concurrent still holds rounds in both."""
+    from protocol.runspec import RunSpec, decode_spec, encode_spec
+    from stc.entries import walking_bound
+    from stc.metrics import reachable_cells
+
+    gm, starts = _docked(str(WAREHOUSE), 10, (32, 6))
+    plan = plan_in_process(gm, starts, RunConfig(improve=True)).plan
+    assert plan["config"]["model"] == "travel" and plan["config"]["auctions"] == "sequential"
+    lb = reachable_cells(gm.free, starts).sum() / len(starts)
+    assert plan["metrics"]["makespan"] <= 1.1 * (lb + walking_bound(gm.free, starts))
+    rounds = plan_in_process(gm, starts, RunConfig(improve=True, concurrent=True)).plan
+    assert rounds["config"]["auctions"] == "concurrent"
+    assert rounds["metrics"]["makespan"] > plan["metrics"]["makespan"]
+    scattered = load_map("office")
+    start_plan = plan_in_process(scattered, list(scattered.default_starts),
+                                 RunConfig(improve=True)).plan
+    assert start_plan["config"]["model"] == "start"
+    assert start_plan["config"]["auctions"] == "concurrent"
+    # the agents over Zenoh learn both from the run spec
+    spec = RunSpec(run="r", map_name="m", grid=("..",), starts=((0, 0),), auctioneer="round-robin",
+                   max_iter=1, batch=1, concurrent=True, concurrent_travel=False)
+    back = decode_spec(encode_spec(spec))
+    assert (back.concurrent, back.concurrent_travel) == (True, False)

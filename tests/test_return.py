@@ -77,7 +77,9 @@ def test_without_return_the_travel_plans_are_as_before():
     for name, (spec, n, dock) in {"office": ("office", 6, None),
                                   "warehouse": (str(WAREHOUSE), 10, (32, 6))}.items():
         gm, starts = _docked(spec, n, dock)
-        plan = plan_in_process(gm, starts, RunConfig(improve=True, travel="always")).plan
+        # (in rounds, as then: the travel model's auction is one at a time by default now)
+        plan = plan_in_process(gm, starts, RunConfig(improve=True, travel="always",
+                                                     concurrent=True)).plan
         paths = [r["path"] for r in plan["robots"]]
         got = (plan["metrics"]["makespan"],
                hashlib.sha256(json.dumps(paths).encode()).hexdigest()[:16])
