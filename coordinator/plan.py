@@ -50,7 +50,11 @@ def in_rounds(cfg: RunConfig, model: str | None = None) -> bool:
     improvement phase in the start model; the travel model's auction keeps
     one at a time, where rounds plan worse (issue 17's rule: the concurrent
     mode is the default where its plans are as good; docked warehouse 214
-    in rounds against 196)."""
+    in rounds against 196).  The price: where the travel model is planned
+    as a second try and loses, as on NewYork1 (509 against 488), one at a
+    time over Zenoh takes longer (the whole run 143 s against 122-126 s).
+    (Deciding by which model is planned first does not separate the cases:
+    the docked warehouse plans the start model first too.)"""
     if cfg.concurrent is not None:
         return cfg.concurrent
     return cfg.improve and model != "travel"
