@@ -105,3 +105,38 @@ def pid_alive(pid: int) -> bool:
     except PermissionError:
         return True
     return True
+
+
+def view_bids_checked(agents, seed: int, tries: int = 20) -> int:
+    """Run ``agents`` (shared view, in rounds) in memory; at every round,
+    where the view can tell a robot's bid for a vertex next to it
+    (``auctioneer.view_bid``), assert it is the one the robot's own tree
+    gives (Algorithm 3).  Returns how many bids were checked."""
+    import random
+
+    from agents.auctioneer import view_bid
+    from coordinator.inprocess import run_in_memory
+    from protocol.bus import InMemoryBus
+
+    view = agents[0].view
+    rng = random.Random(seed)
+    checked = [0]
+
+    def on_round(msg, out, _orig=agents[1]._on_round):
+        # robots and vertices where a bid is more than 0: their own, and next to them
+        for _ in range(tries):
+            j = rng.randrange(len(agents))
+            if agents[j].applied != msg.k:
+                continue   # (its tree is not at this round's log yet)
+            near = sorted(view.members[j] | set(view.frontier[j]))
+            v = near[rng.randrange(len(near))]
+            b = view_bid(view, j, msg.k, v)
+            if b is not None:
+                assert b == agents[j]._bid(msg.k, v), (j, v)
+                agents[j].spec = None
+                checked[0] += 1
+        _orig(msg, out)
+
+    agents[1]._on_round = on_round
+    run_in_memory(agents, InMemoryBus(), max_deliveries=10_000_000)
+    return checked[0]

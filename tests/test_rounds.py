@@ -7,7 +7,6 @@ import random
 
 import pytest
 
-from agents.auctioneer import view_bid
 from coordinator.inprocess import make_agents, run_in_memory
 from coordinator.plan import RunConfig
 from coordinator.planner import plan_in_process
@@ -18,6 +17,8 @@ from stc.checker import check_plan
 from stc.graph import build_graph
 from stc.maps import load_map, random_starts
 from stc.roots import assign_roots
+
+from helpers import view_bids_checked
 
 CASES = [("office", None, 0), ("random:40x40:0.1:mega:2", 12, 3), ("random:30x30:0.15:unit:2", 6, 7),
          ("living-room", None, 0),
@@ -114,28 +115,7 @@ def test_bids_from_the_view_are_the_trees_own(spec, n, seed):
     g = build_graph(gm.free)
     agents = make_agents(g, assign_roots(g, starts), auctioneer="round-robin",
                          max_iter=int(0.375 * gm.free.sum()), shared_view=True, concurrent=True)
-    view = agents[0].view
-    checked = [0]
-    rng = random.Random(seed)
-
-    def on_round(msg, out, _orig=agents[1]._on_round):
-        # robots and vertices where a bid is more than 0: their own, and next to them
-        for _ in range(20):
-            j = rng.randrange(len(agents))
-            if agents[j].applied != msg.k:
-                continue   # (its tree is not at this round's log yet)
-            near = sorted(view.members[j] | set(view.frontier[j]))
-            v = near[rng.randrange(len(near))]
-            b = view_bid(view, j, msg.k, v)
-            if b is not None:
-                assert b == agents[j]._bid(msg.k, v), (j, v)
-                agents[j].spec = None
-                checked[0] += 1
-        _orig(msg, out)
-
-    agents[1]._on_round = on_round
-    run_in_memory(agents, InMemoryBus(), max_deliveries=10_000_000)
-    assert checked[0] > 50
+    assert view_bids_checked(agents, seed) > 50
 
 
 def test_round_and_result_travel_on_the_wire():

@@ -21,6 +21,7 @@ from stc.graph import build_graph
 from stc.maps import load_map, random_starts
 from stc.maps.starts import docked_starts
 from stc.metrics import reachable_cells
+from helpers import view_bids_checked
 from stc.speeds import (check_speeds, mission_time, paces, retime, ticks_per_second,
                         time_lower_bound, timed_conflicts)
 from stc.tree import GraphTables, SpanningTree
@@ -266,32 +267,8 @@ def _mixed_agents(spec: str, n: int, seed: int, **kw):
 def test_bids_from_the_view_are_the_trees_own_at_mixed_speeds(spec, n, seed):
     """Where the view tells a bid (plain vertices), it is the robot's own
     tree's, in ticks, all through a run with mixed speeds."""
-    from agents.auctioneer import view_bid
-    from coordinator.inprocess import run_in_memory
-    from protocol.bus import InMemoryBus
-
     _, agents = _mixed_agents(spec, n, seed, max_iter=10 ** 6, concurrent=True)
-    view = agents[0].view
-    rng = random.Random(seed)
-    checked = [0]
-
-    def on_round(msg, out, _orig=agents[1]._on_round):
-        for _ in range(20):
-            j = rng.randrange(len(agents))
-            if agents[j].applied != msg.k:
-                continue
-            near = sorted(view.members[j] | set(view.frontier[j]))
-            v = near[rng.randrange(len(near))]
-            b = view_bid(view, j, msg.k, v)
-            if b is not None:
-                assert b == agents[j]._bid(msg.k, v), (j, v)
-                agents[j].spec = None
-                checked[0] += 1
-        _orig(msg, out)
-
-    agents[1]._on_round = on_round
-    run_in_memory(agents, InMemoryBus(), max_deliveries=10_000_000)
-    assert checked[0] > 50
+    assert view_bids_checked(agents, seed) > 50
 
 
 def test_sleep_oracle_is_exact_at_mixed_speeds():
