@@ -20,12 +20,13 @@ goes through them.  Steps are one cell each (every robot at the same speed).
 """
 from __future__ import annotations
 
+import heapq
 from dataclasses import dataclass
 
 import numpy as np
 
 from stc.entries import CellGraph, bfs_from
-from stc.timing import Reservations
+from stc.timing import Reservations, moves, unwind
 
 Cell = tuple[int, int]
 
@@ -336,27 +337,15 @@ def _park(res: Reservations, cell: Cell, t: int, cg: CellGraph | None = None,
         return []
     if cg is None:
         raise RuntimeError(f"no cell to park in from {list(cell)}")
-    import heapq
-
-    index = cg.index
-    rows, cols = cg.shape
     parent = {(cell, t): None}
     heap = [(0, t, cell)]
     while heap and len(parent) < max_states:
         _, u, x = heapq.heappop(heap)
         if res.can_park(x, u):
-            way = []
-            s = (x, u)
-            while s is not None:
-                way.append(s[0])
-                s = parent[s]
-            return way[::-1][1:]
-        r, c = x
-        for y in (x, (r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1)):
-            if not (0 <= y[0] < rows and 0 <= y[1] < cols) or index[y] < 0:
-                continue
+            return unwind(parent, (x, u))[1:]
+        for y in moves(cg, res, x, u):
             s = (y, u + 1)
-            if s in parent or res.busy(u + 1, y) or (y != x and res.swap(u + 1, x, y)):
+            if s in parent:
                 continue
             parent[s] = (x, u)
             # fewest moves first, then the earliest (a wait is cheap: the
@@ -368,29 +357,18 @@ def _park(res: Reservations, cell: Cell, t: int, cg: CellGraph | None = None,
 def _reach(cg: CellGraph, res: Reservations, start: Cell, t0: int, goal: Cell,
            max_states: int = 400_000) -> list[Cell] | None:
     """A* over (cell, step) from ``start`` at step t0 to ``goal``, with waits."""
-    import heapq
-
     h = bfs_from(cg.nbr, [cg.of(goal)], [0])
     index = cg.index
-    rows, cols = cg.shape
     parent = {(start, t0): None}
     heap = [(t0 + int(h[index[start]]), -t0, start)]
     while heap and len(parent) < max_states:
         f, negt, x = heapq.heappop(heap)
         t = -negt
         if x == goal:
-            way = []
-            s = (x, t)
-            while s is not None:
-                way.append(s[0])
-                s = parent[s]
-            return way[::-1]
-        r, c = x
-        for y in ((r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1), x):
-            if not (0 <= y[0] < rows and 0 <= y[1] < cols) or index[y] < 0 or h[index[y]] < 0:
-                continue
+            return unwind(parent, (x, t))
+        for y in moves(cg, res, x, t):
             s = (y, t + 1)
-            if s in parent or res.busy(t + 1, y) or (y != x and res.swap(t + 1, x, y)):
+            if h[index[y]] < 0 or s in parent:
                 continue
             parent[s] = (x, t)
             heapq.heappush(heap, (t + 1 + int(h[index[y]]), -(t + 1), y))

@@ -89,6 +89,31 @@ class Reservations:
         return self.last.get(x, -1) <= t and not (x in self.parked)
 
 
+def moves(cg: CellGraph, res: Reservations, x: Cell, t: int):
+    """The cells a robot in ``x`` at step t may be in at step t + 1: a free
+    4-neighbour, or ``x`` itself (a wait), that nobody holds then and
+    through which it would not swap with anyone (every timed search's
+    successors)."""
+    index = cg.index
+    rows, cols = cg.shape
+    r, c = x
+    for y in ((r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1), x):
+        if 0 <= y[0] < rows and 0 <= y[1] < cols and index[y] >= 0 and \
+                not res.busy(t + 1, y) and not (y != x and res.swap(t + 1, x, y)):
+            yield y
+
+
+def unwind(parent: dict, s) -> list[Cell]:
+    """The cells of a search's states from its first to ``s`` (``parent``:
+    each state's predecessor, None for the first)."""
+    out = []
+    while s is not None:
+        out.append(s[0])
+        s = parent[s]
+    out.reverse()
+    return out
+
+
 def _follow(res: Reservations, seq: list[Cell], t0: int, max_wait: int,
             park: bool = True) -> list[Cell] | None:
     """``seq`` (seq[0] held at step t0) walked as early as the others allow,
@@ -169,7 +194,6 @@ def _plan_one(cg: CellGraph, res: Reservations, start: Cell, tour: list[Cell],
     for k, x in enumerate(tour):
         if x not in first or tail[k] < tail[first[x]]:
             first[x] = k
-    rows, cols = cg.shape
     s0 = (start, t0)
     parent: dict[tuple[Cell, int], tuple[Cell, int] | None] = {s0: None}
     # among equal estimates the deepest state first (else every cell of
@@ -203,22 +227,14 @@ def _plan_one(cg: CellGraph, res: Reservations, start: Cell, tour: list[Cell],
                 if not back:
                     rest = None
             if rest is not None and (best is None or t + len(rest) + len(back[1:]) < best[0]):
-                walk = []
-                s = (x, t)
-                while s is not None:
-                    walk.append(s[0])
-                    s = parent[s]
-                walk.reverse()
+                walk = unwind(parent, (x, t))
                 best = (t + len(rest) + len(back[1:]), walk + rest[1:] + back[1:], len(walk) - 1,
                         len(back[1:]))
-        r, c = x
-        for y in ((r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1), x):
-            if not (0 <= y[0] < rows and 0 <= y[1] < cols) or index[y] < 0:
-                continue
+        for y in moves(cg, res, x, t):
             if y in blocked and y != start:
                 continue
             s = (y, t + 1)
-            if s in parent or res.busy(t + 1, y) or (y != x and res.swap(t + 1, x, y)):
+            if s in parent:
                 continue
             parent[s] = (x, t)
             heapq.heappush(heap, (t + 1 + int(h[index[y]]), -(t + 1), y))
@@ -348,7 +364,6 @@ def _walk_to_from(cg: CellGraph, res: Reservations, x0: Cell, t0: int, goal: Cel
                   h: np.ndarray, blocked: set[Cell], max_states: int, max_wait: int,
                   clear: int) -> list[Cell] | None:
     index = cg.index
-    rows, cols = cg.shape
     h0 = int(h[index[x0]])
     deadline = max(t0 + h0, clear) + max_wait
     parent: dict[tuple[Cell, int], tuple[Cell, int] | None] = {(x0, t0): None}
@@ -361,22 +376,13 @@ def _walk_to_from(cg: CellGraph, res: Reservations, x0: Cell, t0: int, goal: Cel
             continue
         closed.add((x, t))
         if x == goal and res.can_park(x, t):
-            out = []
-            s: tuple[Cell, int] | None = (x, t)
-            while s is not None:
-                out.append(s[0])
-                s = parent[s]
-            return out[::-1]
-        r, c = x
-        for y in ((r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1), x):
-            if not (0 <= y[0] < rows and 0 <= y[1] < cols) or index[y] < 0:
-                continue
+            return unwind(parent, (x, t))
+        for y in moves(cg, res, x, t):
             if y in blocked and y != goal:
                 continue
             s = (y, t + 1)
             hy = int(h[index[y]])
-            if t + 1 + hy > deadline or s in parent or res.busy(t + 1, y) or (
-                    y != x and res.swap(t + 1, x, y)):
+            if t + 1 + hy > deadline or s in parent:
                 continue
             parent[s] = (x, t)
             heapq.heappush(heap, (max(t + 1 + hy, clear), -(t + 1), hy, y))
@@ -460,4 +466,4 @@ def _order(n: int, after: list[set[int]], est: list[int]) -> list[int]:
     return out
 
 
-__all__ = ["Reservations", "time_paths", "time_round_trips", "walk_home"]
+__all__ = ["Reservations", "moves", "time_paths", "time_round_trips", "unwind", "walk_home"]
