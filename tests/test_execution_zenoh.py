@@ -71,8 +71,20 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize("map_args,n", CASES, ids=["office", "random-40x40"])
+INDOOR = Path(ROOT).parent / "shared" / "benchmarks" / "indoor_real.yaml"
+
+
+@pytest.mark.parametrize("map_args,n", [
+    *CASES,
+    # the ROS map of ../shared/benchmarks at 0.5 m
+    pytest.param(["--map", str(INDOOR), "--cell-size", "0.5", "--robots", "6", "--seed", "2"], 6,
+                 marks=[pytest.mark.slow,
+                        pytest.mark.skipif(not INDOOR.exists(),
+                                           reason="shared benchmarks not found")]),
+], ids=["office", "random-40x40", "real-map"])
 def test_a_robot_killed_while_it_covers_is_replaced(tmp_path, map_args, n):
+    """One SIGKILLed while it covers: the run ends with every cell it could
+    reach entered, the bag written, the dead robot marked."""
     proc, out = start_mission(tmp_path, map_args)
     try:
         _, agents = wait_agents(proc, n, 60)
@@ -87,30 +99,6 @@ def test_a_robot_killed_while_it_covers_is_replaced(tmp_path, map_args, n):
     assert ex["covered"] + ex["cut_off"] == ex["reachable"] and ex["check"] == "ok"
     assert ex["alive"] == [r != victim for r in range(n)]
     assert len(ex["replan_latency_s"]) == 1
-
-
-INDOOR = Path(ROOT).parent / "shared" / "benchmarks" / "indoor_real.yaml"
-
-
-@pytest.mark.slow
-@pytest.mark.skipif(not INDOOR.exists(), reason="shared benchmarks not found")
-def test_a_robot_killed_on_a_real_map_is_replaced(tmp_path):
-    """The ROS map of ../shared/benchmarks at 0.5 m, 6 robots: one SIGKILLed
-    while it covers; the run ends with every cell it could reach entered."""
-    n = 6
-    proc, out = start_mission(tmp_path, ["--map", str(INDOOR), "--cell-size", "0.5",
-                                         "--robots", str(n), "--seed", "2"])
-    try:
-        _, agents = wait_agents(proc, n, 60)
-        wait_rows(out, proc, n + 50 * n)
-        os.kill(agents[4], signal.SIGKILL)
-        plan = finish(proc, out, tmp_path)
-    finally:
-        kill_group(proc.pid)
-    ex = plan["execution"]
-    assert [f["robot"] for f in ex["failures"]] == [4]
-    assert ex["covered"] + ex["cut_off"] == ex["reachable"] and ex["check"] == "ok"
-    assert ex["alive"] == [r != 4 for r in range(n)]
     assert (out / "rosbag2" / "metadata.yaml").exists()
 
 
