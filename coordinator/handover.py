@@ -79,10 +79,11 @@ def orphaned_walks(paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
 def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
               covered: set[Cell], *, margin: int = 2, candidates: int = 24,
               whole: bool = False) -> Handover | None:
-    """The pieces of the work left and who takes them, walked as a detour
-    from the step of its own path that makes the detour shortest (a
-    survivor may take several pieces, one after another) (``whole``: the takeover baseline, the one
-    survivor that can start soonest walks everything after its own path)."""
+    """The pieces of the work left and who takes them, each walked as a
+    detour from the step of its taker's path that makes the detour shortest;
+    a survivor may take several, one after another.  ``whole``: the
+    takeover baseline (the one survivor that can start soonest walks
+    everything after its own path)."""
     obstacles = {paths[r][min(s, len(paths[r]) - 1)]: s for r, s in dead.items()}
     walks = orphaned_walks(paths, now, dead, covered, obstacles)
     alive = [r for r in paths if r not in dead]
@@ -95,12 +96,20 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     late = {r for r in alive if last_ok[r] < min(now + margin, len(paths[r]) - 1)}
     reroute = {r for r in alive if last_ok[r] < len(paths[r]) - 1} - late
     alive = [r for r in alive if r not in late]
-    if not alive or (not walks and not reroute):
+    if not alive:
         return None
-    first = {r: min(now + margin, len(paths[r]) - 1) for r in alive}
+    end = {r: max(len(paths[r]) - 1, now) for r in alive}
+
+    def reroutes_only() -> Handover | None:
+        """No piece anyone can take: the re-routes alone (or nothing)."""
+        if not reroute:
+            return None
+        return Handover({r: [] for r in reroute}, {r: last_ok[r] for r in reroute}, obstacles,
+                        max(end.values()))
+
     if not walks:
-        return Handover({r: [] for r in reroute}, {r: last_ok[r] for r in reroute},
-                        obstacles, max(len(paths[r]) - 1 for r in alive))
+        return reroutes_only()
+    first = {r: min(now + margin, len(paths[r]) - 1) for r in alive}
     cg = CellGraph(_walkable(free, obstacles))
     # cells a dead robot cuts off (behind it in a door) nobody can cover:
     # the walks go on without them
@@ -108,8 +117,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     reach = bfs_from(cg.nbr, [cg.of(x) for x in here], [0] * len(here))
     walks = [w for w in _split(walks, lambda x: reach[cg.of(x)] >= 0) if w]
     if not walks:
-        return Handover({r: [] for r in reroute}, {r: last_ok[r] for r in reroute},
-                        obstacles, max(len(paths[r]) - 1 for r in alive)) if reroute else None
+        return reroutes_only()
     src = sorted({x for w in walks for x in w})
     d = bfs_from(cg.nbr, [cg.of(x) for x in src], [0] * len(src))
 
@@ -154,8 +162,6 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
             if best is None or ka + back < best[0]:
                 best = (ka + back, i, back)
         return best
-
-    end = {r: max(len(paths[r]) - 1, now) for r in alive}
 
     def assign(limit: int | None):
         """Stretches of the walks to survivors, from the start of each walk:
@@ -212,19 +218,11 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                 i = j
         return {r: (u[0], u[1]) for r, u in used.items()}, finish
 
-    if whole:
-        got = assign(None)
-        if got is None:
-            return None
-        used, finish = got
-    else:
-        got = assign(None)
-        if got is None:   # (a piece no survivor can reach: the re-routes still go)
-            if not reroute:
-                return None
-            return Handover({r: [] for r in reroute}, {r: last_ok[r] for r in reroute},
-                            obstacles, max(end.values()))
-        used, finish = got
+    got = assign(None)
+    if got is None:   # (a piece no survivor can reach: the re-routes still go)
+        return None if whole else reroutes_only()
+    used, finish = got
+    if not whole:   # the bisection on the latest finish
         lo, hi = max(end[r] for r in near) if near else 0, finish
         lo = min(lo, hi)
         while lo < hi:
