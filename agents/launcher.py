@@ -8,7 +8,8 @@ Zenoh session and runs no thread, so forking it is safe; each child opens its
 own session after the fork.
 
 Protocol on stdin/stdout, one JSON object per line:
-  in:  {"op": "prepare", "grid": "<hex of the map's rows, joined by newlines>"}
+  in:  {"op": "prepare", "grid": "<hex of the map's rows, joined by newlines>",
+        "run": "...", "spec": "<hex of the run config as the coordinator serves it>"}
        {"op": "spawn", "robot": 3, "connect": [...], "run": "...", "config": null, "lease_ms": null}
        {"op": "signal", "robot": 3, "signal": 9}
        {"op": "stop", "grace": 5.0}
@@ -17,6 +18,7 @@ When stdin closes (the coordinator is gone) it stops its agents the same way.
 """
 from __future__ import annotations
 
+import gc
 import json
 import os
 import select
@@ -35,26 +37,27 @@ def _say(obj: dict) -> None:
         pass
 
 
-def _spawn(cmd: dict) -> int:
-    pid = os.fork()
-    if pid:
-        return pid
-    # the child: one robot
+def set_name(name: str) -> None:
+    """The process's name as ``ps``, ``top`` and ``pgrep`` show it (Linux;
+    at most 15 bytes), so each robot can be found (``pkill -x astc-agent-3``)."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(15, name.encode()[:15], 0, 0, 0)   # PR_SET_NAME
+    except Exception:
+        pass   # (elsewhere the name stays python's)
+
+
+def child_exit(who: str, body) -> None:
+    """Run a forked child's ``body`` and end the process with its exit code:
+    a child must never return into its parent's code."""
     code = 1
     try:
-        signal.signal(signal.SIGINT, signal.SIG_DFL)
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        devnull = os.open(os.devnull, os.O_RDWR)
-        os.dup2(devnull, 0)
-        os.dup2(2, 1)  # the launcher's stdout is its channel to the coordinator
-        from agents.process import agent_main
-
-        key = bytes.fromhex(cmd["key"]) if cmd.get("key") else None
-        code = agent_main(cmd["connect"], cmd["run"], int(cmd["robot"]), cmd.get("config"),
-                          cmd.get("lease_ms"), key)
-    except BaseException as e:  # noqa: BLE001 - a child must never return into the launcher
+        code = body()
+    except BaseException as e:  # noqa: BLE001
         try:
-            print(f"astc-swarm agent {cmd.get('robot')}: {type(e).__name__}: {e}", file=sys.stderr)
+            print(f"astc-swarm {who}: {type(e).__name__}: {e}", file=sys.stderr)
         except Exception:
             pass
     finally:
@@ -63,6 +66,44 @@ def _spawn(cmd: dict) -> int:
         except Exception:
             pass
         os._exit(code if isinstance(code, int) else 1)
+
+
+def _agent(cmd: dict) -> int:
+    set_name(f"astc-agent-{int(cmd['robot'])}")
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    devnull = os.open(os.devnull, os.O_RDWR)
+    os.dup2(devnull, 0)
+    os.dup2(2, 1)  # the launcher's stdout is its channel to the coordinator
+    from agents.process import agent_main
+
+    key = bytes.fromhex(cmd["key"]) if cmd.get("key") else None
+    return agent_main(cmd["connect"], cmd["run"], int(cmd["robot"]), cmd.get("config"),
+                      cmd.get("lease_ms"), key)
+
+
+def _spawn(cmd: dict) -> int:
+    pid = os.fork()
+    if pid:
+        return pid
+    child_exit(f"agent {cmd.get('robot')}", lambda: _agent(cmd))   # the child: one robot
+
+
+def main_forked(cmd_fd: int, say_fd: int, close: tuple[int, ...]) -> int:
+    """The launcher in a fork of its coordinator (coordinator.swarm): stdin
+    from ``cmd_fd``, stdout to ``say_fd``, none of the coordinator's signal
+    handlers (as a new Python would have it), ``close`` closed."""
+    signal.set_wakeup_fd(-1)
+    for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGCHLD):
+        signal.signal(sig, signal.SIG_DFL)
+    os.dup2(cmd_fd, 0)
+    os.dup2(say_fd, 1)
+    for fd in close:
+        if fd > 1:   # (a pipe end may have got 0 or 1, if the coordinator's were closed)
+            os.close(fd)
+    sys.stdin = open(0, closefd=False)
+    sys.stdout = open(1, "w", closefd=False)
+    return main()
 
 
 def _reap(children: dict[int, int]) -> None:
@@ -111,6 +152,7 @@ def _stop(children: dict[int, int], grace: float) -> None:
 def main() -> int:
     # Ctrl-C reaches the whole process group; the coordinator decides when we stop.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    set_name("astc-launcher")
     import agents.process  # noqa: F401  (the preload: numpy, zenoh, the planner)
 
     children: dict[int, int] = {}
@@ -139,7 +181,12 @@ def main() -> int:
                 # building them again (~70 ms of CPU each on a 100x100 map)
                 from agents.process import prepare
 
-                prepare(bytes.fromhex(cmd["grid"]).decode().split("\n"))
+                prepare(bytes.fromhex(cmd["grid"]).decode().split("\n"), cmd.get("run"),
+                        bytes.fromhex(cmd["spec"]) if cmd.get("spec") else None)
+                # What is imported and built now stays as it is in every fork:
+                # out of the collector's sight, so that a child's collections
+                # do not write to (and copy) the pages they share.
+                gc.freeze()
             elif op == "spawn":
                 pid = _spawn(cmd)
                 children[pid] = int(cmd["robot"])

@@ -62,19 +62,23 @@ class Interrupted(Exception):
     """SIGINT/SIGTERM while starting up."""
 
 
+def _open_spec(raw: bytes, key: bytes | None) -> RunSpec:
+    """The run config from its bytes (the coordinator's reply), checked."""
+    if key:
+        raw, tag = raw[:-MAC_BYTES], raw[-MAC_BYTES:]
+        if not hmac.compare_digest(tag, mac(key, raw)):
+            raise AgentExit("the run config has a bad authentication code "
+                            "(wrong --key-file?)")
+    return decode_spec(raw)
+
+
 def _fetch_spec(session: zenoh.Session, keys: Keys, deadline: float,
                 stopping: threading.Event, key: bytes | None) -> RunSpec:
     last = "no answer"
     while time.monotonic() < deadline and not stopping.is_set():
         for reply in session.get(keys.config, timeout=2.0):
             if reply.ok is not None:
-                raw = reply.ok.payload.to_bytes()
-                if key:
-                    raw, tag = raw[:-MAC_BYTES], raw[-MAC_BYTES:]
-                    if not hmac.compare_digest(tag, mac(key, raw)):
-                        raise AgentExit("the run config has a bad authentication code "
-                                        "(wrong --key-file?)")
-                return decode_spec(raw)
+                return _open_spec(reply.ok.payload.to_bytes(), key)
             last = f"error reply: {reply.err.payload.to_bytes()[:100]!r}"
         time.sleep(0.1)
     if stopping.is_set():
@@ -101,11 +105,19 @@ def _simulated_robot(robot: int, speed: float) -> SimulatedRobot:
 
 
 _PREPARED: dict = {}   # the map's rows -> (graph, tables), built before the forks
+# run id -> the run config's bytes, as the coordinator serves them (with
+# their authentication code): handed to the launcher with the map, so that a
+# forked agent need not ask for them (a query costs an agent ~7 ms of CPU at
+# start-up, 60 of them half a second of the 2 cores)
+_SPECS: dict[str, bytes] = {}
 
 
-def prepare(grid: list[str]) -> None:
+def prepare(grid: list[str], run: str | None = None, spec: bytes | None = None) -> None:
     """Build the STC graph and tables of the map ``grid`` ahead (in the
-    launcher, before it forks the agents)."""
+    launcher, before it forks the agents), and keep the run's config."""
+    if run is not None and spec is not None:
+        _SPECS.clear()
+        _SPECS[run] = spec
     key = tuple(grid)
     if key not in _PREPARED:
         free = np.array([[ch == "." for ch in row] for row in grid], dtype=bool)
@@ -184,13 +196,18 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
         # history: the coordinator's token is reported (PUT) as soon as this
         # subscription reaches the hub if it is there then, or when it comes.
         live = session.liveliness().declare_subscriber(keys.coord_alive, on_coord, history=True)
-        spec = await unless_stopped(asyncio.to_thread(
-            _fetch_spec, session, keys, time.monotonic() + start_timeout, stopping, key))
-        # The coordinator answered, so its token was there before it did: if
-        # it went before my subscription reached the hub, neither its PUT nor
-        # a DELETE will ever come, and I must not wait for a Begin.  (A
-        # liveliness query here is no test: right after the subscription, it
-        # was seen to miss a token that was there, on a loaded machine.)
+        handed = _SPECS.get(run)
+        if handed is not None:   # (from my launcher: the coordinator's own bytes)
+            spec = _open_spec(handed, key)
+        else:
+            spec = await unless_stopped(asyncio.to_thread(
+                _fetch_spec, session, keys, time.monotonic() + start_timeout, stopping, key))
+        # The coordinator answered (or, for a forked agent, declared its token
+        # before it spawned me), so its token was there before: if it went
+        # before my subscription reached the hub, neither its PUT nor a DELETE
+        # will ever come, and I must not wait for a Begin.  (A liveliness query
+        # here is no test: right after the subscription, it was seen to miss
+        # a token that was there, on a loaded machine.)
         try:
             await unless_stopped(asyncio.wait_for(coord_seen.wait(), COORD_SEEN_S))
         except asyncio.TimeoutError:

@@ -6,6 +6,7 @@ by side on this machine.
     python benchmarks/latency.py --skip-newyork  # without NewYork1
     python benchmarks/latency.py --old DIR       # also the start-up of the code in DIR
                                                  # (e.g. a git worktree of an older commit)
+    python benchmarks/latency.py --only startup --old DIR --repeat 8   # one part alone
 
 1. 100x100/60/1612 over Zenoh (60 agent processes), the default mode
    (auctions in rounds) and ``--auctions sequential``, each without and with
@@ -18,8 +19,10 @@ by side on this machine.
 3. NewYork1 (100 robots): in one process against 100 agent processes over
    Zenoh, alternated: wall time, and whether the plans are equal.
 4. Start-up of the 60-robot run: from the command to the first auction
-   (the coordinator's Begin), in-process timing of the Zenoh coordinator
-   (``ready_s``), for this code and, with --old, the code in DIR.
+   (the coordinator's Begin): the imports and the map, then the Zenoh
+   coordinator's ``ready_s`` (its call to the first auction; the agents'
+   leaving after the plan is no part of it), for this code and, with --old,
+   the code in DIR.
 """
 from __future__ import annotations
 
@@ -116,9 +119,12 @@ from coordinator.plan import RunConfig
 from coordinator.swarm import SwarmOptions, plan_over_zenoh
 from stc.maps import load_map, random_starts
 gm = load_map("random:100x100:1612:mega:1")
-res = asyncio.run(plan_over_zenoh(gm, random_starts(gm, 60, 1), RunConfig(), SwarmOptions()))
-imports = time.perf_counter() - t0 - res.stats["phases"]["total_s"]
-print(res.stats["phases"]["ready_s"] + imports)
+starts = random_starts(gm, 60, 1)
+before = time.perf_counter() - t0    # the imports and the map
+res = asyncio.run(plan_over_zenoh(gm, starts, RunConfig(), SwarmOptions()))
+# (ready_s: from the call to the first auction; what follows the plan, the
+# agents' leaving, is no part of the start-up)
+print(before + res.stats["phases"]["ready_s"])
 """
 
 
@@ -136,6 +142,9 @@ def startup(old: Path | None, repeat: int) -> None:
     for name, _ in trees:
         print(f"| {name} | {', '.join(f'{x:.2f}' for x in got[name])} | "
               f"{statistics.median(got[name]):.2f} |", flush=True)
+    if old:
+        print(f"\nratio of the medians, this code / old: "
+              f"{statistics.median(got['this code']) / statistics.median(got['old']):.2f}")
 
 
 def main(argv=None) -> int:
@@ -143,12 +152,21 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--skip-newyork", action="store_true")
     ap.add_argument("--old", type=Path, help="a tree of older code, for the start-up")
+    ap.add_argument("--only", choices=("delay", "critical", "newyork", "startup"),
+                    help="one part alone")
     args = ap.parse_args(argv)
-    delay_runs(args.repeat)
-    critical_path()
-    if not args.skip_newyork:
-        newyork(args.repeat)
-    startup(args.old, args.repeat)
+    parts = [args.only] if args.only else ["delay", "critical", "newyork", "startup"]
+    if args.skip_newyork and "newyork" in parts:
+        parts.remove("newyork")
+    for part in parts:
+        if part == "delay":
+            delay_runs(args.repeat)
+        elif part == "critical":
+            critical_path()
+        elif part == "newyork":
+            newyork(args.repeat)
+        else:
+            startup(args.old, args.repeat)
     return 0
 
 

@@ -112,7 +112,7 @@ def zenoh_latency(robots: int = 60) -> dict:
             if proc.poll() is not None:
                 raise RuntimeError("the run ended before the kill")
             time.sleep(0.05)
-        kids = subprocess.run(["pgrep", "-s", str(proc.pid), "-f", "agents.launcher"],
+        kids = subprocess.run(["pgrep", "-s", str(proc.pid), "^astc-agent-"],
                               capture_output=True, text=True).stdout.split()
         victim = int(sorted(kids, key=int)[-1])  # the last agent forked
         os.kill(victim, signal.SIGKILL)

@@ -16,6 +16,7 @@ import secrets
 import signal
 import socket
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -89,19 +90,29 @@ class AgentProcesses:
         self._stopped = asyncio.Event()
 
     async def launch(self) -> None:
-        """Start the launcher (its imports take a while: the sooner the better)."""
+        """Start the launcher (its imports take a while: the sooner the better).
+
+        It is forked from this process when that is safe (no other thread:
+        no Zenoh runtime yet), so it starts with numpy, asyncio and half the
+        planner imported (~0.2 s sooner on 2 cores); else it is a new Python."""
         if self.proc is None:
-            self.proc = await asyncio.create_subprocess_exec(
-                sys.executable, "-m", "agents.launcher", stdin=asyncio.subprocess.PIPE,
-                stdout=asyncio.subprocess.PIPE, cwd=_ROOT)
+            if _forkable():
+                self.proc = await _ForkedLauncher.start()
+            else:
+                self.proc = await asyncio.create_subprocess_exec(
+                    sys.executable, "-m", "agents.launcher", stdin=asyncio.subprocess.PIPE,
+                    stdout=asyncio.subprocess.PIPE, cwd=_ROOT)
             self._reader = asyncio.create_task(self._read())
 
     async def start(self, robots, connect, run, config_file, lease_ms, key=None,
-                    grid: list[str] | None = None) -> None:
+                    grid: list[str] | None = None, spec: bytes | None = None) -> None:
         await self.launch()
         lines = []
-        if grid is not None:   # the launcher builds the map's graph once, before its forks
-            lines.append(json.dumps({"op": "prepare", "grid": "\n".join(grid).encode().hex()}))
+        if grid is not None:
+            # the launcher builds the map's graph once, before its forks, and
+            # hands them the run config (the bytes the coordinator serves)
+            lines.append(json.dumps({"op": "prepare", "grid": "\n".join(grid).encode().hex(),
+                                     "run": run, "spec": spec.hex() if spec else None}))
         lines += [json.dumps({"op": "spawn", "robot": r, "connect": list(connect), "run": run,
                               "config": str(config_file) if config_file else None,
                               "lease_ms": lease_ms, "key": key.hex() if key else None})
@@ -165,6 +176,98 @@ class AgentProcesses:
 
 
 _ROOT = str(Path(__file__).resolve().parent.parent)
+
+
+def _tasks() -> dict[str, str] | None:
+    """This process's threads (Linux): id -> name."""
+    try:
+        out = {}
+        for t in os.listdir("/proc/self/task"):
+            with open(f"/proc/self/task/{t}/comm") as f:
+                out[t] = f.read()
+        return out
+    except OSError:
+        return None
+
+
+# The threads there were when this module was imported: numpy's OpenBLAS pool
+# (fork-safe), maybe others.  They are fit to fork beside only if none had a
+# name of its own (Zenoh names its runtime's threads; OpenBLAS keeps the
+# process's name).
+_BASE_TASKS = _tasks()
+_BASE_SAFE = _BASE_TASKS is not None and len(set(_BASE_TASKS.values())) == 1
+
+
+def _forkable() -> bool:
+    """May this process fork the launcher?  A fork copies no other thread, so
+    a Zenoh runtime (its native threads are made once per process, at the
+    first session) or a lock another Python thread holds would be broken in
+    the copy.  So: no Python thread but this one, and no native thread but
+    those there were at import (a new thread's name is not to be trusted: it
+    has the process's until it sets its own).  ``ASTC_LAUNCHER=exec`` always
+    starts a new Python."""
+    if os.environ.get("ASTC_LAUNCHER") == "exec" or not hasattr(os, "fork"):
+        return False
+    if threading.active_count() != 1 or not _BASE_SAFE:
+        return False
+    now = _tasks()
+    return now is not None and set(now) <= set(_BASE_TASKS)
+
+
+class _ForkedLauncher:
+    """``agents.launcher`` in a fork of this process, with what the asyncio
+    subprocess the other way gives: stdin, stdout, returncode, wait, kill."""
+
+    def __init__(self, pid: int, stdin: asyncio.StreamWriter, stdout: asyncio.StreamReader):
+        self.pid = pid
+        self.stdin = stdin
+        self.stdout = stdout
+        self._code: int | None = None
+
+    @classmethod
+    async def start(cls) -> "_ForkedLauncher":
+        loop = asyncio.get_running_loop()
+        for f in (sys.stdout, sys.stderr):
+            try:
+                f.flush()   # (or the child would write what is buffered again)
+            except Exception:
+                pass
+        cmd_r, cmd_w = os.pipe()     # coordinator -> launcher
+        say_r, say_w = os.pipe()     # launcher -> coordinator
+        pid = os.fork()
+        if pid == 0:   # the launcher: it never returns into the coordinator's code
+            from agents import launcher
+
+            launcher.child_exit("launcher", lambda: launcher.main_forked(
+                cmd_r, say_w, (cmd_r, cmd_w, say_r, say_w)))
+        os.close(cmd_r)
+        os.close(say_w)
+        reader = asyncio.StreamReader()
+        await loop.connect_read_pipe(lambda: asyncio.StreamReaderProtocol(reader),
+                                     os.fdopen(say_r, "rb", 0))
+        wt, wp = await loop.connect_write_pipe(asyncio.streams.FlowControlMixin,
+                                               os.fdopen(cmd_w, "wb", 0))
+        return cls(pid, asyncio.StreamWriter(wt, wp, None, loop), reader)
+
+    @property
+    def returncode(self) -> int | None:
+        if self._code is None:
+            try:
+                pid, status = os.waitpid(self.pid, os.WNOHANG)
+            except ChildProcessError:
+                self._code = -1
+            else:
+                if pid:
+                    self._code = os.waitstatus_to_exitcode(status)
+        return self._code
+
+    async def wait(self) -> int:
+        while self.returncode is None:
+            await asyncio.sleep(0.02)
+        return self._code
+
+    def kill(self) -> None:
+        os.kill(self.pid, signal.SIGKILL)
 
 
 async def _woken(event: asyncio.Event, timeout: float) -> None:
@@ -337,7 +440,8 @@ async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptio
                 if not spawned:
                     if procs is not None:
                         await procs.start(range(n), agent_endpoints, run, opts.zenoh_config,
-                                          opts.lease_ms, key, grid=list(spec.grid))
+                                          opts.lease_ms, key, grid=list(spec.grid),
+                                          spec=spec_bytes)
                     spawned = True
                 else:
                     emit([(ALL, Replan(core.epoch, model))])

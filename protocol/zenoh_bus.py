@@ -57,6 +57,12 @@ def zenoh_config(*, mode: str, connect: list[str] | None = None, listen: list[st
     c.insert_json5("scouting/multicast/enabled", "false")
     # A router otherwise waits 0.5 s for scouting answers before opening.
     c.insert_json5("scouting/delay", "0")
+    if not config_file:
+        # No message of ours is in shared memory (they are small, and go over
+        # TCP), but a session sets it up when it opens: off, 60 agents start
+        # about 10 % sooner on 2 cores (benchmarks/latency.py's start-up).
+        # A config file decides for itself.
+        c.insert_json5("transport/shared_memory/enabled", "false")
     if connect:
         c.insert_json5("connect/endpoints", json.dumps(list(connect)))
     if listen is not None:

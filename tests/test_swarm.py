@@ -105,7 +105,7 @@ def wait_group_gone(pgid: int, timeout: float) -> bool:
 
 
 def proc_table() -> list[dict]:
-    """Every process: pid, ppid, pgrp, session, state, cmdline (from /proc)."""
+    """Every process: pid, ppid, pgrp, session, state, name, cmdline (from /proc)."""
     out = []
     for d in os.listdir("/proc"):
         if not d.isdigit():
@@ -119,8 +119,15 @@ def proc_table() -> list[dict]:
             continue
         rest = stat[stat.rindex(")") + 2:].split()
         out.append({"pid": int(d), "state": rest[0], "ppid": int(rest[1]), "pgrp": int(rest[2]),
-                    "session": int(rest[3]), "cmd": cmd})
+                    "session": int(rest[3]), "cmd": cmd,
+                    "name": stat[stat.index("(") + 1:stat.rindex(")")]})
     return out
+
+
+def is_launcher(p: dict) -> bool:
+    """The launcher names itself (agents.launcher.set_name); a forked one has
+    its coordinator's command line."""
+    return p["name"] == "astc-launcher"
 
 
 def describe_group(pgid: int) -> str:
@@ -148,8 +155,7 @@ async def forked_agents(task: asyncio.Future, n: int, timeout: float = 30) -> li
         assert time.monotonic() < deadline and not task.done(), "no agents appeared"
         await asyncio.sleep(0.02)
         table = proc_table()
-        launchers = [p["pid"] for p in table
-                     if p["ppid"] == os.getpid() and "agents.launcher" in p["cmd"]]
+        launchers = [p["pid"] for p in table if p["ppid"] == os.getpid() and is_launcher(p)]
         if launchers:
             agents = fork_order([p["pid"] for p in table
                                  if p["ppid"] == launchers[0] and p["state"] != "Z"])
@@ -159,13 +165,11 @@ async def forked_agents(task: asyncio.Future, n: int, timeout: float = 30) -> li
 def launcher_agents(sid: int) -> tuple[int | None, list[int]]:
     """The launcher of a CLI session, and its live children (the agents)."""
     table = proc_table()
-    launchers = [p for p in table if p["session"] == sid and "agents.launcher" in p["cmd"]
+    launchers = [p for p in table if p["session"] == sid and is_launcher(p)
                  and p["state"] != "Z"]
-    # the launcher's children are forks: same cmdline, parent = the launcher
-    top = [p for p in launchers if not any(q["pid"] == p["ppid"] for q in launchers)]
-    if not top:
+    if not launchers:
         return None, []
-    lp = top[0]["pid"]
+    lp = launchers[0]["pid"]
     kids = [p["pid"] for p in table if p["ppid"] == lp and p["state"] != "Z"]
     return lp, fork_order(kids)
 
@@ -551,7 +555,7 @@ async def test_no_agent_process_left_after_success():
     left = await asyncio.to_thread(wait_pids_gone, pids, 2.0)
     assert left == [], f"agent processes still alive after the run: {left}"
     # and no launcher of ours either
-    mine = [p for p in proc_table() if p["ppid"] == os.getpid() and "agents.launcher" in p["cmd"]]
+    mine = [p for p in proc_table() if p["ppid"] == os.getpid() and is_launcher(p)]
     assert mine == [], mine
 
 
@@ -649,6 +653,46 @@ def start_cli_run(tmp_path: Path, run: str, extra: list[str] = ()):
 
 
 KILL_ROBOT = 7
+
+
+@pytest.mark.parametrize("how", ["fork", "exec"])
+def test_the_launcher_and_its_agents_are_named(tmp_path, monkeypatch, how):
+    """The CLI forks its launcher (it has one thread then); ASTC_LAUNCHER=exec
+    starts a new Python instead.  Either way each robot's process is named
+    for it, and the launcher too."""
+    if how == "exec":
+        monkeypatch.setenv("ASTC_LAUNCHER", "exec")
+    proc, err, agents = start_cli_run(tmp_path, f"names-{how}")
+    try:
+        table = {p["pid"]: p for p in proc_table()}
+        assert [table[a]["name"] for a in agents] == [f"astc-agent-{r}" for r in range(20)]
+        launcher = table[table[agents[0]]["ppid"]]
+        assert launcher["name"] == "astc-launcher"
+        assert launcher["ppid"] == proc.pid
+        assert ("agents.launcher" in launcher["cmd"]) == (how == "exec"), launcher["cmd"]
+    finally:
+        kill_group(proc.pid)
+        proc.wait()
+
+
+FORKABLE = "import sys; sys.path.insert(0, '.'); import coordinator.swarm as s; "
+
+
+@pytest.mark.parametrize("code, env, want", [
+    ("print(s._forkable())", {}, "True"),
+    ("print(s._forkable())", {"ASTC_LAUNCHER": "exec"}, "False"),
+    # a Zenoh runtime's threads would be gone in the fork
+    ("import zenoh; from protocol.zenoh_bus import zenoh_config; "
+     "z = zenoh.open(zenoh_config(mode='peer', listen=[])); print(s._forkable()); z.close()",
+     {}, "False"),
+    # so would another Python thread (and any lock it holds)
+    ("import threading; e = threading.Event(); threading.Thread(target=e.wait).start(); "
+     "print(s._forkable()); e.set()", {}, "False"),
+])
+def test_the_launcher_is_forked_only_where_that_is_safe(code, env, want):
+    out = subprocess.run([PY, "-c", FORKABLE + code], cwd=ROOT, capture_output=True, text=True,
+                         env={**os.environ, **env}, timeout=60)
+    assert out.stdout.split() == [want], out.stderr[-500:]
 
 
 def test_killed_agent_is_dropped_and_the_run_completes(tmp_path):
