@@ -8,12 +8,17 @@ mission clock follows from the moment the Execute said.
 A robot adapter (``execution.robot.RobotAdapter``) does the driving: a
 simulated robot by default; a real robot's driver in its place.
 
+If its steps go unacknowledged for half the lease (the link is lost), the
+robot halts where it is (``ExecConfig.link_timeout``).
+
 If the agent's process was frozen longer than ``lease`` (SIGSTOP), the
 others have taken it for lost and given its work away: on waking it halts
 its robot at once, before anything else, so that it cannot walk into cells
 the survivors now cover, and waits to be told to leave.
 """
 from __future__ import annotations
+
+import dataclasses
 
 from execution.executor import ExecConfig, Executor, SpliceError, ms
 from execution.robot import Frame, RobotAdapter, SimulatedRobot
@@ -30,11 +35,20 @@ class MissionDriver:
         self.lease = lease
         self.adapter = adapter
         self.cfg = cfg or ExecConfig()
+        if lease is not None and self.cfg.link_timeout is None:
+            # unheard for half a lease: halt (the coordinator takes a robot
+            # for lost after a whole one, and gives its work away)
+            self.cfg = dataclasses.replace(self.cfg, link_timeout=lease / 2)
         self.executor: Executor | None = None
         self.t0: float | None = None       # wall clock of mission time 0
         self.last_tick: float | None = None
         self.frozen = False                # woke from a freeze longer than the lease
         self.refused = 0                   # splices the executor refused
+
+    @property
+    def link_lost(self) -> bool:
+        """The robot halted: its steps went unacknowledged too long."""
+        return self.executor is not None and self.executor.link_lost
 
     @property
     def running(self) -> bool:

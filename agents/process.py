@@ -296,7 +296,13 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                 await asyncio.wait_for(stop.wait(), 0.02 if driver.running else 0.25)
             except asyncio.TimeoutError:
                 now = time.monotonic()
+                lost = driver.link_lost
                 send_all(driver.tick(now))
+                if driver.link_lost and not lost:
+                    ex = driver.executor
+                    print(f"astc-swarm agent {robot}: no step acknowledged for "
+                          f"{ex.cfg.link_timeout:g} s: the link is lost; robot halted at step "
+                          f"{ex.step}, cell {list(ex.path[ex.step])}", file=sys.stderr, flush=True)
                 emit(me["agent"].tick(now))
                 # (a robot on its mission, done or not, waits for the end: the
                 # coordinator's presence is checked below when it is quiet)
@@ -309,6 +315,9 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                     last_check = now
                     if not await asyncio.to_thread(_coordinator_there, session, keys):
                         quit_("the coordinator is gone")
+        # Leaving mid-mission (the coordinator gone, a signal): the robot
+        # must not drive on with nobody to tell where it is.
+        driver.halt()
         live.undeclare()
         token.undeclare()
         from protocol import zenoh_bus

@@ -14,7 +14,9 @@ rate-limited messages for the coordinator:
   - ``Fault``: when the robot has not reached its next step for
     ``stuck_after`` s past when it was due ("stuck" if the driver still
     reports poses, "silent" if not); again every ``heartbeat`` s while it
-    lasts, as a Fault may be lost.
+    lasts, as a Fault may be lost.  "link": no step was acknowledged for
+    ``link_timeout`` s, so the robot halted (the Fault goes out in case the
+    link is back).
 
 ``splice(step, tail)`` replaces the path from ``step`` on (a re-plan hands
 it a new tail); it refuses a tail that does not start where the robot is,
@@ -46,6 +48,12 @@ class ExecConfig:
     stuck_after: float = 5.0       # next step this late: a Fault
     resend_after: float | None = 1.0   # unacknowledged steps sent again after this (None: never)
     max_batch: int = 256           # steps in one Progress, at most
+    # Steps reached go unacknowledged this long (s): the link to the
+    # coordinator is taken for lost, and the robot halts where it is rather
+    # than drive on unheard into cells the others may be given (None: never).
+    # The agent sets half its lease: the coordinator takes it for lost after
+    # a whole one.
+    link_timeout: float | None = None
 
 
 class SpliceError(ValueError):
@@ -95,6 +103,9 @@ class Executor:
         self._pose_seen_since_msg = False
         self._watch_from: float | None = 0.0  # the stuck watch runs from here (None: next tick)
         self._fault_sent = -math.inf
+        self.link_lost = False            # halted: the coordinator went unheard (link_timeout)
+        self._heard = 0.0                 # the last ack, or since when steps wait for one
+        self._acked_seen = self.acked
         adapter.bind(self)
         adapter.follow(0, self.waypoints(0))
 
@@ -198,6 +209,8 @@ class Executor:
         out: Out = []
         if not self.halted:
             self._detect_stuck(now, out)
+        if not self.halted and self.cfg.link_timeout is not None:
+            self._watch_link(now, out)
         self._progress(now, out)
         if not self.halted:
             self._pose(now, out)
@@ -220,6 +233,18 @@ class Executor:
         self._fault_sent = now
         quiet = self._pose_t is None or now - self._pose_t >= self.cfg.stuck_after
         out.append((COORD, Fault(self.robot, self.step, ms(now), "silent" if quiet else "stuck")))
+
+    def _watch_link(self, now: float, out: Out) -> None:
+        """Steps waiting for an ack since ``link_timeout`` s: halt."""
+        if self.acked != self._acked_seen or not self._unacked:
+            self._acked_seen = self.acked
+            self._heard = now       # heard from, or nothing waits for an answer
+            return
+        if now - self._heard < self.cfg.link_timeout:
+            return
+        self.link_lost = True
+        self.halt()
+        out.append((COORD, Fault(self.robot, self.step, ms(now), "link")))
 
     def _progress(self, now: float, out: Out) -> None:
         cfg = self.cfg

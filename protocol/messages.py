@@ -369,7 +369,9 @@ class Splice(NamedTuple):
 @message(44, "robot", "count", "count", "reason", speaker="robot")
 class Fault(NamedTuple):
     """Agent -> coordinator: its robot stopped advancing at step ``step``
-    (``kind`` "stuck": it still reports its pose; "silent": it reports nothing)."""
+    (``kind`` "stuck": it still reports its pose; "silent": it reports
+    nothing; "link": it halted, its steps unacknowledged too long; "refused":
+    it could not follow a splice and halted)."""
     robot: int
     step: int
     t_ms: int

@@ -28,6 +28,8 @@ The tests:
 * an agent cut off until the run is over must still leave in bounded time
   (through a router it reconnects; with the coordinator's own hub gone it checks the
   coordinator's liveliness after a quiet spell and leaves);
+* a link lost for good while the fleet covers (`--execute`, 1 s lease): the
+  cut-off agent halts its robot, the others cover its cells;
 * 10% packet loss on one agent's link, both ways (nftables, input hooks).
 
 Skipped, saying why, when not root or when ``ip netns`` does not work;
@@ -36,6 +38,7 @@ the loss test also when ``nft`` is absent.
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shlex
@@ -52,6 +55,7 @@ import yaml
 from cli import build_parser
 from coordinator.plan import RunConfig
 from coordinator.planner import plan_in_process
+from execution.check import check_files
 from stc.checker import check_plan
 from stc.maps import load_map, random_starts
 from helpers import pid_alive
@@ -666,6 +670,66 @@ def test_agent_cut_off_when_the_run_ends_exits(make_net, tmp_path, hub):
         raise AgentLingered(f"robot {CUT_ROBOT}'s agent was still running "
                             f"{time.monotonic() - t_end:.0f} s after the run ended; "
                             f"its output: {_tail(agents[CUT_ROBOT])}")
+
+
+# ------------------------------------------ 3b. a link lost for good while the fleet covers
+
+LOST_MAP = ["--map", "office"]      # its 4 default starts
+LOST_ROBOTS = 4
+LOST_ROBOT = 1
+LOST_SPEED = 40.0                   # cells/s: the mission lasts some 8 s
+
+
+def test_a_link_lost_while_covering_halts_that_robot_and_the_others_cover_its_cells(
+        make_net, tmp_path):
+    """`--execute`, agents with a 1 s lease; robot 1's link goes down for
+    good mid-mission.  Its agent hears no ack for half the lease and halts
+    its robot where it is (it must not drive on unheard into the cells the
+    others are about to be given); the coordinator takes it for lost at the
+    lease and hands its work over; the timeline covers every cell it can,
+    with no two robots in one cell; everything ends."""
+    n = LOST_ROBOTS
+    net = make_net("lost", [f"a{i}" for i in range(n)])
+    out, run = tmp_path / "out", "netns-lost-link"
+    coord = net.start("hub", _coordinator_argv(run, out, LOST_MAP, "--execute", "--speed",
+                                               str(LOST_SPEED)), tmp_path / "coord.log")
+    agents = [net.start(f"a{i}", _agent_argv(run, i, "--lease-ms", "1000"),
+                        tmp_path / f"a{i}.log") for i in range(n)]
+    _wait_connected(net, coord, n)
+    timeline = out / "timeline.csv"
+    deadline = time.monotonic() + RUN_LIMIT
+    while not (timeline.exists() and timeline.read_text().count("\n") > n + 40 * n):
+        assert coord.poll() is None, f"the run ended before the cut: {_tail(coord)}"
+        assert time.monotonic() < deadline, f"the mission did not start: {_tail(coord)}"
+        time.sleep(0.02)
+    net.set_link(f"a{LOST_ROBOT}", False)
+    try:
+        rc = _wait(coord, RUN_LIMIT, "the coordinator")
+    finally:
+        net.set_link(f"a{LOST_ROBOT}", True)
+    assert rc == 0, f"coordinator exit {rc}: {_tail(coord)}"
+    codes = [_wait(a, 20.0, f"agent {i}") for i, a in enumerate(agents)]
+    assert all(codes[i] == 0 for i in range(n) if i != LOST_ROBOT), codes
+    chk = check_files(out / "timeline.csv", out / "plan.json", out / "failures.csv",
+                      tolerance=0.002, grace=1.0)
+    assert chk.ok, chk.problems
+    ex = json.loads((out / "plan.json").read_text())["execution"]
+    assert [f["robot"] for f in ex["failures"]] == [LOST_ROBOT], ex["failures"]
+    assert ex["alive"] == [r != LOST_ROBOT for r in range(n)]
+    assert ex["covered"] + ex["cut_off"] == ex["reachable"]
+    # The cut-off agent halted its robot, half a lease after its steps went
+    # unanswered: at most that long (and a report's interval, and a tick)
+    # past the last step the coordinator heard of.
+    log = _tail(agents[LOST_ROBOT], 100_000)
+    m = re.search(r"the link is lost; robot halted at step (\d+)", log)
+    assert m, f"robot {LOST_ROBOT}'s agent did not halt its robot: {log[-1500:]}"
+    heard = ex["steps"][LOST_ROBOT]
+    assert heard <= int(m.group(1)) <= heard + math.ceil((0.5 + 0.2) * LOST_SPEED), \
+        (heard, m.group(1))
+    deadline = time.monotonic() + 10.0
+    while net.leftovers() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not net.leftovers(), f"processes left in the namespaces: {net.leftovers()}"
 
 
 # ------------------------------------------ 4. 10% packet loss on one agent's link
