@@ -89,18 +89,20 @@ def _spawn(cmd: dict) -> int:
     child_exit(f"agent {cmd.get('robot')}", lambda: _agent(cmd))   # the child: one robot
 
 
-def main_forked(cmd_fd: int, say_fd: int, close: tuple[int, ...]) -> int:
+def main_forked(cmd_fd: int, say_fd: int) -> int:
     """The launcher in a fork of its coordinator (coordinator.swarm): stdin
-    from ``cmd_fd``, stdout to ``say_fd``, none of the coordinator's signal
-    handlers (as a new Python would have it), ``close`` closed."""
+    from ``cmd_fd``, stdout to ``say_fd``, and, as a new Python would have
+    it, none of the coordinator's signal handlers and no other file."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # (main's first step too, but sooner)
     signal.set_wakeup_fd(-1)
     for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGCHLD):
         signal.signal(sig, signal.SIG_DFL)
     os.dup2(cmd_fd, 0)
     os.dup2(say_fd, 1)
-    for fd in close:
-        if fd > 1:   # (a pipe end may have got 0 or 1, if the coordinator's were closed)
-            os.close(fd)
+    # None of the coordinator's files, sockets or pipes (its loop's, another
+    # run's launcher pipe, an embedding program's): a new Python would not
+    # have them either, and the agents forked from here would hold them open.
+    os.closerange(3, os.sysconf("SC_OPEN_MAX"))
     sys.stdin = open(0, closefd=False)
     sys.stdout = open(1, "w", closefd=False)
     return main()

@@ -8,8 +8,8 @@ mission clock follows from the moment the Execute said.
 A robot adapter (``execution.robot.RobotAdapter``) does the driving: a
 simulated robot by default; a real robot's driver in its place.
 
-If its steps go unacknowledged for half the lease (the link is lost), the
-robot halts where it is (``ExecConfig.link_timeout``).
+If its steps go unacknowledged for half the lease, and at least 2 s (the
+link is lost), the robot halts where it is (``ExecConfig.link_timeout``).
 
 If the agent's process was frozen longer than ``lease`` (SIGSTOP), the
 others have taken it for lost and given its work away: on waking it halts
@@ -25,6 +25,9 @@ from execution.robot import Frame, RobotAdapter, SimulatedRobot
 from protocol.messages import COORD, Execute, Fault, ProgressAck, Splice
 
 
+LINK_FLOOR_S = 2.0
+
+
 class MissionDriver:
     def __init__(self, robot: int, speed: float, *, frame: Frame | None = None,
                  lease: float | None = None, adapter: RobotAdapter | None = None,
@@ -36,9 +39,17 @@ class MissionDriver:
         self.adapter = adapter
         self.cfg = cfg or ExecConfig()
         if lease is not None and self.cfg.link_timeout is None:
-            # unheard for half a lease: halt (the coordinator takes a robot
-            # for lost after a whole one, and gives its work away)
-            self.cfg = dataclasses.replace(self.cfg, link_timeout=lease / 2)
+            # Unheard for half a lease, and at least LINK_FLOOR_S: halt (the
+            # coordinator takes a robot for lost after a whole lease, and
+            # gives its work away).  The floor keeps a healthy link from
+            # tripping it: acks come at most every 0.2 s, and the coordinator
+            # sends none while it computes a hand-over (up to ~0.8 s at 60
+            # robots here).  A lost Progress is sent again well within it.
+            timeout = max(lease / 2, LINK_FLOOR_S)
+            resend = self.cfg.resend_after
+            self.cfg = dataclasses.replace(
+                self.cfg, link_timeout=timeout,
+                resend_after=None if resend is None else min(resend, timeout / 3))
         self.executor: Executor | None = None
         self.t0: float | None = None       # wall clock of mission time 0
         self.last_tick: float | None = None

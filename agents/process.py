@@ -178,6 +178,7 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
     use_one_thread_runtime()
     session = await unless_stopped(asyncio.to_thread(zenoh.open, conf))
     bus = None
+    driver = None
     try:
         token = session.liveliness().declare_token(keys.alive(robot))
 
@@ -315,9 +316,6 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                     last_check = now
                     if not await asyncio.to_thread(_coordinator_there, session, keys):
                         quit_("the coordinator is gone")
-        # Leaving mid-mission (the coordinator gone, a signal): the robot
-        # must not drive on with nobody to tell where it is.
-        driver.halt()
         live.undeclare()
         token.undeclare()
         from protocol import zenoh_bus
@@ -328,6 +326,10 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                 _json.dump(zenoh_bus.TRACE, f)
         return 0
     finally:
+        # Leaving mid-mission (the coordinator gone, a signal, an error): the
+        # robot must not drive on with nobody to tell where it is.
+        if driver is not None:
+            driver.halt()
         if bus is not None:
             bus.close()
         session.close()

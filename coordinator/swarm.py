@@ -238,8 +238,7 @@ class _ForkedLauncher:
         if pid == 0:   # the launcher: it never returns into the coordinator's code
             from agents import launcher
 
-            launcher.child_exit("launcher", lambda: launcher.main_forked(
-                cmd_r, say_w, (cmd_r, cmd_w, say_r, say_w)))
+            launcher.child_exit("launcher", lambda: launcher.main_forked(cmd_r, say_w))
         os.close(cmd_r)
         os.close(say_w)
         reader = asyncio.StreamReader()

@@ -236,6 +236,8 @@ class Executor:
 
     def _watch_link(self, now: float, out: Out) -> None:
         """Steps waiting for an ack since ``link_timeout`` s: halt."""
+        if self.done:
+            return                  # (at its end it moves no more: nothing to halt)
         if self.acked != self._acked_seen or not self._unacked:
             self._acked_seen = self.acked
             self._heard = now       # heard from, or nothing waits for an answer
@@ -244,6 +246,10 @@ class Executor:
             return
         self.link_lost = True
         self.halt()
+        # Every step not acknowledged goes out again before the Fault (in
+        # case the link is back: the coordinator then knows where it stopped)
+        self._sent, self._last_progress = 0, -math.inf
+        self._progress(now, out)
         out.append((COORD, Fault(self.robot, self.step, ms(now), "link")))
 
     def _progress(self, now: float, out: Out) -> None:

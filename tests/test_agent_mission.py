@@ -6,7 +6,7 @@ silent for half the lease."""
 from __future__ import annotations
 
 from agents.mission import MissionDriver
-from protocol.messages import COORD, Execute, Fault, ProgressAck, Splice
+from protocol.messages import COORD, Execute, Fault, Progress, ProgressAck, Splice
 
 ROW = tuple((0, c) for c in range(8))
 
@@ -55,25 +55,50 @@ def test_woken_after_a_freeze_past_the_lease_it_halts_at_once():
     assert d.frozen and not d.running
 
 
-def test_unacknowledged_for_half_the_lease_it_halts_and_says_why():
-    """A lost link: the steps go out and nothing comes back.  At half the
-    1 s lease the robot halts where it is (the coordinator gives its work
-    away after a whole lease) and a "link" Fault goes out, in case the link
-    is back; while acks come, it drives on."""
-    d = _driving()
-    _at_step(d, 3)                       # acknowledged so far
+def _unheard_until_halted(d: MissionDriver, t: float, limit: float) -> tuple[float, list]:
     out = []
-    t = 100.3
     while d.running:
         t += 0.02
         out += d.tick(t)
-        assert t < 101.0, "still driving 0.7 s after the last ack"
+        assert t < limit, f"still driving at {t:.2f}"
+    return t, out
+
+
+def test_unacknowledged_long_enough_it_halts_and_says_why():
+    """A lost link: the steps go out and nothing comes back.  After half the
+    lease, and at least 2 s (LINK_FLOOR_S: the acks' cadence and a
+    coordinator busy with a hand-over must not trip it), the robot halts where
+    it is and a "link" Fault goes out, after every step not acknowledged (in
+    case the link is back); while acks come, it drives on."""
+    d = MissionDriver(0, 2.0, lease=1.0)          # 2 cells/s: 7 steps take 3.5 s
+    d.on_message(Execute(0, 0, ROW), 100.0)
+    d.tick(100.51)
+    d.on_message(ProgressAck(0, d.executor.step), 100.52)   # step 1 acknowledged
+    t, out = _unheard_until_halted(d, 100.52, 104.0)
     assert d.link_lost
-    # halted half a lease after the first step left unacknowledged (step 4,
-    # due at mission time 0.4 s: wall 100.4), not before, and not much later
-    assert 100.4 + 0.5 <= t <= 100.4 + 0.5 + 0.05
-    faults = [m for dest, m in out if isinstance(m, Fault)]
-    assert [(f.kind, f.step) for f in faults] == [("link", d.executor.step)]
+    # halted 2 s after the first step left unacknowledged (step 2, due at
+    # mission time 1.0 s: wall 101.0), not before, and not much later
+    assert 101.0 + 2.0 <= t <= 101.0 + 2.0 + 0.05
     step = d.executor.step
+    assert 1 < step < len(ROW) - 1
+    faults = [m for dest, m in out if isinstance(m, Fault)]
+    assert [(f.kind, f.step) for f in faults] == [("link", step)]
+    # the steps the coordinator has not acknowledged went out again just before it
+    last = out[-2][1]
+    assert isinstance(last, Progress) and [x[0] for x in last.reached] == list(range(2, step + 1))
     d.tick(t + 1.0)
     assert d.executor.step == step       # it goes no further
+
+
+def test_a_long_lease_halves_and_a_robot_at_its_end_never_halts():
+    d = MissionDriver(0, 10.0, lease=10.0)
+    assert d.cfg.link_timeout == 5.0
+    d.on_message(Execute(0, 0, ROW), 100.0)
+    t = 100.0
+    while not d.executor.done:       # nothing is ever acknowledged
+        t += 0.02
+        d.tick(t)
+    for _ in range(500):             # 10 s at its end, unheard
+        t += 0.02
+        assert not any(isinstance(m, Fault) for _, m in d.tick(t))
+    assert not d.link_lost

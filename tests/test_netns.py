@@ -53,6 +53,7 @@ import pytest
 import yaml
 
 from cli import build_parser
+from agents.mission import LINK_FLOOR_S
 from coordinator.plan import RunConfig
 from coordinator.planner import plan_in_process
 from execution.check import check_files
@@ -683,8 +684,8 @@ LOST_SPEED = 40.0                   # cells/s: the mission lasts some 8 s
 def test_a_link_lost_while_covering_halts_that_robot_and_the_others_cover_its_cells(
         make_net, tmp_path):
     """`--execute`, agents with a 1 s lease; robot 1's link goes down for
-    good mid-mission.  Its agent hears no ack for half the lease and halts
-    its robot where it is (it must not drive on unheard into the cells the
+    good mid-mission.  Its agent hears no ack for its link timeout (2 s here:
+    half the lease, at least LINK_FLOOR_S) and halts its robot where it is (it must not drive on unheard into the cells the
     others are about to be given); the coordinator takes it for lost at the
     lease and hands its work over; the timeline covers every cell it can,
     with no two robots in one cell; everything ends."""
@@ -717,14 +718,15 @@ def test_a_link_lost_while_covering_halts_that_robot_and_the_others_cover_its_ce
     assert [f["robot"] for f in ex["failures"]] == [LOST_ROBOT], ex["failures"]
     assert ex["alive"] == [r != LOST_ROBOT for r in range(n)]
     assert ex["covered"] + ex["cut_off"] == ex["reachable"]
-    # The cut-off agent halted its robot, half a lease after its steps went
-    # unanswered: at most that long (and a report's interval, and a tick)
-    # past the last step the coordinator heard of.
+    # The cut-off agent halted its robot once its steps went unanswered for
+    # its link timeout (half the lease, at least LINK_FLOOR_S): at most about
+    # that long past the last step the coordinator heard of (0.5 s more for
+    # a report's interval and a loaded machine's scheduling).
     log = _tail(agents[LOST_ROBOT], 100_000)
     m = re.search(r"the link is lost; robot halted at step (\d+)", log)
     assert m, f"robot {LOST_ROBOT}'s agent did not halt its robot: {log[-1500:]}"
     heard = ex["steps"][LOST_ROBOT]
-    assert heard <= int(m.group(1)) <= heard + math.ceil((0.5 + 0.2) * LOST_SPEED), \
+    assert heard <= int(m.group(1)) <= heard + math.ceil((LINK_FLOOR_S + 0.5) * LOST_SPEED), \
         (heard, m.group(1))
     deadline = time.monotonic() + 10.0
     while net.leftovers() and time.monotonic() < deadline:

@@ -670,6 +670,11 @@ def test_the_launcher_and_its_agents_are_named(tmp_path, monkeypatch, how):
         assert launcher["name"] == "astc-launcher"
         assert launcher["ppid"] == proc.pid
         assert ("agents.launcher" in launcher["cmd"]) == (how == "exec"), launcher["cmd"]
+        # it holds none of the coordinator's files (its loop's, its hub's
+        # sockets), which every agent forked from it would hold open too
+        fds = sorted(int(fd) for fd in os.listdir(f"/proc/{launcher['pid']}/fd"))
+        assert fds == [0, 1, 2], {fd: os.readlink(f"/proc/{launcher['pid']}/fd/{fd}")
+                                  for fd in fds if fd > 2}
     finally:
         kill_group(proc.pid)
         proc.wait()
