@@ -8,8 +8,9 @@ mission clock follows from the moment the Execute said.
 A robot adapter (``execution.robot.RobotAdapter``) does the driving: a
 simulated robot by default; a real robot's driver in its place.
 
-If its steps go unacknowledged for half the lease, and at least 2 s (the
-link is lost), the robot halts where it is (``ExecConfig.link_timeout``).
+If its steps go unacknowledged for half the lease, at least 2 s but within
+the lease (the link is lost), the robot halts where it is
+(``ExecConfig.link_timeout``).
 
 If the agent's process was frozen longer than ``lease`` (SIGSTOP), the
 others have taken it for lost and given its work away: on waking it halts
@@ -39,13 +40,16 @@ class MissionDriver:
         self.adapter = adapter
         self.cfg = cfg or ExecConfig()
         if lease is not None and self.cfg.link_timeout is None:
-            # Unheard for half a lease, and at least LINK_FLOOR_S: halt (the
-            # coordinator takes a robot for lost after a whole lease, and
-            # gives its work away).  The floor keeps a healthy link from
-            # tripping it: acks come at most every 0.2 s, and the coordinator
-            # sends none while it computes a hand-over (up to ~0.8 s at 60
-            # robots here).  A lost Progress is sent again well within it.
-            timeout = max(lease / 2, LINK_FLOOR_S)
+            # Unheard for half a lease, and at least LINK_FLOOR_S, but always
+            # within the lease: halt.  The coordinator takes a robot for lost
+            # after a whole lease and blocks the cells its timed path had it
+            # reach by then (coordinator.mission): it must have halted in
+            # them.  The floor keeps a healthy link from tripping it (acks
+            # come at most every 0.2 s, and none while the coordinator
+            # computes a hand-over: up to ~0.8 s at 60 robots here), short of
+            # a lease under LINK_FLOOR_S / 0.9.  A lost Progress is sent
+            # again well within it.
+            timeout = min(max(lease / 2, LINK_FLOOR_S), 0.9 * lease)
             resend = self.cfg.resend_after
             self.cfg = dataclasses.replace(
                 self.cfg, link_timeout=timeout,

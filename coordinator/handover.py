@@ -15,8 +15,9 @@ gives the whole walk to the one survivor that can start it soonest
 (Hazon and Kaminka's robust MSTC: the next robot takes the dead one's
 remaining path), the baseline the bench compares with.
 
-Cells a dead robot stopped in are obstacles for good: no piece and no walk
-goes through them.  Steps are one cell each (every robot at the same speed).
+Cells a dead robot stopped in, or may have driven into unheard before it
+stopped (``blocked``), are obstacles for good: no piece and no walk goes
+through them.  Steps are one cell each (every robot at the same speed).
 """
 from __future__ import annotations
 
@@ -78,13 +79,16 @@ def orphaned_walks(paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
 
 def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
               covered: set[Cell], *, margin: int = 2, candidates: int = 24,
-              whole: bool = False) -> Handover | None:
+              whole: bool = False, blocked: dict[Cell, int] | None = None) -> Handover | None:
     """The pieces of the work left and who takes them, each walked as a
     detour from the step of its taker's path that makes the detour shortest;
     a survivor may take several, one after another.  ``whole``: the
     takeover baseline (the one survivor that can start soonest walks
-    everything after its own path)."""
+    everything after its own path).  ``blocked``: more cells a dead robot
+    may stand in (it drove on unheard), obstacles like its own -> from step."""
     obstacles = {paths[r][min(s, len(paths[r]) - 1)]: s for r, s in dead.items()}
+    for x, s in (blocked or {}).items():
+        obstacles.setdefault(x, s)
     walks = orphaned_walks(paths, now, dead, covered, obstacles)
     alive = [r for r in paths if r not in dead]
     # A survivor whose path runs into a dead robot (planned when that one was
@@ -95,6 +99,17 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     last_ok = {r: _last_clear(paths[r], now, obstacles) for r in alive}
     late = {r for r in alive if last_ok[r] < min(now + margin, len(paths[r]) - 1)}
     reroute = {r for r in alive if last_ok[r] < len(paths[r]) - 1} - late
+    # ... but past that, it can be: if its path comes back into the dead's
+    # cells later (it crosses where one may stand twice), re-route it there
+    for r in late:
+        p = paths[r]
+        k = min(now + margin, len(p) - 1)
+        while k < len(p) - 1 and p[k] in obstacles:
+            k += 1
+        again = _last_clear(p, k, obstacles)
+        if again < len(p) - 1:
+            last_ok[r] = again
+            reroute.add(r)
     alive = [r for r in alive if r not in late]
     if not alive:
         return None
@@ -307,6 +322,8 @@ def _walk_seq(cg: CellGraph, res: Reservations, start: Cell, t0: int, seq: list[
     for x in seq:
         if x == cur:
             continue
+        if cg.of(x) < 0:
+            continue   # a dead robot stands, or may stand, there now: nobody goes in
         if abs(x[0] - cur[0]) + abs(x[1] - cur[1]) == 1 and not res.busy(t + 1, x) \
                 and not res.swap(t + 1, cur, x):
             out.append(x)

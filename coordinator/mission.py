@@ -59,6 +59,8 @@ class MissionCore:
                                       [self.paths.get(r, [self.starts[r]]) for r in range(n)],
                                       robots=sorted(self.paths))
         self.dead: dict[int, int] = {}       # robot -> the step it stopped at
+        # cells a dead robot may stand in past its last report -> from step
+        self.blocked: dict[Cell, int] = {}
         self.pending: list[tuple[float, int]] = []   # failures not yet planned for
         self.planning: Replanning | None = None
         # the largest margin a splice was given (s): a robot close behind one
@@ -83,17 +85,34 @@ class MissionCore:
             self.tracker.on_message(sender, msg)
         elif isinstance(msg, Fault):
             if sender == msg.robot and msg.robot in self.paths:
-                return self.on_failure(msg.robot, msg.kind, now)
+                return self.on_failure(msg.robot, msg.kind, now, said=True)
         return []
 
-    def on_failure(self, robot: int, kind: str, now: float) -> Out:
-        """Robot ``robot`` is lost (``kind``: why)."""
+    def on_failure(self, robot: int, kind: str, now: float, said: bool = False) -> Out:
+        """Robot ``robot`` is lost (``kind``: why).  ``said``: it said so
+        itself (a Fault, after its last steps: it stopped where it reported).
+        Else it may have driven on unheard since its last report, as far as
+        its schedule had it go by now (a robot never runs ahead of its
+        timed path): the cells of its path up to there are blocked too."""
         if robot not in self.paths or robot in self.dead:
             return []
-        if not self.tracker.on_failure(now, robot, kind):
+        step = self.tracker.robots[robot].step
+        path = self.paths[robot]
+        may_be_in: list[Cell] = []
+        if not said:
+            here = path[min(step, len(path) - 1)]
+            # (and where a live robot is now, it is not)
+            taken = {st.cell for r, st in self.tracker.robots.items() if st.alive and r != robot}
+            # (one step further: it may be on its way into the next cell)
+            for x in path[step + 1:min(self.step_at(now) + 1, len(path) - 1) + 1]:
+                if x != here and x not in taken and x not in may_be_in:
+                    may_be_in.append(x)
+        if not self.tracker.on_failure(now, robot, kind, tuple(may_be_in)):
             return []
-        # it stopped at the last step it reported: its cell is an obstacle from then on
-        self.dead[robot] = self.tracker.robots[robot].step
+        # its cell, and any it may have reached, are obstacles from then on
+        self.dead[robot] = step
+        for x in may_be_in:
+            self.blocked.setdefault(x, step)
         self.pending.append((now, robot))
         return []
 
@@ -114,7 +133,7 @@ class MissionCore:
         covered = {tuple(int(v) for v in x) for x in np.argwhere(self.tracker.covered)}
         margin = max(2, math.ceil(self.margin_s * self.speed))
         pb = replan.problem(self.free, self.paths, self.step_at(now), self.dead, covered,
-                            margin=margin)
+                            margin=margin, blocked=self.blocked)
         rp = Replanning(seen, robots, pb)
         if pb is None:
             rp.done_at = now
@@ -149,7 +168,8 @@ class MissionCore:
                          p + [p[-1]] * max(0, now_step + margin - (len(p) - 1)))
                      for r, p in self.paths.items()}
             ho = handover.hand_over(self.free, paths, now_step, self.dead, covered,
-                                    margin=margin, whole=self.strategy == "takeover")
+                                    margin=margin, whole=self.strategy == "takeover",
+                                    blocked=self.blocked)
             if ho is None:
                 return []
             new = handover.timed_paths(ho, self.free, paths, self.dead)

@@ -67,7 +67,7 @@ def _walkable(free: np.ndarray, obstacles) -> np.ndarray:
 
 def problem(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
             covered: set[Cell], *, margin: int = 2, share: float = 0.08,
-            least: int = 3) -> Problem | None:
+            least: int = 3, blocked: dict[Cell, int] | None = None) -> Problem | None:
     """The problem the deaths leave at step ``now``, or None when nothing is
     left to cover.  ``paths``: every robot's timed path (alive or not);
     ``dead``: robot -> the step it stopped at (its cell from then on is an
@@ -83,6 +83,8 @@ def problem(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: dict
     for r, s in dead.items():
         p = paths[r]
         obstacles[p[min(s, len(p) - 1)]] = s
+    for x, s in (blocked or {}).items():   # (where a dead robot may stand: handover)
+        obstacles.setdefault(x, s)
     alive = sorted(r for r in paths if r not in dead)
     if not alive:
         return None

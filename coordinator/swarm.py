@@ -594,7 +594,8 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
             "completion_s": round(max((st.t_step for st in tr.robots.values() if st.alive),
                                       default=0.0), 3),
             "covered": tr.covered_count, "reachable": tr.reachable,
-            "failures": [{"t": round(f.t, 3), "robot": f.robot, "kind": f.kind}
+            "failures": [{"t": round(f.t, 3), "robot": f.robot, "kind": f.kind,
+                          "may_be_in": [list(x) for x in f.may_be_in]}
                          for f in tr.failures],
             "replan_latency_s": latencies, "strategy": core.strategy,
             "margin_s": round(core.margin_used_s, 3),

@@ -7,10 +7,12 @@ entered; each robot starts at its start at t=0, steps only to a free
 are in one cell at once (a robot is in its last-entered cell until its next
 entry; a robot that stopped, finished or dead, stays there, a dead robot
 being an obstacle where it died); no two robots swap cells at one instant;
-and a robot lost at time t enters nothing after t.  Cells that a dead robot
-cut off for good (it stopped in the only way to them, and no live robot is
-beyond it) are counted (``cut_off``), not missed.  Problems are one line
-each, like ``stc.checker``.
+and a robot lost at time t enters nothing after t.  A failure may name cells
+past the dead robot's last entry where it may stand (it drove on unheard:
+``Failure.may_be_in``): nobody may enter them after it was lost either.
+Cells that a dead robot cut off for good (it stopped in the only way to
+them, or may stand there, and no live robot is beyond it) are counted
+(``cut_off``), not missed.  Problems are one line each, like ``stc.checker``.
 """
 from __future__ import annotations
 
@@ -50,8 +52,11 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
     free = np.asarray(free, dtype=bool)
     rows, cols = free.shape
     died: dict[int, float] = {}
+    may_be_in: dict[Cell, tuple[int, float]] = {}   # cell -> (dead robot, since)
     for f in failures:
         died[f.robot] = min(f.t, died.get(f.robot, f.t))
+        for x in f.may_be_in:
+            may_be_in.setdefault(tuple(x), (f.robot, f.t))
     by_robot: dict[int, list[Entry]] = {r: [] for r in starts}
     for e in entries:
         if e.robot not in by_robot:
@@ -60,6 +65,7 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
         by_robot[e.robot].append(e)
 
     covered = np.zeros_like(free)
+    late_bumps: list[str] = []
     for r, es in by_robot.items():
         start = tuple(starts[r])
         if not es:
@@ -86,6 +92,14 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
                          f"at t={e.t:g}")
             if r in died and e.t > died[r] + tolerance:
                 fail(f"robot {r} was lost at t={died[r]:g} but enters {list(cell)} at t={e.t:g}")
+            where = may_be_in.get(cell)
+            if where is not None and where[0] != r and e.t > where[1] + tolerance:
+                msg = (f"robot {r} enters {list(cell)} at t={e.t:g}, where robot {where[0]}, "
+                       f"lost at t={where[1]:g}, may stand")
+                if e.t <= where[1] + grace:
+                    late_bumps.append(msg)   # (on its way before any re-plan could reach it)
+                else:
+                    fail(msg)
             prev = e
 
     reach = reachable_cells(free, [tuple(s) for s in starts.values()
@@ -98,6 +112,9 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
         for r in died:
             if by_robot.get(r):
                 open_[by_robot[r][-1].row, by_robot[r][-1].col] = False
+        for x in may_be_in:
+            if 0 <= x[0] < rows and 0 <= x[1] < cols:
+                open_[x] = False
         ends = [(es[-1].row, es[-1].col) for r, es in by_robot.items()
                 if es and r not in died and open_[es[-1].row, es[-1].col]]
         lost = reach & ~covered & ~reachable_cells(open_, ends) if ends else reach & ~covered
@@ -105,7 +122,7 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
     if len(missed):
         fail(f"{len(missed)} reachable free cells never entered, e.g. {missed[0].tolist()}")
 
-    bumps: list[str] = []
+    bumps: list[str] = late_bumps
     _check_occupancy(by_robot, tolerance, fail, died, grace, bumps)
     n_entries = sum(len(es) for es in by_robot.values())
     n_cov = int((covered & reach).sum())

@@ -144,8 +144,11 @@ class MissionTracker:
         elif isinstance(msg, Fault):
             self.on_failure(msg.t_ms / 1000, msg.robot, msg.kind)
 
-    def on_failure(self, t: float, robot: int, kind: str) -> bool:
-        """Robot ``robot`` is lost since mission time ``t``; False if it was already."""
+    def on_failure(self, t: float, robot: int, kind: str,
+                   may_be_in: tuple[Cell, ...] = ()) -> bool:
+        """Robot ``robot`` is lost since mission time ``t``; False if it was
+        already.  ``may_be_in``: the cells past its last reported one where it
+        may stand (``Failure.may_be_in``)."""
         st = self.robots.get(robot)
         if st is None or not st.alive:
             return False
@@ -154,7 +157,7 @@ class MissionTracker:
         t = max(0.0, t)
         st.alive = False
         st.failed_at = t
-        self.failures.append(Failure(t, robot, kind))
+        self.failures.append(Failure(t, robot, kind, tuple(may_be_in)))
         return True
 
     def acks(self, now: float) -> Out:

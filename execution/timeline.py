@@ -6,8 +6,11 @@ at t=0.  A robot is in its last-entered cell until its next row.  Rows are
 appended as the mission runs, in the order they are learnt (not sorted
 across robots; each robot's rows are in its own order).
 
-``failures.csv`` is ``t,robot,kind``: when a robot was taken for lost and
-why ("killed", "lease", "stuck", "silent", ...).
+``failures.csv`` is ``t,robot,kind,may_be_in``: when a robot was taken for
+lost and why ("killed", "lease", "stuck", "silent", ...), and the cells past
+its last row it may have driven into unheard before it stopped (``row col``
+pairs joined by ``;``, empty when it said where it stopped).  A file of the
+three first columns (older runs) reads too.
 
 The writers take the wall clock as an argument (no clock inside): call
 ``tick(wall)`` regularly and rows are flushed at least every
@@ -21,7 +24,8 @@ from pathlib import Path
 from typing import IO, Iterable, NamedTuple
 
 TIMELINE_HEADER = ("t", "robot", "row", "col")
-FAILURES_HEADER = ("t", "robot", "kind")
+FAILURES_HEADER = ("t", "robot", "kind", "may_be_in")
+_OLD_FAILURES_HEADER = ("t", "robot", "kind")
 
 
 class Entry(NamedTuple):
@@ -36,6 +40,9 @@ class Failure(NamedTuple):
     t: float
     robot: int
     kind: str
+    # cells past its last reported one where it may stand (it drove on
+    # unheard): nobody may enter them after ``t`` (execution.check)
+    may_be_in: tuple[tuple[int, int], ...] = ()
 
 
 class TimelineError(ValueError):
@@ -101,18 +108,37 @@ class FailuresWriter(_CsvAppender):
 
     def write(self, failures: Iterable[Failure], wall: float) -> None:
         for f in failures:
-            self._row((_fmt_t(f.t), f.robot, f.kind), wall)
+            self._row((_fmt_t(f.t), f.robot, f.kind, _fmt_cells(f.may_be_in)), wall)
         self.tick(wall)
 
 
-def _read(path: str | Path, header: tuple[str, ...], parse) -> list:
+def _fmt_cells(cells) -> str:
+    return ";".join(f"{r} {c}" for r, c in cells)
+
+
+def _cells(x: str) -> tuple[tuple[int, int], ...]:
+    out = []
+    for item in filter(None, (p.strip() for p in x.split(";"))):
+        rc = item.split()
+        if len(rc) != 2:
+            raise ValueError(f"bad cell {item!r} (row col)")
+        out.append((_nat(rc[0], "row"), _nat(rc[1], "col")))
+    return tuple(out)
+
+
+def _read(path: str | Path, header: tuple[str, ...], parse,
+          also: tuple[str, ...] | None = None) -> list:
+    """Rows under ``header`` (or the older ``also``: a row then has its fields)."""
     path = Path(path)
     try:
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as e:
         raise TimelineError(f"{path}: cannot read: {e}") from None
     rows = list(csv.reader(text.splitlines()))
-    if not rows or tuple(x.strip() for x in rows[0]) != header:
+    got = tuple(x.strip() for x in rows[0]) if rows else ()
+    if also is not None and got == also:
+        header = also
+    if not rows or got != header:
         raise TimelineError(f"{path}:1: expected the header {','.join(header)}")
     out = []
     for n, row in enumerate(rows[1:], start=2):
@@ -151,4 +177,5 @@ def read_timeline(path: str | Path) -> list[Entry]:
 
 def read_failures(path: str | Path) -> list[Failure]:
     return _read(path, FAILURES_HEADER, lambda r: Failure(
-        _time(r[0]), _nat(r[1], "robot"), r[2].strip()))
+        _time(r[0]), _nat(r[1], "robot"), r[2].strip(), _cells(r[3]) if len(r) > 3 else ()),
+        also=_OLD_FAILURES_HEADER)

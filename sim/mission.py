@@ -46,6 +46,9 @@ class MissionResult:
     core: MissionCore
     replan_latency: list[float]
     refused: list = field(default_factory=list)   # (t, robot): splices that came too late
+    # where each robot lost really stopped (its executor's cell), which the
+    # coordinator may not know: it drove on unheard after its last report
+    stopped: dict = field(default_factory=dict)
 
 
 def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list[Cell]],
@@ -164,5 +167,6 @@ def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list
                       default=t)
             break
     rows.extend(core.take_rows())
+    stopped = {r: execs[r].path[execs[r].step] for r in core.dead if r in execs}
     return MissionResult(rows, list(core.tracker.failures), end if end is not None else t,
-                         core, latencies, refused)
+                         core, latencies, refused, stopped)

@@ -5,6 +5,8 @@ holds); a freeze past the lease halts it, and so does a link that stays
 silent for half the lease."""
 from __future__ import annotations
 
+import pytest
+
 from agents.mission import MissionDriver
 from protocol.messages import COORD, Execute, Fault, Progress, ProgressAck, Splice
 
@@ -64,23 +66,27 @@ def _unheard_until_halted(d: MissionDriver, t: float, limit: float) -> tuple[flo
     return t, out
 
 
-def test_unacknowledged_long_enough_it_halts_and_says_why():
+@pytest.mark.parametrize("lease, timeout", [(1.0, 0.9), (3.0, 2.0), (10.0, 5.0)])
+def test_unacknowledged_long_enough_it_halts_and_says_why(lease, timeout):
     """A lost link: the steps go out and nothing comes back.  After half the
-    lease, and at least 2 s (LINK_FLOOR_S: the acks' cadence and a
-    coordinator busy with a hand-over must not trip it), the robot halts where
-    it is and a "link" Fault goes out, after every step not acknowledged (in
-    case the link is back); while acks come, it drives on."""
-    d = MissionDriver(0, 2.0, lease=1.0)          # 2 cells/s: 7 steps take 3.5 s
-    d.on_message(Execute(0, 0, ROW), 100.0)
+    lease, at least 2 s (LINK_FLOOR_S: the acks' cadence and a coordinator
+    busy with a hand-over must not trip it) but within the lease (the
+    coordinator blocks the cells the robot may have reached by then), the
+    robot halts where it is and a "link" Fault goes out, after every step
+    not acknowledged (in case the link is back)."""
+    row = tuple((0, c) for c in range(40))
+    d = MissionDriver(0, 2.0, lease=lease)        # 2 cells/s
+    assert d.cfg.link_timeout == timeout
+    d.on_message(Execute(0, 0, row), 100.0)
     d.tick(100.51)
     d.on_message(ProgressAck(0, d.executor.step), 100.52)   # step 1 acknowledged
-    t, out = _unheard_until_halted(d, 100.52, 104.0)
+    t, out = _unheard_until_halted(d, 100.52, 100.52 + timeout + 1.0)
     assert d.link_lost
-    # halted 2 s after the first step left unacknowledged (step 2, due at
-    # mission time 1.0 s: wall 101.0), not before, and not much later
-    assert 101.0 + 2.0 <= t <= 101.0 + 2.0 + 0.05
+    # halted its timeout after the first step left unacknowledged (step 2,
+    # due at mission time 1.0 s: wall 101.0), not before, and not much later
+    assert 101.0 + timeout <= t <= 101.0 + timeout + 0.05
     step = d.executor.step
-    assert 1 < step < len(ROW) - 1
+    assert 1 < step < len(row) - 1
     faults = [m for dest, m in out if isinstance(m, Fault)]
     assert [(f.kind, f.step) for f in faults] == [("link", step)]
     # the steps the coordinator has not acknowledged went out again just before it
@@ -90,9 +96,8 @@ def test_unacknowledged_long_enough_it_halts_and_says_why():
     assert d.executor.step == step       # it goes no further
 
 
-def test_a_long_lease_halves_and_a_robot_at_its_end_never_halts():
+def test_a_robot_at_its_end_never_halts():
     d = MissionDriver(0, 10.0, lease=10.0)
-    assert d.cfg.link_timeout == 5.0
     d.on_message(Execute(0, 0, ROW), 100.0)
     t = 100.0
     while not d.executor.done:       # nothing is ever acknowledged

@@ -128,6 +128,29 @@ def test_cells_a_dead_robot_cuts_off_are_counted_not_missed():
     assert "1 reachable free cells never entered, e.g. [0, 3]" in res.problems
 
 
+def test_nobody_may_enter_where_a_lost_robot_may_stand():
+    """Robot 1 was last heard of in (1,3), lost at t=1.0, and may have driven
+    on into (1,2) unheard (may_be_in).  Robot 0 covers the rest, then enters
+    (1,2) at t=3: a problem (with a grace of 2.5 s: a bump, counted); (1,2)
+    left uncovered is cut off, not missed."""
+    rows = [Entry(0.0, 0, 0, 0), Entry(0.0, 1, 1, 3), Entry(0.5, 0, 1, 0), Entry(1.0, 0, 1, 1),
+            Entry(1.5, 0, 0, 1), Entry(2.0, 0, 0, 2), Entry(2.5, 0, 0, 3), Entry(3.0, 0, 1, 2)]
+    lost = [Failure(1.0, 1, "token gone", ((1, 2),))]
+    res = check_timeline(rows, FREE, STARTS, lost)
+    assert ("robot 0 enters [1, 2] at t=3, where robot 1, lost at t=1, may stand"
+            in res.problems)
+    res = check_timeline(rows, FREE, STARTS, lost, grace=2.5)
+    assert res.metrics["bumps"] == 1
+    assert not any("may stand" in p for p in res.problems)
+    # without that entry, (1,2) is cut off (nobody may go in), not missed
+    res = check_timeline(rows[:-1], FREE, STARTS, lost)
+    assert res.ok, res.problems
+    assert res.metrics["cut_off"] == 1
+    # with no may_be_in, it is missed
+    res = check_timeline(rows[:-1], FREE, STARTS, [Failure(1.0, 1, "token gone")])
+    assert any("never entered" in p for p in res.problems)
+
+
 def test_a_dead_robot_must_not_move_and_time_must_not_run_back():
     out = problems(ok_rows(), [Failure(1.5, 1, "killed")])
     assert "robot 1 was lost at t=1.5 but enters [1, 1] at t=2" in out

@@ -188,10 +188,18 @@ def test_the_timeline_is_flushed_at_least_every_second_of_wall_time(tmp_path):
 
 
 def test_failures_round_trip(tmp_path):
+    got = [Failure(1.5, 3, "killed", ((4, 5), (4, 6))), Failure(2.25, 0, "stuck")]
     with FailuresWriter(tmp_path / "failures.csv") as w:
-        w.write([Failure(1.5, 3, "killed"), Failure(2.25, 0, "stuck")], wall=0.0)
-    assert read_failures(tmp_path / "failures.csv") == [Failure(1.5, 3, "killed"),
-                                                         Failure(2.25, 0, "stuck")]
+        w.write(got, wall=0.0)
+    assert (tmp_path / "failures.csv").read_text().splitlines()[:2] == [
+        "t,robot,kind,may_be_in", "1.500,3,killed,4 5;4 6"]
+    assert read_failures(tmp_path / "failures.csv") == got
+    # an older run's file (three columns) reads too; a bad cell is one line
+    (tmp_path / "old.csv").write_text("t,robot,kind\n1.500,3,killed\n")
+    assert read_failures(tmp_path / "old.csv") == [Failure(1.5, 3, "killed")]
+    (tmp_path / "bad.csv").write_text("t,robot,kind,may_be_in\n1.5,3,killed,4\n")
+    with pytest.raises(TimelineError, match=r"bad.csv:2: bad cell '4'"):
+        read_failures(tmp_path / "bad.csv")
 
 
 @pytest.mark.parametrize("text,where", [

@@ -167,7 +167,7 @@ def test_three_kills_at_80_cells_per_s_keep_every_robot_apart(random_map, kills,
     chk = check_timeline(m.rows, gm.free, {r: starts[r] for r in paths}, m.failures,
                          tolerance=0.002)
     assert chk.ok, chk.problems
-    assert chk.metrics["covered"] == chk.metrics["reachable"] > 0
+    assert chk.metrics["covered"] + chk.metrics["cut_off"] == chk.metrics["reachable"]
 
 
 @pytest.mark.slow
@@ -192,7 +192,42 @@ def test_three_kills_at_random_moments_fuzzed(random_map, seed):
                          tolerance=0.002, grace=0.25 + latency)
     assert chk.ok, chk.problems
     assert not m.refused
-    assert chk.metrics["covered"] == chk.metrics["reachable"]
+    assert chk.metrics["covered"] + chk.metrics["cut_off"] == chk.metrics["reachable"]
+    _stopped_where_blocked(m)
+
+
+def _stopped_where_blocked(m, grace: float = 0.5) -> None:
+    """Each lost robot really stopped in its last reported cell or in one its
+    failure blocks (may_be_in), and no other robot entered the cell it really
+    stopped in after it was seen lost (``grace`` later: one on its way then
+    could not be told)."""
+    for f in m.failures:
+        last = [(e.row, e.col) for e in m.rows if e.robot == f.robot][-1]
+        real = m.stopped[f.robot]
+        assert real in {last, *f.may_be_in}, (f, last, real)
+        into = [e for e in m.rows if e.robot != f.robot and (e.row, e.col) == real
+                and e.t > f.t + grace]
+        assert not into, f"robot {into[0].robot} drove into lost robot {f.robot}: {into[0]}"
+
+
+@pytest.mark.parametrize("detect", [0.05, 0.4])
+def test_a_robot_lost_unheard_blocks_where_it_may_have_driven(random_map, detect):
+    """Killed robots are seen only ``detect`` s later (at 40 cells/s, up to
+    16 cells driven unheard, as over a link that went quiet): the hand-over
+    blocks every cell of its path it may have reached by then (the failure's
+    may_be_in), the robot really stopped in one of them or where it was last
+    heard of, and no survivor enters them after (the checker's rule)."""
+    gm, starts, paths = random_map
+    T = _mission_time(paths)
+    m, chk = _run(random_map, MissionFaults(kills=[(0.3 * T, 2), (0.6 * T, 5)], detect=detect))
+    assert chk.ok, chk.problems
+    assert chk.metrics["covered"] + chk.metrics["cut_off"] == chk.metrics["reachable"]
+    _stopped_where_blocked(m)
+    assert all(f.may_be_in for f in m.failures)       # (it drove on unheard: some cells)
+    if detect > 0.3:
+        # it reported last at most a report's interval before the kill; by
+        # the time it is seen its schedule had it detect x speed cells on
+        assert all(len(f.may_be_in) >= int(detect * SPEED) - 4 for f in m.failures)
 
 
 # -- the review's findings (hand-overs) ----------------------------------------------

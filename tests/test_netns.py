@@ -57,6 +57,7 @@ from agents.mission import LINK_FLOOR_S
 from coordinator.plan import RunConfig
 from coordinator.planner import plan_in_process
 from execution.check import check_files
+from execution.timeline import read_timeline
 from stc.checker import check_plan
 from stc.maps import load_map, random_starts
 from helpers import pid_alive
@@ -684,8 +685,8 @@ LOST_SPEED = 40.0                   # cells/s: the mission lasts some 8 s
 def test_a_link_lost_while_covering_halts_that_robot_and_the_others_cover_its_cells(
         make_net, tmp_path):
     """`--execute`, agents with a 1 s lease; robot 1's link goes down for
-    good mid-mission.  Its agent hears no ack for its link timeout (2 s here:
-    half the lease, at least LINK_FLOOR_S) and halts its robot where it is (it must not drive on unheard into the cells the
+    good mid-mission.  Its agent hears no ack for its link timeout (0.9 s
+    here: within the lease) and halts its robot where it is (it must not drive on unheard into the cells the
     others are about to be given); the coordinator takes it for lost at the
     lease and hands its work over; the timeline covers every cell it can,
     with no two robots in one cell; everything ends."""
@@ -719,15 +720,20 @@ def test_a_link_lost_while_covering_halts_that_robot_and_the_others_cover_its_ce
     assert ex["alive"] == [r != LOST_ROBOT for r in range(n)]
     assert ex["covered"] + ex["cut_off"] == ex["reachable"]
     # The cut-off agent halted its robot once its steps went unanswered for
-    # its link timeout (half the lease, at least LINK_FLOOR_S): at most about
-    # that long past the last step the coordinator heard of (0.5 s more for
-    # a report's interval and a loaded machine's scheduling).
+    # its link timeout (0.9 s here): at most about that long past the last
+    # step the coordinator heard of (LINK_FLOOR_S + 0.5 s is a loose bound).
     log = _tail(agents[LOST_ROBOT], 100_000)
-    m = re.search(r"the link is lost; robot halted at step (\d+)", log)
+    m = re.search(r"the link is lost; robot halted at step (\d+), cell \[(\d+), (\d+)\]", log)
     assert m, f"robot {LOST_ROBOT}'s agent did not halt its robot: {log[-1500:]}"
     heard = ex["steps"][LOST_ROBOT]
     assert heard <= int(m.group(1)) <= heard + math.ceil((LINK_FLOOR_S + 0.5) * LOST_SPEED), \
         (heard, m.group(1))
+    # ... in a cell the hand-over kept everyone out of: where it was last
+    # heard of, or one its failure blocks (it may have driven on unheard)
+    halted = [int(m.group(2)), int(m.group(3))]
+    last = [r for r in read_timeline(out / "timeline.csv") if r.robot == LOST_ROBOT][-1]
+    assert halted in [[last.row, last.col], *ex["failures"][0]["may_be_in"]], \
+        (halted, [last.row, last.col], ex["failures"][0])
     deadline = time.monotonic() + 10.0
     while net.leftovers() and time.monotonic() < deadline:
         time.sleep(0.1)
