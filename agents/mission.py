@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import dataclasses
 
-from execution.executor import ExecConfig, Executor, SpliceError, ms
+from execution.executor import ExecConfig, Executor, SpliceError
 from execution.robot import Frame, RobotAdapter, SimulatedRobot
-from protocol.messages import COORD, Execute, Fault, ProgressAck, Splice
+from protocol.messages import Execute, ProgressAck, Splice
 
 
 LINK_FLOOR_S = 2.0
@@ -92,7 +92,7 @@ class MissionDriver:
                     self.refused += 1
                     self.executor.halt()
                     t = max(0.0, wall - (self.t0 or wall))
-                    return [(COORD, Fault(self.robot, self.executor.step, ms(t), "refused"))]
+                    return self.executor.last_word(t, "refused")
         return []
 
     def tick(self, wall: float) -> list:

@@ -61,6 +61,7 @@ class MissionCore:
         self.dead: dict[int, int] = {}       # robot -> the step it stopped at
         # cells a dead robot may stand in past its last report -> from step
         self.blocked: dict[Cell, int] = {}
+        self._before: dict[int, list[Cell]] = {}   # each path before its last splice
         self.pending: list[tuple[float, int]] = []   # failures not yet planned for
         self.planning: Replanning | None = None
         # the largest margin a splice was given (s): a robot close behind one
@@ -85,6 +86,10 @@ class MissionCore:
             self.tracker.on_message(sender, msg)
         elif isinstance(msg, Fault):
             if sender == msg.robot and msg.robot in self.paths:
+                if msg.kind == "refused" and msg.robot in self._before:
+                    # it could not follow its last splice: it drove the path
+                    # from before it, and stopped there
+                    self.paths[msg.robot] = self._before[msg.robot]
                 return self.on_failure(msg.robot, msg.kind, now, said=True)
         return []
 
@@ -188,9 +193,12 @@ class MissionCore:
         out: Out = []
         for r, whole in new.items():
             step = steps[r]
+            self._before[r] = self.paths[r]
             self.paths[r] = whole
+            # (rounded up: a robot may run late, never ahead of the schedule
+            # the hand-over's reservations and blocked cells assume)
             out.append((r, Splice(r, step, tuple(tuple(x) for x in whole[step:]),
-                                  round(1000 * step / self.speed))))
+                                  math.ceil(1000 * step / self.speed))))
             self.tracker.robots[r].last_step = len(whole) - 1
         return out
 

@@ -246,11 +246,17 @@ class Executor:
             return
         self.link_lost = True
         self.halt()
-        # Every step not acknowledged goes out again before the Fault (in
-        # case the link is back: the coordinator then knows where it stopped)
+        out += self.last_word(now, "link")
+
+    def last_word(self, now: float, kind: str) -> Out:
+        """The robot has halted for good: every step not acknowledged goes
+        out again, then a Fault (the coordinator then knows where it stopped,
+        if the link lets it)."""
+        out: Out = []
         self._sent, self._last_progress = 0, -math.inf
         self._progress(now, out)
-        out.append((COORD, Fault(self.robot, self.step, ms(now), "link")))
+        out.append((COORD, Fault(self.robot, self.step, ms(now), kind)))
+        return out
 
     def _progress(self, now: float, out: Out) -> None:
         cfg = self.cfg

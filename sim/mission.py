@@ -19,9 +19,9 @@ import numpy as np
 
 from coordinator.mission import MissionCore
 from coordinator.replan import plan_in_memory
-from execution.executor import ExecConfig, Executor, SpliceError, ms
+from execution.executor import ExecConfig, Executor, SpliceError
 from execution.robot import SimulatedRobot
-from protocol.messages import COORD, Execute, Fault, ProgressAck, Splice
+from protocol.messages import COORD, Execute, ProgressAck, Splice
 
 Cell = tuple[int, int]
 
@@ -135,7 +135,8 @@ def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list
                         # as the agent: it stops, and says so (its work is handed over)
                         refused.append((t, dest))
                         ex.halt()
-                        send(dest, COORD, Fault(dest, ex.step, ms(t), "refused"), t)
+                        for d2, m2 in ex.last_word(t, "refused"):
+                            send(dest, d2, m2, t)
         for dest, msg in core.tick(t):
             send(COORD, dest, msg, t)
         # re-planning: the agents plan the work left (strategy "full"), or

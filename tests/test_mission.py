@@ -230,6 +230,29 @@ def test_a_robot_lost_unheard_blocks_where_it_may_have_driven(random_map, detect
         assert all(len(f.may_be_in) >= int(detect * SPEED) - 4 for f in m.failures)
 
 
+def test_a_robot_that_refuses_a_late_splice_is_blocked_where_it_stopped(random_map):
+    """Re-plans slower than the splices' margin (0.45 s against 0.25 s at 80
+    cells/s): some splices come too late and are refused.  The robot halts on
+    the path it was driving (not the one it refused), sends its last steps
+    and a Fault; the hand-over blocks where it really stopped, and nobody
+    drives into it (review: the obstacle was put on the refused path)."""
+    gm, starts, paths = random_map
+    L = max(len(p) for p in paths.values())
+    refusals = 0
+    for seed in range(4):
+        rng = random.Random(seed)
+        victims = rng.sample(sorted(paths), 2)
+        kills = [(rng.uniform(0.1, 0.6) * L / 80.0, v) for v in victims]
+        m = simulate_mission(gm.free, starts, paths, MissionFaults(kills=kills), speed=80.0,
+                             seed=seed, replan_latency=0.45)
+        chk = check_timeline(m.rows, gm.free, {r: starts[r] for r in paths}, m.failures,
+                             tolerance=0.002, grace=0.25 + 0.45)
+        assert chk.ok, (seed, chk.problems)
+        _stopped_where_blocked(m, grace=0.25 + 0.45)
+        refusals += len(m.refused)
+    assert refusals > 0   # (or this proves nothing)
+
+
 # -- the review's findings (hand-overs) ----------------------------------------------
 
 def _sim80(case, kills, detect, latency):
