@@ -183,7 +183,9 @@ def _finish_mission(args, gm, starts, res) -> int:
                           name=gm.name)
         written.append(out / "mission.gif")
     if not args.quiet:
-        print(f"mission: {ex['covered']}/{ex['reachable']} cells covered, "
+        cut = (f" ({ex['cut_off']} cut off: where a lost robot may stand, or only behind one)"
+               if ex.get("cut_off") else "")
+        print(f"mission: {ex['covered']}/{ex['reachable']} cells covered{cut}, "
               f"{len(ex['failures'])} failures, done at {ex['completion_s']:.2f} s; wrote "
               + ", ".join(str(p) for p in written))
     if not chk.ok:

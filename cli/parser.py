@@ -3,6 +3,7 @@ help), in one place so that the tests and the docs read the same thing."""
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -48,6 +49,13 @@ def _positive_float(text: str) -> float:
     return v
 
 
+def _positive_finite(text: str) -> float:
+    v = _positive_float(text)
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
+    return v
+
+
 def _speeds(text: str) -> tuple[float, ...]:
     out = []
     for part in text.split(","):
@@ -83,7 +91,7 @@ def _add_map_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--map", default="office",
                    help="built-in name (see `astc-swarm maps`), random[:RxC[:DENSITY[:mega|unit[:SEED]]]], "
                         "or a file: plain text, MovingAI .map or ROS map_server .yaml")
-    p.add_argument("--cell-size", type=_positive_float, metavar="METRES",
+    p.add_argument("--cell-size", type=_positive_finite, metavar="METRES",
                    help="the robot's coverage size D: resamples a ROS map; with --origin gives "
                         "any map a metric frame")
     p.add_argument("--origin", type=_origin, metavar="X,Y",
@@ -157,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "its path, a robot that fails is replaced by the others; writes "
                           "timeline.csv as it goes, coverage.png and plan.json's execution "
                           "(needs --out; with --animate, mission.gif)")
-    run.add_argument("--speed", type=_positive_float, metavar="CELLS_PER_S",
+    run.add_argument("--speed", type=_positive_finite, metavar="CELLS_PER_S",
                      help="every robot's speed, planned and on the mission (default 1 cell "
                           "per second)")
     run.add_argument("--stuck-after", type=_positive_float, metavar="SECONDS",

@@ -198,6 +198,18 @@ _BASE_TASKS = _tasks()
 _BASE_SAFE = _BASE_TASKS is not None and len(set(_BASE_TASKS.values())) == 1
 
 
+LAUNCHER_MODES = ("fork", "exec")
+
+
+def launcher_mode() -> str:
+    """``ASTC_LAUNCHER``: "fork" (the default: a fork of this process where
+    that is safe, else a new Python) or "exec" (always a new Python)."""
+    mode = os.environ.get("ASTC_LAUNCHER") or "fork"
+    if mode not in LAUNCHER_MODES:
+        raise InputError(f"ASTC_LAUNCHER={mode!r}: expected one of {', '.join(LAUNCHER_MODES)}")
+    return mode
+
+
 def _forkable() -> bool:
     """May this process fork the launcher?  A fork copies no other thread, so
     a Zenoh runtime (its native threads are made once per process, at the
@@ -206,7 +218,7 @@ def _forkable() -> bool:
     those there were at import (a new thread's name is not to be trusted: it
     has the process's until it sets its own).  ``ASTC_LAUNCHER=exec`` always
     starts a new Python."""
-    if os.environ.get("ASTC_LAUNCHER") == "exec" or not hasattr(os, "fork"):
+    if launcher_mode() == "exec" or not hasattr(os, "fork"):
         return False
     if threading.active_count() != 1 or not _BASE_SAFE:
         return False
@@ -309,6 +321,8 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
             FaultyBus.parse(faults)
         except ValueError as e:
             raise InputError(str(e)) from None
+    if opts.spawn:
+        launcher_mode()   # (a bad one is refused before anything starts)
     procs = AgentProcesses() if opts.spawn else None
     if procs is not None:
         await procs.launch()   # (it imports the agents' code while we set up)

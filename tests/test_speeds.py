@@ -450,6 +450,7 @@ def cli(*args: str) -> subprocess.CompletedProcess:
     (["--speeds", "1,-2,1,1"], "must be positive: '-2'"),
     (["--speeds", "1,x,1,1"], "not a number: 'x'"),
     (["--speed", "0"], "must be positive"),
+    (["--speed", "inf"], "argument --speed: must be finite: 'inf'"),   # (a trial: it named --speeds)
     (["--speed", "2", "--speeds", "1,1,1,1"], "either --speeds or --speed"),
 ])
 def test_cli_refuses_bad_speeds(args, words):

@@ -680,6 +680,16 @@ def test_the_launcher_and_its_agents_are_named(tmp_path, monkeypatch, how):
         proc.wait()
 
 
+def test_an_unknown_launcher_mode_is_one_line_and_exit_2(tmp_path):
+    p = subprocess.run([PY, "-m", "cli", "run", "--map", "office", "--quiet", "--out",
+                        str(tmp_path / "o")], cwd=ROOT, capture_output=True, text=True,
+                       env={**os.environ, "ASTC_LAUNCHER": "bogus"}, timeout=60)
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.strip().splitlines() == [
+        "astc-swarm: error: ASTC_LAUNCHER='bogus': expected one of fork, exec"], p.stderr
+    assert not (tmp_path / "o" / "plan.json").exists()
+
+
 FORKABLE = "import sys; sys.path.insert(0, '.'); import coordinator.swarm as s; "
 
 
