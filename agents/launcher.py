@@ -83,6 +83,13 @@ def _agent(cmd: dict) -> int:
 
 
 def _spawn(cmd: dict) -> int:
+    from pathlib import Path
+
+    from agents.process import client_config
+
+    # (built here, once: every fork has it)
+    client_config(cmd["connect"], Path(cmd["config"]) if cmd.get("config") else None,
+                  cmd.get("lease_ms"))
     pid = os.fork()
     if pid:
         return pid

@@ -36,6 +36,7 @@ from .agent import Agent, AgentConfig
 from .mission import MissionDriver
 
 HELLO_EVERY_S = 0.5
+START_TIMEOUT_S = 180.0
 QUIET_CHECK_S = 5.0   # after this long without a message, check the coordinator is there
 COORD_SEEN_S = 10.0   # once the config came, the coordinator's token must show within this
 
@@ -126,6 +127,22 @@ def prepare(grid: list[str], run: str | None = None, spec: bytes | None = None) 
         _PREPARED[key] = (g, GraphTables(g))
 
 
+_CONFIGS: dict = {}   # (connect, config file, lease, timeout) -> zenoh.Config
+
+
+def client_config(connect: list[str], config_file: Path | None, lease_ms: int | None,
+                  start_timeout: float = START_TIMEOUT_S) -> zenoh.Config:
+    """An agent's Zenoh config, built once per set of arguments: the launcher
+    builds it before its forks (~2 ms of CPU each agent need not spend)."""
+    key = (tuple(connect), str(config_file) if config_file else None, lease_ms, start_timeout)
+    conf = _CONFIGS.get(key)
+    if conf is None:
+        conf = _CONFIGS[key] = zenoh_config(mode="client", connect=connect,
+                                            config_file=config_file, lease_ms=lease_ms,
+                                            connect_timeout_ms=int(start_timeout * 1000))
+    return conf
+
+
 def build_agent(spec: RunSpec, robot: int, key: bytes | None = None,
                 model: str | None = None) -> tuple[Agent, Limits]:
     """My agent for the run's map, in ``model`` (the spec's first by default):
@@ -148,7 +165,7 @@ def build_agent(spec: RunSpec, robot: int, key: bytes | None = None,
 
 async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Path | None = None,
                     lease_ms: int | None = None, key: bytes | None = None,
-                    start_timeout: float = 180.0, idle_timeout: float = 600.0) -> int:
+                    start_timeout: float = START_TIMEOUT_S, idle_timeout: float = 600.0) -> int:
     loop = asyncio.get_running_loop()
     keys = Keys(run)
     stop = asyncio.Event()
@@ -173,8 +190,7 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, quit_, f"signal {sig.name}")
-    conf = zenoh_config(mode="client", connect=connect, config_file=config_file,
-                        lease_ms=lease_ms, connect_timeout_ms=int(start_timeout * 1000))
+    conf = client_config(connect, config_file, lease_ms, start_timeout)
     use_one_thread_runtime()
     session = await unless_stopped(asyncio.to_thread(zenoh.open, conf))
     bus = None
