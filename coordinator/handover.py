@@ -41,11 +41,22 @@ class Handover:
     finish: int                           # the latest finish planned (steps)
 
 
-def _walkable(free: np.ndarray, obstacles) -> np.ndarray:
+def walkable(free: np.ndarray, obstacles) -> np.ndarray:
+    """The free cells without the obstacles."""
     w = free.copy()
     for x in obstacles:
         w[x] = False
     return w
+
+
+def dead_obstacles(paths: dict[int, list[Cell]], dead: dict[int, int],
+                   blocked: dict[Cell, int] | None = None) -> dict[Cell, int]:
+    """Each dead robot's cell (where it stopped on its path), and the cells
+    it may stand in past it (``blocked``) -> the step they are obstacles from."""
+    obstacles = {paths[r][min(s, len(paths[r]) - 1)]: s for r, s in dead.items()}
+    for x, s in (blocked or {}).items():
+        obstacles.setdefault(x, s)
+    return obstacles
 
 
 def orphaned_walks(paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
@@ -86,9 +97,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     takeover baseline (the one survivor that can start soonest walks
     everything after its own path).  ``blocked``: more cells a dead robot
     may stand in (it drove on unheard), obstacles like its own -> from step."""
-    obstacles = {paths[r][min(s, len(paths[r]) - 1)]: s for r, s in dead.items()}
-    for x, s in (blocked or {}).items():
-        obstacles.setdefault(x, s)
+    obstacles = dead_obstacles(paths, dead, blocked)
     walks = orphaned_walks(paths, now, dead, covered, obstacles)
     alive = [r for r in paths if r not in dead]
     # A survivor whose path runs into a dead robot (planned when that one was
@@ -125,7 +134,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     if not walks:
         return reroutes_only()
     first = {r: min(now + margin, len(paths[r]) - 1) for r in alive}
-    cg = CellGraph(_walkable(free, obstacles))
+    cg = CellGraph(walkable(free, obstacles))
     # cells a dead robot cuts off (behind it in a door) nobody can cover:
     # the walks go on without them
     here = [paths[r][min(now, len(paths[r]) - 1)] for r in paths if r not in dead]
@@ -287,7 +296,7 @@ def timed_paths(ho: Handover, free: np.ndarray, paths: dict[int, list[Cell]],
     up to where it leaves it, the way to the piece, the piece, the way back
     and the rest of its path), clear of every other robot's timed path and
     of the dead."""
-    cg = CellGraph(_walkable(free, ho.obstacles))
+    cg = CellGraph(walkable(free, ho.obstacles))
     res = Reservations()
     movers = sorted(ho.pieces, key=lambda r: (ho.starts[r], r))
     for r, p in paths.items():

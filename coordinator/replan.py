@@ -35,6 +35,8 @@ from stc.graph import StcGraph, build_graph
 from stc.roots import Root
 from stc.timing import Reservations, _plan_one, cut_lengths
 
+from .handover import dead_obstacles, walkable
+
 Cell = tuple[int, int]
 
 
@@ -58,13 +60,6 @@ class Problem:
 NO_ROOT = Root(-1, (-1, -1), ())
 
 
-def _walkable(free: np.ndarray, obstacles) -> np.ndarray:
-    w = free.copy()
-    for x in obstacles:
-        w[x] = False
-    return w
-
-
 def problem(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
             covered: set[Cell], *, margin: int = 2, share: float = 0.08,
             least: int = 3, blocked: dict[Cell, int] | None = None) -> Problem | None:
@@ -79,16 +74,11 @@ def problem(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: dict
     whose path would meet a dead robot.  Their paths are cut ``margin``
     steps ahead; the rest keep theirs.  (With them all it is a full
     re-planning from where the robots are.)"""
-    obstacles: dict[Cell, int] = {}
-    for r, s in dead.items():
-        p = paths[r]
-        obstacles[p[min(s, len(p) - 1)]] = s
-    for x, s in (blocked or {}).items():   # (where a dead robot may stand: handover)
-        obstacles.setdefault(x, s)
+    obstacles = dead_obstacles(paths, dead, blocked)
     alive = sorted(r for r in paths if r not in dead)
     if not alive:
         return None
-    walk = _walkable(free, obstacles)
+    walk = walkable(free, obstacles)
     cg = CellGraph(walk)
     orphaned: set[Cell] = set()        # the dead robots' cells nobody has covered
     for r in dead:
@@ -293,7 +283,7 @@ def splice(pb: Problem, free: np.ndarray, paths: dict[int, list[Cell]],
     and its share of U's tour, with waits), none meeting another robot's
     timed path, a dead robot, or each other.  ``tours``: each participant's
     closed tour of its share (from its report)."""
-    walk = _walkable(free, pb.obstacles)
+    walk = walkable(free, pb.obstacles)
     cg = CellGraph(walk)
     res = Reservations()
     parts = [r for r in pb.participants if tours.get(r)]

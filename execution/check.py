@@ -65,7 +65,7 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
         by_robot[e.robot].append(e)
 
     covered = np.zeros_like(free)
-    late_bumps: list[str] = []
+    bumps: list[str] = []   # (entries a re-plan could not have kept out: counted)
     for r, es in by_robot.items():
         start = tuple(starts[r])
         if not es:
@@ -97,15 +97,16 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
                 msg = (f"robot {r} enters {list(cell)} at t={e.t:g}, where robot {where[0]}, "
                        f"lost at t={where[1]:g}, may stand")
                 if e.t <= where[1] + grace:
-                    late_bumps.append(msg)   # (on its way before any re-plan could reach it)
+                    bumps.append(msg)   # (on its way before any re-plan could reach it)
                 else:
                     fail(msg)
             prev = e
 
     reach = reachable_cells(free, [tuple(s) for s in starts.values()
                                    if 0 <= s[0] < rows and 0 <= s[1] < cols])
-    # Cells a dead robot cut off for good (it stopped in the door to them,
-    # and no live robot is behind it) nobody could enter after: counted.
+    # Cells a dead robot cut off for good (it stopped in the door to them, or
+    # may stand there, and no live robot is behind it) nobody could enter
+    # after: counted.
     lost = np.zeros_like(free)
     if died:
         open_ = free.copy()
@@ -122,7 +123,6 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
     if len(missed):
         fail(f"{len(missed)} reachable free cells never entered, e.g. {missed[0].tolist()}")
 
-    bumps: list[str] = late_bumps
     _check_occupancy(by_robot, tolerance, fail, died, grace, bumps)
     n_entries = sum(len(es) for es in by_robot.values())
     n_cov = int((covered & reach).sum())
