@@ -90,7 +90,6 @@ class MissionDriver:
                     # and what it drives now differ, so it must not go on; it
                     # says so and stops (its work is handed over like a loss)
                     self.refused += 1
-                    self.executor.halt()
                     t = max(0.0, wall - (self.t0 or wall))
                     return self.executor.last_word(t, "refused")
         return []

@@ -51,8 +51,8 @@ class ExecConfig:
     # Steps reached go unacknowledged this long (s): the link to the
     # coordinator is taken for lost, and the robot halts where it is rather
     # than drive on unheard into cells the others may be given (None: never).
-    # The agent sets half its lease: the coordinator takes it for lost after
-    # a whole one.
+    # The agent sets half its lease, at least 2 s, within the lease
+    # (agents.mission): the coordinator takes it for lost after a whole one.
     link_timeout: float | None = None
 
 
@@ -245,13 +245,13 @@ class Executor:
         if now - self._heard < self.cfg.link_timeout:
             return
         self.link_lost = True
-        self.halt()
         out += self.last_word(now, "link")
 
     def last_word(self, now: float, kind: str) -> Out:
-        """The robot has halted for good: every step not acknowledged goes
-        out again, then a Fault (the coordinator then knows where it stopped,
-        if the link lets it)."""
+        """Halt the robot for good: every step not acknowledged goes out
+        again, then a Fault (the coordinator then knows where it stopped, if
+        the link lets it)."""
+        self.halt()
         out: Out = []
         self._sent, self._last_progress = 0, -math.inf
         self._progress(now, out)

@@ -134,7 +134,6 @@ def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list
                     except SpliceError:
                         # as the agent: it stops, and says so (its work is handed over)
                         refused.append((t, dest))
-                        ex.halt()
                         for d2, m2 in ex.last_word(t, "refused"):
                             send(dest, d2, m2, t)
         for dest, msg in core.tick(t):
