@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 from protocol.messages import ALL, Announce, Award, Bid, Turn
 
-from .auctioneer import PsuCache, choose_rule1, choose_rule2, rule1_candidates
+from .auctioneer import PsuCache, choose_rule1, choose_rule2, rule1_candidates, view_bid
 
 ROUND_ROBIN = "round-robin"
 MIN_COST = "min-cost"
@@ -141,6 +141,17 @@ class AuctionRole:
         auction = AuctionInProgress(k, v, set(bidders))
         auction.bids[self.me] = self._bid(k, v)
         self.auction = auction
+        if self.cfg.improve:
+            # Beyond the paper (issue 17: fewer hops): a bid the view tells
+            # exactly (agents.auctioneer.view_bid) is not asked for, as in
+            # rounds.  The paper's auction alone (--paper) asks every bidder
+            # (Algorithm 3); the bids, and so the plan, are the same.
+            for j in sorted(bidders):
+                bid = view_bid(self.view, j, k, v)
+                if bid is not None:
+                    auction.bids[j] = bid
+                    auction.waiting.discard(j)
+            bidders = auction.waiting
         if not bidders:
             return False
         tail = self._tail()

@@ -51,7 +51,10 @@ class LogKeeper:
                     self._take(awards[k - first])
                 self.applied = applied = last
                 awards = ()
-        # The common case: entries in order, right after what I have.
+        # The common case: entries in order, right after what I have.  An
+        # award that is not about my tree only moves my view (``_take``,
+        # inline: every process applies every award, issue 17).
+        lazy = self.lazy
         for i, a in enumerate(awards):
             k = a.k
             if k <= applied:
@@ -61,7 +64,16 @@ class LogKeeper:
                     if b.k > applied:
                         early.setdefault(b.k, b)
                 break
-            self._take(a)
+            if type(a) is Award and a.winner != me and a.loser != me:
+                if lazy:
+                    self.lagging.append(a)
+                else:
+                    if self.lagging:
+                        self._flush()
+                    view.apply(a)
+                self.applied = k
+            else:
+                self._take(a)
             applied = k
         while applied + 1 in early:
             a = early.pop(applied + 1)

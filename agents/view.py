@@ -75,7 +75,14 @@ class OwnershipView:
         self.assigned_z = np.empty(n_vertices, dtype=complex)
         self.n_assigned = 0
         self.unassigned = n_vertices
+        # surely_asleep's answers, each with the move count when it was
+        # given: it stands until the robot or one bordering it is touched
+        # (a move stamps the robots it touches, instead of clearing every
+        # neighbour's answer at each move: that was a tenth of the work)
         self._asleep: list[bool | None] = [None] * n
+        self._asleep_at = [0] * n
+        self._touched_at = [0] * n
+        self._moves = 0
         self.version = [0] * n        # bumped whenever a robot's vertex set changes
         self._cuts: dict[int, tuple[int, set[int]]] = {}
         for robot, v in enumerate(roots):
@@ -156,9 +163,19 @@ class OwnershipView:
         self.forget_sleep()
 
     def _move(self, v: int, old: int, new: int) -> None:
-        """Vertex v changes hands (-1: unassigned); keep the pair counts exact."""
+        """Vertex v changes hands (-1: unassigned); keep the pair counts exact.
+
+        Every process keeps this view of all robots (issue 17: with 100
+        agent processes it is most of their work), so the counts are updated
+        by their net change, inline: a pair (v, u) only changes when u's
+        owner o is old or new, or in the pairs that count robots' borders
+        and unassigned neighbours."""
         owner = self.owner
-        borders, asleep = self.borders, self._asleep
+        frontier, borders, upairs = self.frontier, self.borders, self.unassigned_pairs
+        fo = frontier[old] if old >= 0 else None
+        fn = frontier[new] if new >= 0 else None
+        bo = borders[old] if old >= 0 else None
+        bn = borders[new] if new >= 0 else None
         touched = set()
         for u in self.t.nbr[v]:
             if u < 0:
@@ -166,8 +183,52 @@ class OwnershipView:
             o = owner[u]
             if o >= 0:
                 touched.add(o)
-            self._pair(v, old, u, o, -1)   # drop the pair (v of old, u of o) ...
-            self._pair(v, new, u, o, 1)    # ... and add (v of new, u of o)
+                if o == old:      # v leaves o's set: it is in o's neighbour set now
+                    f = frontier[o]
+                    f[v] = f.get(v, 0) + 1
+                elif o == new:    # v joins o's set: one pair fewer
+                    f = frontier[o]
+                    c = f[v] - 1
+                    if c:
+                        f[v] = c
+                    else:
+                        del f[v]
+                if bo is not None and old != o:   # the border pair (old, o) goes
+                    b = borders[o]
+                    c = bo[o] - 1
+                    if c:
+                        bo[o] = c
+                        b[old] -= 1
+                    else:
+                        del bo[o]
+                        del b[old]
+                if bn is not None and new != o:   # ... and (new, o) comes
+                    bn[o] = bn.get(o, 0) + 1
+                    b = borders[o]
+                    b[new] = b.get(new, 0) + 1
+                if old < 0:
+                    upairs[o] -= 1
+                elif new < 0:
+                    upairs[o] += 1
+                if fo is not None and old != o:
+                    c = fo[u] - 1
+                    if c:
+                        fo[u] = c
+                    else:
+                        del fo[u]
+                if fn is not None and new != o:
+                    fn[u] = fn.get(u, 0) + 1
+            else:                 # u unassigned
+                if fo is not None:
+                    upairs[old] -= 1
+                    c = fo[u] - 1
+                    if c:
+                        fo[u] = c
+                    else:
+                        del fo[u]
+                if fn is not None:
+                    upairs[new] += 1
+                    fn[u] = fn.get(u, 0) + 1
         plain = self.t.plain[v]
         if old >= 0:
             self.members[old].discard(v)
@@ -177,8 +238,7 @@ class OwnershipView:
                 self.nonplain[old] -= 1
         else:
             self.unassigned -= 1
-            x, y = self.t.g.pos[v]
-            self.assigned_z[self.n_assigned] = complex(x, y)
+            self.assigned_z[self.n_assigned] = self.t.z[v]
             self.n_assigned += 1
         if new >= 0:
             self.members[new].add(v)
@@ -193,27 +253,11 @@ class OwnershipView:
             w.moved(v, touched)
         # Whose sleep could this change?  The two owners, the owners of v's
         # neighbours, and every robot bordering the two owners (their costs
-        # and tree shapes changed).
+        # and tree shapes changed): stamped here, read by surely_asleep.
+        self._moves = m = self._moves + 1
+        at = self._touched_at
         for r in touched:
-            asleep[r] = None
-            for b in borders[r]:
-                asleep[b] = None
-
-    def _pair(self, a: int, owner_a: int, b: int, owner_b: int, by: int) -> None:
-        """Count (by=1) or uncount (by=-1) the neighbours a and b, owned by
-        owner_a and owner_b (-1: unassigned), in the pair counts."""
-        if owner_a == owner_b:
-            return
-        if owner_a >= 0:
-            _count(self.frontier[owner_a], b, by)
-            if owner_b >= 0:
-                _bump(self.borders, owner_a, owner_b, by)
-            else:
-                self.unassigned_pairs[owner_a] += by
-        if owner_b >= 0:
-            _count(self.frontier[owner_b], a, by)
-            if owner_a < 0:
-                self.unassigned_pairs[owner_b] += by
+            at[r] = m
 
     def removable(self, y: int) -> bool:
         """Rule 2's filter: y is not a cut vertex of its owner's vertex set.
@@ -265,6 +309,7 @@ class OwnershipView:
         """Robot j has just passed: it passes again until something round it
         changes (which forgets this, as for the oracle's own answers)."""
         self._asleep[j] = True
+        self._asleep_at[j] = self._moves
 
     def participants(self, v: int) -> set[int]:
         """Whom an auction of v involves: its owner and the owners of its
@@ -286,10 +331,14 @@ class OwnershipView:
         """
         cached = self._asleep[j]
         if cached is not None:
-            return cached
+            # (a change of j's borders touches j itself)
+            since, at = self._asleep_at[j], self._touched_at
+            if at[j] <= since and all(at[b] <= since for b in self.borders[j]):
+                return cached
         val = self._surely_asleep(j, k, max_iter, alive)
         # Only a "True" stays true as k grows (past maxIter Rule 2 stops).
         self._asleep[j] = val
+        self._asleep_at[j] = self._moves
         return val
 
     def _surely_asleep(self, j: int, k: int, max_iter: int, alive: list[bool]) -> bool:
@@ -318,16 +367,3 @@ def root_costs(t: GraphTables, roots: list[int], travel, pace) -> list[int]:
     travel = travel or (0,) * n
     pace = pace or (1,) * n
     return [p * (t.cost[v][0] + o) if v >= 0 else 0 for v, o, p in zip(roots, travel, pace)]
-
-
-def _count(counts: dict[int, int], key: int, by: int) -> None:
-    c = counts.get(key, 0) + by
-    if c:
-        counts[key] = c
-    else:
-        del counts[key]
-
-
-def _bump(borders: list[dict[int, int]], a: int, b: int, by: int) -> None:
-    _count(borders[a], b, by)
-    _count(borders[b], a, by)

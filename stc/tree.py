@@ -32,6 +32,9 @@ class GraphTables:
         self.plain: list[bool] = [all(c == row[0] for c in row) for row in self.cost]
         # the eight vertices round each vertex (stc.ring)
         self.ring: list[tuple[int, ...]] = [ring_of(self.nbr, ny) for ny in self.nbr]
+        # each vertex's position as x + iy (Eq. 10's sums; a numpy row read
+        # per award cost more than the rest of an award's bookkeeping)
+        self.z: list[complex] = (g.pos[:, 0] + 1j * g.pos[:, 1]).tolist()
 
 
 @dataclass(frozen=True)

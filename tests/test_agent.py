@@ -132,6 +132,15 @@ def test_view_bookkeeping_and_sleep_oracle_are_exact():
                     if u >= 0 and view.owner[u] >= 0 and view.owner[u] != j:
                         borders[view.owner[u]] = borders.get(view.owner[u], 0) + 1
             assert borders == view.borders[j]
+            frontier = {}
+            for x in members[j]:
+                for u in a.t.nbr[x]:
+                    if u >= 0 and view.owner[u] != j:
+                        frontier[u] = frontier.get(u, 0) + 1
+            assert frontier == view.frontier[j]
+        assigned = [v for v in range(len(view.owner)) if view.owner[v] >= 0]
+        assert sorted(view.assigned_z[:view.n_assigned].tolist(), key=lambda z: (z.real, z.imag)) \
+            == sorted((complex(*g.pos[v]) for v in assigned), key=lambda z: (z.real, z.imag))
         return orig(self, k, passes, out)
 
     agent_mod.Agent._take_turn = spy
@@ -140,6 +149,67 @@ def test_view_bookkeeping_and_sleep_oracle_are_exact():
     finally:
         agent_mod.Agent._take_turn = orig
     assert checked["turns"] > 100 and checked["said"] > 0
+
+
+@pytest.mark.parametrize("concurrent", [False, True])
+def test_a_remembered_asleep_is_still_true_whenever_it_is_read(concurrent):
+    """The view remembers "surely asleep" until the robot or one bordering
+    it is touched by a move: at every turn and round, each robot the memory
+    says is asleep is asleep when asked afresh (robots the leader of a round
+    marked asleep too)."""
+    from agents import agent as agent_mod
+
+    gm = load_map("random:30x30:0.2:unit:5")
+    starts = random_starts(gm, 8, 4)
+    g = build_graph(gm.free)
+    roots = assign_roots(g, starts)
+    agents = make_agents(g, roots, auctioneer="round-robin", max_iter=int(0.375 * gm.free.sum()),
+                         improve=True, concurrent=concurrent)
+    view = agents[0].view
+    seen = {"remembered": 0, "reads": 0}
+    name = "_start_round" if concurrent else "_take_turn"
+    orig = getattr(agent_mod.Agent, name)
+
+    def spy(self, k, *rest):
+        self._flush()
+        for a in agents:
+            seen["reads"] += 1
+            if view._asleep[a.me] and view.surely_asleep(a.me, k, a.cfg.max_iter, a.alive):
+                seen["remembered"] += 1
+                assert view._surely_asleep(a.me, k, a.cfg.max_iter, a.alive), (k, a.me)
+        return orig(self, k, *rest)
+
+    setattr(agent_mod.Agent, name, spy)
+    try:
+        run_in_memory(agents)
+    finally:
+        setattr(agent_mod.Agent, name, orig)
+    assert seen["remembered"] > 50
+
+
+def test_the_sequential_auction_asks_only_for_the_bids_its_view_cannot_tell(monkeypatch):
+    """With the improvement phase (not --paper) the auctioneer of the
+    one-at-a-time auction takes the bids the view tells exactly
+    (auctioneer.view_bid) instead of asking: the same plan, fewer messages."""
+    from agents import auction as auction_mod
+
+    gm = load_map("random:30x30:0.15:mega:2")
+    starts = random_starts(gm, 6, 1)
+    g = build_graph(gm.free)
+    roots = assign_roots(g, starts)
+
+    def plan():
+        agents = make_agents(g, roots, auctioneer="round-robin",
+                             max_iter=int(0.375 * gm.free.sum()), improve=True)
+        reps = run_in_memory(agents)
+        return ({r: (rep.edges, rep.path) for r, rep in reps.items()},
+                sum(a.stats["announces"] for a in agents))
+
+    told, told_asked = plan()
+    monkeypatch.setattr(auction_mod, "view_bid", lambda *a: None)
+    asked, all_asked = plan()
+    assert told == asked
+    assert all_asked > 30 and told_asked < all_asked / 2
 
 
 def test_a_bidder_answers_before_its_view_catches_up_and_then_catches_up():
