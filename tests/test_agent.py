@@ -92,6 +92,34 @@ def test_only_robots_that_can_bid_are_asked():
     assert sum(a.stats["bids"] for a in agents) == announced
 
 
+def _recount(view) -> None:
+    """The view's incremental bookkeeping equals a recount from its owners."""
+    n = len(view.members)
+    nbr, owner = view.t.nbr, view.owner
+    members = [set() for _ in range(n)]
+    for v, o in enumerate(owner):
+        if o >= 0:
+            members[o].add(v)
+    assert members == view.members
+    for j in range(n):
+        ua = sum(1 for x in members[j] for u in nbr[x] if u >= 0 and owner[u] < 0)
+        assert ua == view.unassigned_pairs[j]
+        borders, frontier = {}, {}
+        for x in members[j]:
+            for u in nbr[x]:
+                if u >= 0 and owner[u] != j:
+                    frontier[u] = frontier.get(u, 0) + 1
+                    if owner[u] >= 0:
+                        borders[owner[u]] = borders.get(owner[u], 0) + 1
+        assert borders == view.borders[j]
+        assert frontier == view.frontier[j]
+        assert view.nonplain[j] == sum(1 for x in members[j] if not view.t.plain[x])
+    pos = view.t.g.pos
+    key = (lambda z: (z.real, z.imag))
+    assert sorted(view.assigned_z[:view.n_assigned].tolist(), key=key) \
+        == sorted((complex(*pos[v]) for v in range(len(owner)) if owner[v] >= 0), key=key)
+
+
 def test_view_bookkeeping_and_sleep_oracle_are_exact():
     """The view's incremental pair counts equal a recount, and "surely asleep"
     is never said of a robot that would hold an auction (checked at every
@@ -116,31 +144,7 @@ def test_view_bookkeeping_and_sleep_oracle_are_exact():
                 checked["said"] += 1
                 assert not rule1_candidates(a.tree, view, a.t)[0]
                 assert choose_rule2(a.me, a.tree, view, a.t, a.root_vertices, g.pos, a.alive) is None
-        # recount the bookkeeping
-        n = len(agents)
-        members = [set() for _ in range(n)]
-        for v, o in enumerate(view.owner):
-            if o >= 0:
-                members[o].add(v)
-        assert members == view.members
-        for j in range(n):
-            ua = sum(1 for x in members[j] for u in a.t.nbr[x] if u >= 0 and view.owner[u] < 0)
-            assert ua == view.unassigned_pairs[j]
-            borders = {}
-            for x in members[j]:
-                for u in a.t.nbr[x]:
-                    if u >= 0 and view.owner[u] >= 0 and view.owner[u] != j:
-                        borders[view.owner[u]] = borders.get(view.owner[u], 0) + 1
-            assert borders == view.borders[j]
-            frontier = {}
-            for x in members[j]:
-                for u in a.t.nbr[x]:
-                    if u >= 0 and view.owner[u] != j:
-                        frontier[u] = frontier.get(u, 0) + 1
-            assert frontier == view.frontier[j]
-        assigned = [v for v in range(len(view.owner)) if view.owner[v] >= 0]
-        assert sorted(view.assigned_z[:view.n_assigned].tolist(), key=lambda z: (z.real, z.imag)) \
-            == sorted((complex(*g.pos[v]) for v in assigned), key=lambda z: (z.real, z.imag))
+        _recount(view)
         return orig(self, k, passes, out)
 
     agent_mod.Agent._take_turn = spy
@@ -151,32 +155,84 @@ def test_view_bookkeeping_and_sleep_oracle_are_exact():
     assert checked["turns"] > 100 and checked["said"] > 0
 
 
+def test_view_bookkeeping_through_transfers_resets_restores_and_releases():
+    """A fresh view fed a whole improved run's log (transfers that move
+    pieces, the Reset and Restores of the improvement phase), then robots'
+    releases, keeps its counts equal to a recount after every entry."""
+    from agents.view import OwnershipView, root_costs
+    from protocol.messages import Release, Restore
+
+    gm = load_map("random:30x30:0.2:unit:3")
+    starts = random_starts(gm, 7, 5)
+    g = build_graph(gm.free)
+    roots = assign_roots(g, starts)
+    agents = make_agents(g, roots, auctioneer="round-robin", max_iter=int(0.375 * gm.free.sum()),
+                         improve=True)
+    run_in_memory(agents)
+    log = agents[0].view.log
+    assert Counter(type(e).__name__ for e in log)["Reset"] == 1
+    assert any(type(e) is Award and e.more for e in log)   # a piece moved at once
+    t, rv = agents[0].t, [r.vertex for r in roots]
+    view = OwnershipView(t, rv, root_costs(t, rv, (), None))
+    for e in log:
+        view.apply(e)
+        _recount(view)
+    if view.snapshot is not None:   # (the improved plan won) and back to the paper's
+        before = list(view.snapshot[0])
+        view.apply(Restore(len(view.log) + 1))
+        _recount(view)
+        assert view.owner == before
+    for r in (2, 5):
+        view.apply(Release(len(view.log) + 1, r))
+        _recount(view)
+        assert not view.members[r]
+
+
+def _would_pass(a, view, k) -> bool:
+    """Does agent a pass its turn at log position k (Algorithm 2), by the
+    rules themselves (not the view's oracle)?"""
+    from agents.auctioneer import choose_rule2, rule1_candidates
+    if rule1_candidates(a.tree, view, a.t)[0]:
+        return False
+    if k >= a.cfg.max_iter and not view.growing():
+        return True
+    return choose_rule2(a.me, a.tree, view, a.t, a.root_vertices, a.g.pos, a.alive) is None
+
+
 @pytest.mark.parametrize("concurrent", [False, True])
 def test_a_remembered_asleep_is_still_true_whenever_it_is_read(concurrent):
-    """The view remembers "surely asleep" until the robot or one bordering
-    it is touched by a move: at every turn and round, each robot the memory
-    says is asleep is asleep when asked afresh (robots the leader of a round
-    marked asleep too)."""
+    """The view remembers "surely asleep" (and, in rounds, the robots that
+    passed) until the robot or one bordering it is touched by a move: at
+    every turn and round, each robot the memory says is asleep, without
+    asking the oracle again, would indeed pass."""
     from agents import agent as agent_mod
 
-    gm = load_map("random:30x30:0.2:unit:5")
-    starts = random_starts(gm, 8, 4)
+    gm = load_map("random:40x40:0.2:unit:5")
+    starts = random_starts(gm, 16, 4)
     g = build_graph(gm.free)
     roots = assign_roots(g, starts)
     agents = make_agents(g, roots, auctioneer="round-robin", max_iter=int(0.375 * gm.free.sum()),
                          improve=True, concurrent=concurrent)
     view = agents[0].view
-    seen = {"remembered": 0, "reads": 0}
+    seen = {"remembered": 0}
     name = "_start_round" if concurrent else "_take_turn"
     orig = getattr(agent_mod.Agent, name)
+    asked = []
+    oracle = view._surely_asleep
+
+    def counting(*args):
+        asked.append(1)
+        return oracle(*args)
+
+    view._surely_asleep = counting
 
     def spy(self, k, *rest):
         self._flush()
         for a in agents:
-            seen["reads"] += 1
-            if view._asleep[a.me] and view.surely_asleep(a.me, k, a.cfg.max_iter, a.alive):
+            before = len(asked)
+            if view.surely_asleep(a.me, k, a.cfg.max_iter, a.alive) and len(asked) == before:
                 seen["remembered"] += 1
-                assert view._surely_asleep(a.me, k, a.cfg.max_iter, a.alive), (k, a.me)
+                assert _would_pass(a, view, k), (k, a.me)
         return orig(self, k, *rest)
 
     setattr(agent_mod.Agent, name, spy)
@@ -184,16 +240,17 @@ def test_a_remembered_asleep_is_still_true_whenever_it_is_read(concurrent):
         run_in_memory(agents)
     finally:
         setattr(agent_mod.Agent, name, orig)
-    assert seen["remembered"] > 50
+    assert seen["remembered"] > 20
 
 
 def test_the_sequential_auction_asks_only_for_the_bids_its_view_cannot_tell(monkeypatch):
     """With the improvement phase (not --paper) the auctioneer of the
     one-at-a-time auction takes the bids the view tells exactly
-    (auctioneer.view_bid) instead of asking: the same plan, fewer messages."""
+    (auctioneer.view_bid) instead of asking: the same plan, fewer messages.
+    (Unit obstacles: some areas are not plain, and their bids are asked.)"""
     from agents import auction as auction_mod
 
-    gm = load_map("random:30x30:0.15:mega:2")
+    gm = load_map("random:30x30:0.08:unit:2")
     starts = random_starts(gm, 6, 1)
     g = build_graph(gm.free)
     roots = assign_roots(g, starts)
@@ -209,7 +266,7 @@ def test_the_sequential_auction_asks_only_for_the_bids_its_view_cannot_tell(monk
     monkeypatch.setattr(auction_mod, "view_bid", lambda *a: None)
     asked, all_asked = plan()
     assert told == asked
-    assert all_asked > 30 and told_asked < all_asked / 2
+    assert 0 < told_asked < all_asked, (told_asked, all_asked)
 
 
 def test_a_bidder_answers_before_its_view_catches_up_and_then_catches_up():
