@@ -92,10 +92,10 @@ def _add_map_args(p: argparse.ArgumentParser) -> None:
                    help="built-in name (see `astc-swarm maps`), random[:RxC[:DENSITY[:mega|unit[:SEED]]]], "
                         "or a file: plain text, MovingAI .map or ROS map_server .yaml")
     p.add_argument("--cell-size", type=_positive_finite, metavar="METRES",
-                   help="the robot's coverage size D: resamples a ROS map; with --origin gives "
-                        "any map a metric frame")
+                   help="the robot's coverage size D: resamples a ROS map; gives any map a "
+                        "metric frame (its lower-left corner at --origin, default 0,0)")
     p.add_argument("--origin", type=_origin, metavar="X,Y",
-                   help="metres of the grid's lower-left corner (with --cell-size)")
+                   help="metres of the grid's lower-left corner (with --cell-size; default 0,0)")
     p.add_argument("--starts", nargs="+", metavar="R,C",
                    help="start cells (unit cells), or @FILE with 'r,c;r,c;...'")
     p.add_argument("--robots", "--agents", dest="robots", type=int, metavar="N",

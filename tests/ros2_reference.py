@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import math
+import os
 from functools import lru_cache
 from pathlib import Path
 
@@ -19,7 +20,8 @@ import numpy as np
 import yaml
 from PIL import Image
 
-BENCHMARKS = Path(__file__).resolve().parent.parent.parent / "shared" / "benchmarks"
+BENCHMARKS = Path(os.environ.get("ASTC_BENCHMARKS")
+                  or Path(__file__).resolve().parent.parent.parent / "shared" / "benchmarks")
 INDOOR = BENCHMARKS / "indoor_real.yaml"
 CELL_M = 0.5
 

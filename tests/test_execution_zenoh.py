@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import BENCHMARKS
 
 from execution.check import check_files
 from test_swarm import (PY, ROOT, describe_group, kill_group, wait_agents,
@@ -71,7 +72,7 @@ CASES = [
 ]
 
 
-INDOOR = Path(ROOT).parent / "shared" / "benchmarks" / "indoor_real.yaml"
+INDOOR = BENCHMARKS / "indoor_real.yaml"
 
 
 @pytest.mark.parametrize("map_args,n", [
