@@ -90,13 +90,16 @@ def orphaned_walks(paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
 
 def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
               covered: set[Cell], *, margin: int = 2, candidates: int = 24,
-              whole: bool = False, blocked: dict[Cell, int] | None = None) -> Handover | None:
+              whole: bool = False, blocked: dict[Cell, int] | None = None,
+              relays: int = 12) -> Handover | None:
     """The pieces of the work left and who takes them, each walked as a
     detour from the step of its taker's path that makes the detour shortest;
     a survivor may take several, one after another.  ``whole``: the
     takeover baseline (the one survivor that can start soonest walks
     everything after its own path).  ``blocked``: more cells a dead robot
-    may stand in (it drove on unheard), obstacles like its own -> from step."""
+    may stand in (it drove on unheard), obstacles like its own -> from step.
+    ``relays``: how many times the survivor that would finish last may hand
+    the end of its last piece on (``_relay``)."""
     obstacles = dead_obstacles(paths, dead, blocked)
     walks = orphaned_walks(paths, now, dead, covered, obstacles)
     alive = [r for r in paths if r not in dead]
@@ -240,7 +243,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                     used[r] = [at, [w[i:j]], fin, back]
                 finish = max(finish, fin)
                 i = j
-        return {r: (u[0], u[1]) for r, u in used.items()}, finish
+        return {r: (u[0], u[1], u[2]) for r, u in used.items()}, finish
 
     got = assign(None)
     if got is None:   # (a piece no survivor can reach: the re-routes still go)
@@ -257,11 +260,68 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                 hi = min(mid, finish)
             else:
                 lo = mid + 1
-    pieces = {r: list(ps) for r, (at, ps) in used.items()}
-    starts = {r: at for r, (at, ps) in used.items()}
-    for r in reroute - set(used):
+    pieces = {r: list(ps) for r, (at, ps, _) in used.items()}
+    starts = {r: at for r, (at, ps, _) in used.items()}
+    if not whole and relays > 0:
+        fin = {r: end[r] for r in alive}
+        fin.update({r: f for r, (_, _, f) in used.items()})
+        finish = _relay(paths, fin, pieces, starts, first, reroute | late, cg, dist_from, detour,
+                        relays)
+    for r in reroute - set(pieces):
         pieces[r], starts[r] = [], last_ok[r]
     return Handover(pieces, starts, obstacles, finish)
+
+
+def _relay(paths, fin, pieces, starts, first, fixed, cg, dist_from, detour, relays: int) -> int:
+    """After the bisection: while the survivor that would finish last ends
+    its path with the pieces it takes, the end of its last piece (L cells)
+    goes to a survivor that takes nothing yet, as a detour of its own path,
+    when both then finish before the giver did.  L is chosen so that the two
+    finishes meet, the taker's detour estimated from its path's distance to
+    the piece's last cell, then found exactly.  A piece walked at the end of
+    a path is L steps of the giver's finish; the bisection could not share
+    it finer, as each stretch goes to the survivor that starts it soonest.
+    Each survivor takes at most once; ``fixed`` (re-routed or late
+    survivors) neither gives nor takes.  (Handing on the tail of a giver's
+    own path, after its detour, did better still on the missions bench, but
+    failed coverage where splices came too late: not done.)  Returns the
+    latest finish."""
+    for _ in range(relays):
+        g = max(fin, key=lambda r: (fin[r], -r))
+        # (its pieces end its path: its detour leaves after the path's end)
+        if g in fixed or not pieces.get(g) or starts[g] < len(paths[g]) - 1:
+            break
+        w = pieces[g][-1]
+        e = len(w) - 1
+        if e < 2:
+            break
+        db = dist_from(w[e])
+        best = None
+        for s in fin:
+            if s == g or s in pieces or s in fixed:
+                continue
+            near = [int(db[cg.of(x)]) for x in paths[s][first[s]:] if db[cg.of(x)] >= 0]
+            if not near:
+                continue
+            want = (fin[g] - fin[s] - 2 * min(near)) // 2
+            if want < 2:
+                continue
+            L = min(want, e)   # (the giver keeps one cell of the piece at least)
+            dt = detour(s, w[e - L + 1], w[e])
+            if dt is None:
+                continue
+            new_s = fin[s] + dt[0] + L
+            m = max(fin[g] - L, new_s)
+            if m < fin[g] and (best is None or (m, s) < best[0]):
+                best = ((m, s), s, L, dt, new_s)
+        if best is None:
+            break
+        _, s, L, dt, new_s = best
+        pieces[s], starts[s] = [list(w[e - L + 1:])], dt[1]
+        pieces[g][-1] = w[:e - L + 1]
+        fin[g] -= L
+        fin[s] = new_s
+    return max(fin.values())
 
 
 def _split(walks: list[list[Cell]], keep) -> list[list[Cell]]:

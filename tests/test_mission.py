@@ -325,3 +325,39 @@ def test_three_kills_fuzzed_on_few_robots_and_short_paths(spec, n, sseed, seed):
     m, chk = _sim80(case, kills, round(rng.uniform(0.01, 0.12), 4), round(rng.uniform(0.01, 0.2), 4))
     assert chk.ok, chk.problems
     assert not m.refused
+
+
+def test_the_survivor_finishing_last_hands_the_end_of_its_piece_on(random_map):
+    """The relay after the bisection (coordinator.handover._relay): on the
+    same failures, the planned finish is never later with it and earlier on
+    some; the same cells are handed over; the timed paths stay apart."""
+    from coordinator import handover
+
+    gm, starts, paths = random_map
+    L = max(len(p) for p in paths.values())
+    better = 0
+    for victim in sorted(paths):
+        for frac in (0.25, 0.5):
+            now = int(frac * L)
+            covered = {x for p in paths.values() for x in p[:now + 1]}
+            dead = {victim: now}
+            got = {k: handover.hand_over(gm.free, paths, now, dead, covered, relays=k)
+                   for k in (0, 12)}
+            if got[0] is None:
+                assert got[12] is None
+                continue
+            assert got[12].finish <= got[0].finish
+            better += got[12].finish < got[0].finish
+            cells = {k: {x for ps in ho.pieces.values() for w in ps for x in w}
+                     for k, ho in got.items()}
+            assert cells[12] == cells[0]
+            new = handover.timed_paths(got[12], gm.free, paths, dead)
+            held: dict = {}
+            for r, p in new.items():
+                for t, x in enumerate(p):
+                    assert held.setdefault((t, x), r) == r, (victim, frac, r, t, x)
+            for r, p in paths.items():
+                if r not in new:
+                    for t, x in enumerate(p if r != victim else p[:now + 1]):
+                        assert held.setdefault((t, x), r) == r, (victim, frac, r, t, x)
+    assert better > 0
