@@ -61,7 +61,9 @@ class MissionCore:
         self.dead: dict[int, int] = {}       # robot -> the step it stopped at
         # cells a dead robot may stand in past its last report -> from step
         self.blocked: dict[Cell, int] = {}
-        self._before: dict[int, list[Cell]] = {}   # each path before its last splice
+        # every path each robot was given (its plan's, then one per splice):
+        # a robot that refuses a splice drove one of those before it
+        self._given: dict[int, list[list[Cell]]] = {}
         self.pending: list[tuple[float, int]] = []   # failures not yet planned for
         self.planning: Replanning | None = None
         # the largest margin a splice was given (s): a robot close behind one
@@ -86,10 +88,18 @@ class MissionCore:
             self.tracker.on_message(sender, msg)
         elif isinstance(msg, Fault):
             if sender == msg.robot and msg.robot in self.paths:
-                if msg.kind == "refused" and msg.robot in self._before:
-                    # it could not follow its last splice: it drove the path
-                    # from before it, and stopped there
-                    self.paths[msg.robot] = self._before[msg.robot]
+                if msg.kind == "refused" and msg.robot in self._given:
+                    # it could not follow a splice: it drove a path from
+                    # before it, and stopped there (it sent its last steps
+                    # first).  Not always the path before the last splice: a
+                    # second hand-over may have spliced it again before its
+                    # refusal of the first came in.  The newest earlier path
+                    # that has it where it stopped is the one it drove.
+                    given = self._given[msg.robot]
+                    st = self.tracker.robots[msg.robot]
+                    self.paths[msg.robot] = next(
+                        (p for p in reversed(given[:-1]) if p[min(st.step, len(p) - 1)] == st.cell),
+                        given[-2])
                 return self.on_failure(msg.robot, msg.kind, now, said=True)
         return []
 
@@ -193,7 +203,7 @@ class MissionCore:
         out: Out = []
         for r, whole in new.items():
             step = steps[r]
-            self._before[r] = self.paths[r]
+            self._given.setdefault(r, [self.paths[r]]).append(whole)
             self.paths[r] = whole
             # (rounded up: a robot may run late, never ahead of the schedule
             # the hand-over's reservations and blocked cells assume)

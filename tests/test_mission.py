@@ -361,3 +361,31 @@ def test_the_survivor_finishing_last_hands_the_end_of_its_piece_on(random_map):
                     for t, x in enumerate(p if r != victim else p[:now + 1]):
                         assert held.setdefault((t, x), r) == r, (victim, frac, r, t, x)
     assert better > 0
+
+
+def test_a_robot_refusing_a_splice_another_hand_over_replaced_is_placed_where_it_stopped(
+        random_map):
+    """Two kills close together, re-plans slower than the margin: a robot is
+    spliced by the second hand-over before its refusal of the first comes in.
+    The core must take it to have driven the path it really drove (the
+    newest earlier one that has it where it stopped), not the one before its
+    last splice: else its obstacle is put in the wrong cell (review: 27 of
+    61 such refusals were, and survivors could drive into it)."""
+    gm, starts, paths = random_map
+    L = max(len(p) for p in paths.values())
+    refusals = 0
+    for seed in range(8):
+        rng = random.Random(seed)
+        victims = rng.sample(sorted(paths), 2)
+        t0 = rng.uniform(0.1, 0.6) * L / 80.0
+        kills = [(t0, victims[0]), (t0 + rng.uniform(0.02, 0.15), victims[1])]
+        m = simulate_mission(gm.free, starts, paths, MissionFaults(kills=kills), speed=80.0,
+                             seed=seed, replan_latency=0.45)
+        for _, r in m.refused:
+            refusals += 1
+            p = m.core.paths[r]
+            assert p[min(m.core.dead[r], len(p) - 1)] == m.stopped[r], (seed, r)
+        chk = check_timeline(m.rows, gm.free, {r: starts[r] for r in paths}, m.failures,
+                             tolerance=0.002, grace=0.25 + 0.45)
+        assert chk.ok, (seed, chk.problems)
+    assert refusals > 4
