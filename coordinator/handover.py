@@ -22,7 +22,7 @@ through them.  Steps are one cell each (every robot at the same speed).
 from __future__ import annotations
 
 import heapq
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -39,6 +39,10 @@ class Handover:
     starts: dict[int, int]                # survivor -> the step its extra work starts from
     obstacles: dict[Cell, int]            # dead robots' cells -> from step
     finish: int                           # the latest finish planned (steps)
+    # relays of a survivor's own work: survivor -> the last step of its own
+    # path it keeps (the rest, its tail, is a piece another survivor takes)
+    cut: dict[int, int] = field(default_factory=dict)
+    relayed: list[list[Cell]] = field(default_factory=list)   # those tails
 
 
 def walkable(free: np.ndarray, obstacles) -> np.ndarray:
@@ -60,16 +64,18 @@ def dead_obstacles(paths: dict[int, list[Cell]], dead: dict[int, int],
 
 
 def orphaned_walks(paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
-                   covered: set[Cell], obstacles: dict[Cell, int]) -> list[list[Cell]]:
+                   covered: set[Cell], obstacles: dict[Cell, int],
+                   relayed: list[list[Cell]] = ()) -> list[list[Cell]]:
     """The dead robots' remaining walks, from their first cell nobody has
-    covered to their last, split where they would step on an obstacle."""
+    covered to their last, split where they would step on an obstacle; and
+    the tails survivors handed on before (``relayed``), where nobody is to
+    cover them any more (their taker died, or refused them)."""
     later: set[Cell] = set()
     for r, p in paths.items():
         if r not in dead:
             later.update(p[now:])
     out = []
-    for r in sorted(dead):
-        rest = paths[r][dead[r] + 1:]
+    for rest in [paths[r][dead[r] + 1:] for r in sorted(dead)] + [list(w) for w in relayed]:
         need = [i for i, x in enumerate(rest) if x not in covered and x not in later
                 and x not in obstacles]
         if not need:
@@ -91,7 +97,7 @@ def orphaned_walks(paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
 def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
               covered: set[Cell], *, margin: int = 2, candidates: int = 24,
               whole: bool = False, blocked: dict[Cell, int] | None = None,
-              relays: int = 12) -> Handover | None:
+              relays: int = 12, relayed: list[list[Cell]] = ()) -> Handover | None:
     """The pieces of the work left and who takes them, each walked as a
     detour from the step of its taker's path that makes the detour shortest;
     a survivor may take several, one after another.  ``whole``: the
@@ -99,9 +105,10 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     everything after its own path).  ``blocked``: more cells a dead robot
     may stand in (it drove on unheard), obstacles like its own -> from step.
     ``relays``: how many times the survivor that would finish last may hand
-    the end of its last piece on (``_relay``)."""
+    the end of its work on (``_relay``); ``relayed``: tails handed on by
+    earlier hand-overs (walked again where their taker did not)."""
     obstacles = dead_obstacles(paths, dead, blocked)
-    walks = orphaned_walks(paths, now, dead, covered, obstacles)
+    walks = orphaned_walks(paths, now, dead, covered, obstacles, relayed)
     alive = [r for r in paths if r not in dead]
     # A survivor whose path runs into a dead robot (planned when that one was
     # to move on) must leave it before: its new path starts at the latest
@@ -262,38 +269,48 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                 lo = mid + 1
     pieces = {r: list(ps) for r, (at, ps, _) in used.items()}
     starts = {r: at for r, (at, ps, _) in used.items()}
+    cut: dict[int, int] = {}
+    tails: list[list[Cell]] = []
     if not whole and relays > 0:
         fin = {r: end[r] for r in alive}
         fin.update({r: f for r, (_, _, f) in used.items()})
-        finish = _relay(paths, fin, pieces, starts, first, reroute | late, cg, dist_from, detour,
-                        relays)
+        finish = _relay(paths, fin, pieces, starts, cut, tails, first, end, reroute | late,
+                        obstacles, cg, dist_from, detour, relays)
     for r in reroute - set(pieces):
         pieces[r], starts[r] = [], last_ok[r]
-    return Handover(pieces, starts, obstacles, finish)
+    return Handover(pieces, starts, obstacles, finish, cut, tails)
 
 
-def _relay(paths, fin, pieces, starts, first, fixed, cg, dist_from, detour, relays: int) -> int:
-    """After the bisection: while the survivor that would finish last ends
-    its path with the pieces it takes, the end of its last piece (L cells)
-    goes to a survivor that takes nothing yet, as a detour of its own path,
-    when both then finish before the giver did.  L is chosen so that the two
-    finishes meet, the taker's detour estimated from its path's distance to
-    the piece's last cell, then found exactly.  A piece walked at the end of
-    a path is L steps of the giver's finish; the bisection could not share
-    it finer, as each stretch goes to the survivor that starts it soonest.
-    Each survivor takes at most once; ``fixed`` (re-routed or late
-    survivors) neither gives nor takes.  (Handing on the tail of a giver's
-    own path, after its detour, did better still on the missions bench, but
-    failed coverage where splices came too late: not done.)  Returns the
-    latest finish."""
+def _relay(paths, fin, pieces, starts, cut, tails, first, end, fixed, obstacles, cg, dist_from,
+           detour, relays: int) -> int:
+    """After the bisection: the survivor that would finish last hands the
+    end of its work (L cells) to a survivor that takes nothing yet, as a
+    detour of that one's path, when both then finish before the giver did:
+    the end of its last piece when its path ends with its pieces, else the
+    tail of its own path (it stops L steps sooner: ``cut``).  L is chosen so
+    that the two finishes meet, the taker's detour estimated from its path's
+    distance to the last cell given, then found exactly.  The bisection
+    cannot share the work finer: each stretch goes to the survivor that
+    starts it soonest, and nobody's own work moves.  Each survivor takes at
+    most once; ``fixed`` (re-routed or late survivors) neither gives nor
+    takes.  Returns the latest finish."""
     for _ in range(relays):
         g = max(fin, key=lambda r: (fin[r], -r))
-        # (its pieces end its path: its detour leaves after the path's end)
-        if g in fixed or not pieces.get(g) or starts[g] < len(paths[g]) - 1:
+        if g in fixed:
             break
-        w = pieces[g][-1]
-        e = len(w) - 1
-        if e < 2:
+        if pieces.get(g) and starts[g] >= len(paths[g]) - 1:
+            own = False   # its pieces end its path (its detour leaves after its end)
+            w = pieces[g][-1]
+            e, lo = len(w) - 1, 0
+        else:
+            own = True
+            w, e = paths[g], cut.get(g, end[g])
+            lo = max(first[g], starts[g] + 1 if g in pieces else first[g])
+            i = e
+            while i > lo and w[i] not in obstacles:
+                i -= 1
+            lo = i   # (a tail holds no dead robot's cell)
+        if e - lo < 2:
             break
         db = dist_from(w[e])
         best = None
@@ -306,7 +323,7 @@ def _relay(paths, fin, pieces, starts, first, fixed, cg, dist_from, detour, rela
             want = (fin[g] - fin[s] - 2 * min(near)) // 2
             if want < 2:
                 continue
-            L = min(want, e)   # (the giver keeps one cell of the piece at least)
+            L = min(want, e - lo)   # (the giver keeps one cell of a piece at least)
             dt = detour(s, w[e - L + 1], w[e])
             if dt is None:
                 continue
@@ -317,8 +334,14 @@ def _relay(paths, fin, pieces, starts, first, fixed, cg, dist_from, detour, rela
         if best is None:
             break
         _, s, L, dt, new_s = best
-        pieces[s], starts[s] = [list(w[e - L + 1:])], dt[1]
-        pieces[g][-1] = w[:e - L + 1]
+        pieces[s], starts[s] = [list(w[e - L + 1:e + 1])], dt[1]
+        if own:
+            tails.append(list(w[e - L + 1:e + 1]))
+            cut[g] = e - L
+            if g not in pieces:   # (it takes nothing: its path ends at its cut)
+                pieces[g], starts[g] = [], e - L
+        else:   # (a dead robot's cells: handed over again should s die)
+            pieces[g][-1] = w[:e - L + 1]
         fin[g] -= L
         fin[s] = new_s
     return max(fin.values())
@@ -370,11 +393,12 @@ def timed_paths(ho: Handover, free: np.ndarray, paths: dict[int, list[Cell]],
     for r in movers:
         p = paths[r]
         at = ho.starts[r]
+        stop = ho.cut.get(r, len(p) - 1) + 1   # (a relay's giver keeps its path to its cut)
         path = list(p[:at + 1])
         for piece in ho.pieces[r]:
             path += _walk_seq(cg, res, path[-1], len(path) - 1, piece, r)
-        if at + 1 < len(p):
-            path += _walk_seq(cg, res, path[-1], len(path) - 1, p[at + 1:], r)
+        if at + 1 < stop:
+            path += _walk_seq(cg, res, path[-1], len(path) - 1, p[at + 1:stop], r)
         path += _park(res, path[-1], len(path) - 1, cg)
         res.add(r, path)
         out[r] = path

@@ -64,6 +64,9 @@ class MissionCore:
         # every path each robot was given (its plan's, then one per splice):
         # a robot that refuses a splice drove one of those before it
         self._given: dict[int, list[list[Cell]]] = {}
+        # tails survivors handed on (coordinator.handover's relays): handed
+        # over again should their taker not cover them
+        self.relayed: list[list[Cell]] = []
         self.pending: list[tuple[float, int]] = []   # failures not yet planned for
         self.planning: Replanning | None = None
         # the largest margin a splice was given (s): a robot close behind one
@@ -184,7 +187,7 @@ class MissionCore:
                      for r, p in self.paths.items()}
             ho = handover.hand_over(self.free, paths, now_step, self.dead, covered,
                                     margin=margin, whole=self.strategy == "takeover",
-                                    blocked=self.blocked)
+                                    blocked=self.blocked, relayed=self.relayed)
             if ho is None:
                 return []
             new = handover.timed_paths(ho, self.free, paths, self.dead)
@@ -197,6 +200,7 @@ class MissionCore:
                 break
             margin *= 2
         self.margin_used_s = max(self.margin_used_s, margin / self.speed)
+        self.relayed += ho.relayed
         return self._splice(new, steps)
 
     def _splice(self, new: dict[int, list[Cell]], steps: dict[int, int]) -> Out:

@@ -230,6 +230,18 @@ def test_a_robot_lost_unheard_blocks_where_it_may_have_driven(random_map, detect
         assert all(len(f.may_be_in) >= int(detect * SPEED) - 4 for f in m.failures)
 
 
+def _late_splices(case, kills, seed):
+    """A mission at 80 cells/s whose re-plans (0.45 s) are slower than the
+    splices' margin (0.25 s), its timeline checked."""
+    gm, starts, paths = case
+    m = simulate_mission(gm.free, starts, paths, MissionFaults(kills=kills), speed=80.0,
+                         seed=seed, replan_latency=0.45)
+    chk = check_timeline(m.rows, gm.free, {r: starts[r] for r in paths}, m.failures,
+                         tolerance=0.002, grace=0.25 + 0.45)
+    assert chk.ok, (seed, chk.problems)
+    return m
+
+
 def test_a_robot_that_refuses_a_late_splice_is_blocked_where_it_stopped(random_map):
     """Re-plans slower than the splices' margin (0.45 s against 0.25 s at 80
     cells/s): some splices come too late and are refused.  The robot halts on
@@ -243,11 +255,7 @@ def test_a_robot_that_refuses_a_late_splice_is_blocked_where_it_stopped(random_m
         rng = random.Random(seed)
         victims = rng.sample(sorted(paths), 2)
         kills = [(rng.uniform(0.1, 0.6) * L / 80.0, v) for v in victims]
-        m = simulate_mission(gm.free, starts, paths, MissionFaults(kills=kills), speed=80.0,
-                             seed=seed, replan_latency=0.45)
-        chk = check_timeline(m.rows, gm.free, {r: starts[r] for r in paths}, m.failures,
-                             tolerance=0.002, grace=0.25 + 0.45)
-        assert chk.ok, (seed, chk.problems)
+        m = _late_splices(random_map, kills, seed)
         _stopped_where_blocked(m, grace=0.25 + 0.45)
         refusals += len(m.refused)
     assert refusals > 0   # (or this proves nothing)
@@ -330,12 +338,14 @@ def test_three_kills_fuzzed_on_few_robots_and_short_paths(spec, n, sseed, seed):
 def test_the_survivor_finishing_last_hands_the_end_of_its_piece_on(random_map):
     """The relay after the bisection (coordinator.handover._relay): on the
     same failures, the planned finish is never later with it and earlier on
-    some; the same cells are handed over; the timed paths stay apart."""
+    some; the same cells are handed over, and the tails of the givers' own
+    paths (cut there: its new path ends where it keeps its own); the timed
+    paths stay apart."""
     from coordinator import handover
 
     gm, starts, paths = random_map
     L = max(len(p) for p in paths.values())
-    better = 0
+    better = cuts = 0
     for victim in sorted(paths):
         for frac in (0.25, 0.5):
             now = int(frac * L)
@@ -350,8 +360,11 @@ def test_the_survivor_finishing_last_hands_the_end_of_its_piece_on(random_map):
             better += got[12].finish < got[0].finish
             cells = {k: {x for ps in ho.pieces.values() for w in ps for x in w}
                      for k, ho in got.items()}
-            assert cells[12] == cells[0]
+            assert cells[12] == cells[0] | {x for w in got[12].relayed for x in w}
             new = handover.timed_paths(got[12], gm.free, paths, dead)
+            cuts += bool(got[12].cut)
+            for g, c in got[12].cut.items():   # its own path kept to its cut
+                assert new[g][:c + 1] == paths[g][:c + 1] or g in got[12].pieces, (g, c)
             held: dict = {}
             for r, p in new.items():
                 for t, x in enumerate(p):
@@ -360,7 +373,7 @@ def test_the_survivor_finishing_last_hands_the_end_of_its_piece_on(random_map):
                 if r not in new:
                     for t, x in enumerate(p if r != victim else p[:now + 1]):
                         assert held.setdefault((t, x), r) == r, (victim, frac, r, t, x)
-    assert better > 0
+    assert better > 0 and cuts > 0
 
 
 def test_a_robot_refusing_a_splice_another_hand_over_replaced_is_placed_where_it_stopped(
@@ -379,13 +392,9 @@ def test_a_robot_refusing_a_splice_another_hand_over_replaced_is_placed_where_it
         victims = rng.sample(sorted(paths), 2)
         t0 = rng.uniform(0.1, 0.6) * L / 80.0
         kills = [(t0, victims[0]), (t0 + rng.uniform(0.02, 0.15), victims[1])]
-        m = simulate_mission(gm.free, starts, paths, MissionFaults(kills=kills), speed=80.0,
-                             seed=seed, replan_latency=0.45)
+        m = _late_splices(random_map, kills, seed)
         for _, r in m.refused:
             refusals += 1
             p = m.core.paths[r]
             assert p[min(m.core.dead[r], len(p) - 1)] == m.stopped[r], (seed, r)
-        chk = check_timeline(m.rows, gm.free, {r: starts[r] for r in paths}, m.failures,
-                             tolerance=0.002, grace=0.25 + 0.45)
-        assert chk.ok, (seed, chk.problems)
     assert refusals > 4
