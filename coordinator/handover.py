@@ -69,17 +69,21 @@ def orphaned_walks(paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
     """The dead robots' remaining walks, from their first cell nobody has
     covered to their last, split where they would step on an obstacle; and
     the tails survivors handed on before (``relayed``), where nobody is to
-    cover them any more (their taker died, or refused them)."""
+    cover them any more (their taker died, or refused them).  A cell is
+    needed from one walk only: a piece a dead robot was given is also on the
+    path of the one it came from (review: walked twice)."""
     later: set[Cell] = set()
     for r, p in paths.items():
         if r not in dead:
             later.update(p[now:])
     out = []
+    claimed: set[Cell] = set()
     for rest in [paths[r][dead[r] + 1:] for r in sorted(dead)] + [list(w) for w in relayed]:
         need = [i for i, x in enumerate(rest) if x not in covered and x not in later
-                and x not in obstacles]
+                and x not in obstacles and x not in claimed]
         if not need:
             continue
+        claimed.update(rest[i] for i in need)
         walk = rest[need[0]:need[-1] + 1]
         piece: list[Cell] = []
         for x in walk:

@@ -363,8 +363,11 @@ def test_the_survivor_finishing_last_hands_the_end_of_its_piece_on(random_map):
             assert cells[12] == cells[0] | {x for w in got[12].relayed for x in w}
             new = handover.timed_paths(got[12], gm.free, paths, dead)
             cuts += bool(got[12].cut)
-            for g, c in got[12].cut.items():   # its own path kept to its cut
-                assert new[g][:c + 1] == paths[g][:c + 1] or g in got[12].pieces, (g, c)
+            for g, c in got[12].cut.items():
+                if not got[12].pieces[g]:   # it takes nothing: its own path, to its cut
+                    assert new[g][:c + 1] == paths[g][:c + 1] and len(new[g]) < len(paths[g])
+            for w in got[12].relayed:      # every tail walked by the one it went to
+                assert any(set(w) <= set(p) for r, p in new.items()), w
             held: dict = {}
             for r, p in new.items():
                 for t, x in enumerate(p):
@@ -398,3 +401,19 @@ def test_a_robot_refusing_a_splice_another_hand_over_replaced_is_placed_where_it
             p = m.core.paths[r]
             assert p[min(m.core.dead[r], len(p) - 1)] == m.stopped[r], (seed, r)
     assert refusals > 4
+
+
+def test_a_tail_handed_on_is_handed_over_once_when_its_taker_dies():
+    """A relayed tail is both on its dead taker's path and in the core's
+    list of tails: it comes back as one walk, not two (review)."""
+    from coordinator.handover import orphaned_walks
+
+    tail = [(0, c) for c in range(5, 9)]
+    taker = [(1, 0), (1, 1), (0, 4), *tail, (0, 9), (1, 9)]   # its detour through the tail
+    paths = {0: [(2, c) for c in range(10)], 1: taker}
+    walks = orphaned_walks(paths, 1, {1: 1}, {(1, 0), (1, 1)}, {}, relayed=[tail])
+    assert len(walks) == 1 and set(tail) <= set(walks[0])
+    # the tail alone (its taker refused it: not on the path it drove) comes back too
+    walks = orphaned_walks({0: paths[0], 1: [(1, 0), (1, 1)]}, 1, {1: 1}, {(1, 0), (1, 1)}, {},
+                           relayed=[tail])
+    assert walks == [tail]
