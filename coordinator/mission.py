@@ -185,12 +185,21 @@ class MissionCore:
             paths = {r: (p if r in self.dead else
                          p + [p[-1]] * max(0, now_step + margin - (len(p) - 1)))
                      for r, p in self.paths.items()}
-            ho = handover.hand_over(self.free, paths, now_step, self.dead, covered,
-                                    margin=margin, whole=self.strategy == "takeover",
-                                    blocked=self.blocked, relayed=self.relayed)
-            if ho is None:
-                return []
-            new = handover.timed_paths(ho, self.free, paths, self.dead)
+            for relays in (12, 0):
+                ho = handover.hand_over(self.free, paths, now_step, self.dead, covered,
+                                        margin=margin, whole=self.strategy == "takeover",
+                                        blocked=self.blocked, relayed=self.relayed,
+                                        relays=relays)
+                if ho is None:
+                    return []
+                try:
+                    new = handover.timed_paths(ho, self.free, paths, self.dead)
+                    break
+                except RuntimeError:
+                    # (a relay's giver parked in a door its taker must pass:
+                    # the hand-over without relays)
+                    if relays == 0:
+                        raise
             steps = {r: min(at, len(self.paths[r]) - 1) for r, at in ho.starts.items()}
             if clock is None:
                 break

@@ -417,3 +417,30 @@ def test_a_tail_handed_on_is_handed_over_once_when_its_taker_dies():
     walks = orphaned_walks({0: paths[0], 1: [(1, 0), (1, 1)]}, 1, {1: 1}, {(1, 0), (1, 1)}, {},
                            relayed=[tail])
     assert walks == [tail]
+
+
+def test_a_relay_whose_paths_cannot_be_timed_falls_back_to_the_hand_over_without(
+        random_map, monkeypatch):
+    """Should a relay's timed paths fail (a giver parked in a door its taker
+    must pass), the core hands over without relays: every cell is still
+    covered.  (The failure is injected: timed_paths refuses any hand-over
+    with a relayed tail.)"""
+    from coordinator import handover
+
+    real = handover.timed_paths
+    refused = []
+
+    def no_relays(ho, *a, **k):
+        if ho.cut:
+            refused.append(ho.cut)
+            raise RuntimeError("injected: no way")
+        return real(ho, *a, **k)
+
+    monkeypatch.setattr(handover, "timed_paths", no_relays)
+    T = _mission_time(random_map[2])
+    for victim in sorted(random_map[2]):
+        m, chk = _run(random_map, MissionFaults(kills=[(0.4 * T, victim)]))
+        assert chk.ok, (victim, chk.problems)   # (every reachable cell entered, no collision)
+        if refused:
+            break
+    assert refused
