@@ -30,6 +30,7 @@ from stc.entries import CellGraph, bfs_from
 from stc.timing import Reservations, moves, unwind
 
 Cell = tuple[int, int]
+RELAYS = 12   # at most this many relays per hand-over (_relay)
 
 
 @dataclass
@@ -101,7 +102,7 @@ def orphaned_walks(paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
 def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
               covered: set[Cell], *, margin: int = 2, candidates: int = 24,
               whole: bool = False, blocked: dict[Cell, int] | None = None,
-              relays: int = 12, relayed: list[list[Cell]] = ()) -> Handover | None:
+              relays: int = RELAYS, relayed: list[list[Cell]] = ()) -> Handover | None:
     """The pieces of the work left and who takes them, each walked as a
     detour from the step of its taker's path that makes the detour shortest;
     a survivor may take several, one after another.  ``whole``: the
@@ -159,10 +160,8 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     src = sorted({x for w in walks for x in w})
     d = bfs_from(cg.nbr, [cg.of(x) for x in src], [0] * len(src))
 
-    def near_dist(r: int) -> int:
-        ds = [int(d[cg.of(x)]) for x in paths[r][first[r]:] if d[cg.of(x)] >= 0]
-        return min(ds) if ds else 1 << 30
-    near = sorted(alive, key=lambda r: (near_dist(r), r))[:max(1, candidates)]
+    near = sorted(alive, key=lambda r: (_nearest(d, cg, paths[r][first[r]:]), r))
+    near = near[:max(1, candidates)]
     bfs: dict[Cell, np.ndarray] = {}
 
     def dist_from(x: Cell) -> np.ndarray:
@@ -321,10 +320,10 @@ def _relay(paths, fin, pieces, starts, cut, tails, first, end, fixed, obstacles,
         for s in fin:
             if s == g or s in pieces or s in fixed:
                 continue
-            near = [int(db[cg.of(x)]) for x in paths[s][first[s]:] if db[cg.of(x)] >= 0]
-            if not near:
+            near = _nearest(db, cg, paths[s][first[s]:])
+            if near == UNREACHED:
                 continue
-            want = (fin[g] - fin[s] - 2 * min(near)) // 2
+            want = (fin[g] - fin[s] - 2 * near) // 2
             if want < 2:
                 continue
             L = min(want, e - lo)   # (the giver keeps one cell of a piece at least)
@@ -349,6 +348,16 @@ def _relay(paths, fin, pieces, starts, cut, tails, first, end, fixed, obstacles,
         fin[g] -= L
         fin[s] = new_s
     return max(fin.values())
+
+
+UNREACHED = 1 << 30
+
+
+def _nearest(dist: np.ndarray, cg: CellGraph, cells) -> int:
+    """The least of ``dist`` (a BFS's distances) over ``cells``; UNREACHED
+    if it reaches none."""
+    ds = [int(dist[cg.of(x)]) for x in cells if dist[cg.of(x)] >= 0]
+    return min(ds) if ds else UNREACHED
 
 
 def _split(walks: list[list[Cell]], keep) -> list[list[Cell]]:

@@ -185,7 +185,7 @@ class MissionCore:
             paths = {r: (p if r in self.dead else
                          p + [p[-1]] * max(0, now_step + margin - (len(p) - 1)))
                      for r, p in self.paths.items()}
-            for relays in (12, 0):
+            for relays in (handover.RELAYS, 0):
                 ho = handover.hand_over(self.free, paths, now_step, self.dead, covered,
                                         margin=margin, whole=self.strategy == "takeover",
                                         blocked=self.blocked, relayed=self.relayed,

@@ -230,6 +230,18 @@ def test_a_robot_lost_unheard_blocks_where_it_may_have_driven(random_map, detect
         assert all(len(f.may_be_in) >= int(detect * SPEED) - 4 for f in m.failures)
 
 
+def _two_kills(paths, seed, close=False):
+    """Two robots killed at random moments of a mission at 80 cells/s
+    (``close``: the second within 0.15 s of the first)."""
+    L = max(len(p) for p in paths.values())
+    rng = random.Random(seed)
+    victims = rng.sample(sorted(paths), 2)
+    if not close:
+        return [(rng.uniform(0.1, 0.6) * L / 80.0, v) for v in victims]
+    t0 = rng.uniform(0.1, 0.6) * L / 80.0
+    return [(t0, victims[0]), (t0 + rng.uniform(0.02, 0.15), victims[1])]
+
+
 def _late_splices(case, kills, seed):
     """A mission at 80 cells/s whose re-plans (0.45 s) are slower than the
     splices' margin (0.25 s), its timeline checked."""
@@ -248,14 +260,9 @@ def test_a_robot_that_refuses_a_late_splice_is_blocked_where_it_stopped(random_m
     the path it was driving (not the one it refused), sends its last steps
     and a Fault; the hand-over blocks where it really stopped, and nobody
     drives into it (review: the obstacle was put on the refused path)."""
-    gm, starts, paths = random_map
-    L = max(len(p) for p in paths.values())
     refusals = 0
     for seed in range(4):
-        rng = random.Random(seed)
-        victims = rng.sample(sorted(paths), 2)
-        kills = [(rng.uniform(0.1, 0.6) * L / 80.0, v) for v in victims]
-        m = _late_splices(random_map, kills, seed)
+        m = _late_splices(random_map, _two_kills(random_map[2], seed), seed)
         _stopped_where_blocked(m, grace=0.25 + 0.45)
         refusals += len(m.refused)
     assert refusals > 0   # (or this proves nothing)
@@ -387,15 +394,9 @@ def test_a_robot_refusing_a_splice_another_hand_over_replaced_is_placed_where_it
     newest earlier one that has it where it stopped), not the one before its
     last splice: else its obstacle is put in the wrong cell (review: 27 of
     61 such refusals were, and survivors could drive into it)."""
-    gm, starts, paths = random_map
-    L = max(len(p) for p in paths.values())
     refusals = 0
     for seed in range(8):
-        rng = random.Random(seed)
-        victims = rng.sample(sorted(paths), 2)
-        t0 = rng.uniform(0.1, 0.6) * L / 80.0
-        kills = [(t0, victims[0]), (t0 + rng.uniform(0.02, 0.15), victims[1])]
-        m = _late_splices(random_map, kills, seed)
+        m = _late_splices(random_map, _two_kills(random_map[2], seed, close=True), seed)
         for _, r in m.refused:
             refusals += 1
             p = m.core.paths[r]
