@@ -54,7 +54,7 @@ def router(endpoint: str) -> None:
         s.close()
 
 
-def publisher(endpoint: str, n: int, subs: int) -> None:
+def publisher(endpoint: str, n: int) -> None:
     import zenoh
     s = zenoh.open(_config("client", endpoint, False))
     try:
@@ -133,8 +133,8 @@ def run(how: str, subs: int, n: int, port: int) -> list[tuple[int, float, float]
                                   stdout=subprocess.PIPE, text=True) for _ in range(subs)]
         for p in procs:
             assert p.stdout.readline().strip() == "ready"
-        subprocess.run(me + ["--role", "pub", "--endpoint", endpoint, "--messages", str(n),
-                             "--subs", str(subs)], check=True, timeout=600)
+        subprocess.run(me + ["--role", "pub", "--endpoint", endpoint, "--messages", str(n)],
+                       check=True, timeout=600)
         out = []
         for p in procs:
             got, cpu, csw = p.stdout.readline().split()
@@ -161,7 +161,7 @@ def main() -> None:
     if a.role == "router":
         return router(a.endpoint)
     if a.role == "pub":
-        return publisher(a.endpoint, a.messages, a.subs)
+        return publisher(a.endpoint, a.messages)
     if a.role == "sub":
         return subscriber(a.endpoint, a.how)
     print(f"{a.subs} subscribers, {a.messages} messages of 600 bytes every 2 ms, "
