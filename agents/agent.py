@@ -75,7 +75,8 @@ class Agent(LogKeeper, AuctionRole, RoundRole, MembershipRole, ImprovementRole):
         # (issue 16) a robot's cost is its time: its cells times its pace
         self.pace = paces(cfg.speeds, n)
         self.tree = self._new_tree(self.me)
-        self.view = view if view is not None else OwnershipView(
+        self.lagging = []   # (agents.log: what my view has yet to take)
+        self._view = view if view is not None else OwnershipView(
             tables, self.root_vertices,
             root_costs(tables, self.root_vertices, self.travel, self.pace), self.pace)
         # (a robot with no root, vertex -1, is not in this problem at all)
@@ -93,6 +94,25 @@ class Agent(LogKeeper, AuctionRole, RoundRole, MembershipRole, ImprovementRole):
         self._init_rounds()
         self._init_membership()
         self._init_improvement()
+
+    @property
+    def view(self) -> OwnershipView:
+        """My replicated view, caught up with my log first (the entries
+        that waited in ``lagging``, agents.log): every reading goes through
+        here, so a view that is never read is never brought up to date."""
+        if self.lagging:
+            self._flush()
+        return self._view
+
+    @property
+    def catch_up_when_idle(self) -> bool:
+        """Should my view take what waits while I have nothing else to do?
+        In the one-at-a-time auction, yes: the turn comes to me and I must
+        read it at once, on the critical path.  In rounds every process is
+        busy at each round, and in the improvement phase (after the Reset)
+        one robot holds the turn: the others' views wait until read, which
+        may be never (issue 17)."""
+        return not self.cfg.concurrent and not self.regrown and not self.done
 
     def _new_tree(self, r: int) -> SpanningTree:
         """Robot r's tree as it starts: its root alone (and its travel)."""
@@ -145,17 +165,12 @@ class Agent(LogKeeper, AuctionRole, RoundRole, MembershipRole, ImprovementRole):
         return out
 
     def _dispatch(self, msg: object, out: Out) -> None:
+        # (no catching up of the view here: a bid, a quote or a measure
+        # needs my tree only, and whatever reads the view catches it up)
         typ = type(msg)
         if typ is Announce and not self.done:
-            # A bid needs my tree only: the awards that do not touch it wait
-            # until the bid is out (idle) or I next read the view.
-            self.lazy = True
-            try:
-                self._at_k(msg, out)
-            finally:
-                self.lazy = False
+            self._at_k(msg, out)
             return
-        self._flush()
         if typ in _ONCE and self._seen(msg):
             return
         if self.done and typ is not Batch:
@@ -165,7 +180,7 @@ class Agent(LogKeeper, AuctionRole, RoundRole, MembershipRole, ImprovementRole):
             getattr(self, name)(msg, out)
 
     def _at_k(self, msg, out: Out) -> None:
-        self._learn(msg.tail, out)
+        self._learn(msg.tail, out, lazy=True)
         if msg.k > self.applied:
             self.held.append(msg)
         elif msg.k == self.applied:
@@ -189,8 +204,6 @@ class Agent(LogKeeper, AuctionRole, RoundRole, MembershipRole, ImprovementRole):
         if self.done:
             return   # (a held copy of a Done, or a step from before it)
         typ = type(msg)
-        if typ is not Announce:
-            self._flush()
         if typ in _ONCE:
             if self._seen(msg):   # a copy that was held with the first
                 return
@@ -198,7 +211,7 @@ class Agent(LogKeeper, AuctionRole, RoundRole, MembershipRole, ImprovementRole):
         getattr(self, _ACTIONS[typ])(msg, out)
 
     def _on_batch(self, msg: Batch, out: Out) -> None:
-        self._learn(msg.awards, out)
+        self._learn(msg.awards, out, lazy=True)
 
     def _on_turn(self, msg: Turn, out: Out) -> None:
         self._take_turn(msg.k, msg.passes, out)

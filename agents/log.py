@@ -5,6 +5,15 @@ Awards reach the others lazily: the turn and each announcement carry the
 awards since the last batch, and every ``batch`` auctions the auctioneer
 sends one batch to all.  Entries that arrive past a gap wait in ``early``;
 a message that arrives before the entries it depends on waits in ``held``.
+
+An agent applies them lazily too (issue 17: with 100 agent processes, every
+process applying every award to its view was most of their work).  An
+entry that came in a message and does not touch my tree goes to
+``lagging``; my view takes it, in order, when it is next read (the agent's
+``view`` property), which may be never: in the improvement phase one robot
+holds the turn, and the others only follow their own trees.  My own tree
+takes each award about it at once.  Entries I log myself (as auctioneer,
+leader or the phase's holder) go to my view at once.
 """
 from __future__ import annotations
 
@@ -14,21 +23,23 @@ from protocol.messages import ALL, Award, Batch, Entry, Release, Reset
 
 
 class LogKeeper:
-    """Mixin of ``Agent``: owns ``applied``, ``early``, ``lagging``, ``lazy``
-    and ``held``."""
+    """Mixin of ``Agent``: owns ``applied``, ``early``, ``lagging`` and
+    ``held``; the view itself is ``_view`` (read it as ``view``)."""
 
     def _init_log(self) -> None:
         self.applied = 0                   # entries this agent has processed
         self.early: dict[int, Entry] = {}  # entries received past a gap
-        self.lagging: list[Award] = []     # applied to my tree, not yet to my view
-        self.lazy = False                  # while answering an announcement
+        self.lagging: list[Entry] = []     # in my log (and my tree), not yet in my view
         self.held: list[object] = []       # messages waiting for earlier entries
 
-    def _learn(self, awards, out) -> None:
+    def _learn(self, awards, out, lazy: bool = False) -> None:
+        """Entries of the log, in order from where mine is.  ``lazy``: they
+        came in a message, and those not about my tree may wait for the
+        view's next reading (``lagging``)."""
         applied = self.applied
         early = self.early
         me = self.me
-        view = self.view
+        view = self._view
         log = view.log
         if awards:
             # Tails and batches are runs of consecutive entries: skip what I
@@ -48,13 +59,13 @@ class LogKeeper:
                 i, j = bisect_right(mine, applied), bisect_right(special, applied)
                 for k in sorted(mine[i:bisect_right(mine, last, i)]
                                 + special[j:bisect_right(special, last, j)]):
-                    self._take(awards[k - first])
+                    self._take(awards[k - first], lazy)
                 self.applied = applied = last
                 awards = ()
         # The common case: entries in order, right after what I have.  An
         # award that is not about my tree only moves my view (``_take``,
-        # inline: every process applies every award, issue 17).
-        lazy = self.lazy
+        # inline: every process sees every award, issue 17).
+        lagging = self.lagging
         for i, a in enumerate(awards):
             k = a.k
             if k <= applied:
@@ -66,18 +77,18 @@ class LogKeeper:
                 break
             if type(a) is Award and a.winner != me and a.loser != me:
                 if lazy:
-                    self.lagging.append(a)
+                    lagging.append(a)
                 else:
-                    if self.lagging:
+                    if lagging:
                         self._flush()
                     view.apply(a)
                 self.applied = k
             else:
-                self._take(a)
+                self._take(a, lazy)
             applied = k
         while applied + 1 in early:
             a = early.pop(applied + 1)
-            self._take(a)
+            self._take(a, lazy)
             applied = a.k
         if self.held:
             ready = [m for m in self.held if m.k <= applied]
@@ -87,28 +98,27 @@ class LogKeeper:
                 if m.k == self.applied:
                     self._act(m, out)
 
-    def _take(self, a: Entry) -> None:
+    def _take(self, a: Entry, lazy: bool = False) -> None:
         """The next entry in my log."""
         if type(a) is not Award or a.winner == self.me or a.loser == self.me:
-            self._flush()
             self._apply(a)
-        elif self.lazy:
+        elif lazy:
             self.lagging.append(a)  # not about my tree: the view can wait
             self.applied = a.k
         else:
             self._flush()
-            self.view.apply(a)      # (a no-op when a shared view has it already)
+            self._view.apply(a)     # (a no-op when a shared view has it already)
             self.applied = a.k
 
     def _flush(self) -> None:
-        """Bring the view up to my log position.  Awards that do not touch my
-        tree wait in ``lagging``: a bidder answers from its tree alone, and
-        catches its view up afterwards (``idle``) or before it next reads it."""
-        if self.lagging:
-            view = self.view
-            for a in self.lagging:
+        """Bring the view up to my log position (the ``view`` property does,
+        before every reading)."""
+        lagging = self.lagging
+        if lagging:
+            view = self._view
+            for a in lagging:
                 view.apply(a)
-            self.lagging = []
+            lagging.clear()   # (in place: _learn holds it)
 
     def idle(self) -> None:
         """Nothing else to do right now: catch the view up."""
@@ -116,8 +126,13 @@ class LogKeeper:
 
     def _apply(self, a: Entry) -> None:
         """An entry that concerns my own tree: an award I won or lost, or one
-        that changes the phase or the membership."""
-        self.view.apply(a)
+        that changes the phase or the membership.  My tree takes it now, my
+        view in its turn (neither a tree nor what the entries start reads the
+        view: whatever later does catches it up)."""
+        if self.lagging:
+            self.lagging.append(a)
+        else:
+            self._view.apply(a)
         if type(a) is not Award:
             self._on_entry(a)
             return
@@ -161,10 +176,8 @@ class LogKeeper:
 
     def _batch(self, k: int) -> Batch:
         """The batch of entries that ends with entry k."""
-        self._flush()
         return Batch(tuple(self.view.log[k - self.cfg.batch:k]))
 
     def _tail(self) -> tuple[Entry, ...]:
-        self._flush()
         b = self.cfg.batch
         return tuple(self.view.log[(self.applied // b) * b:self.applied])

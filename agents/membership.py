@@ -30,7 +30,6 @@ class MembershipRole:
         """Time passes: while paused, say so again now and then (a Paused or
         the Resume may have been lost)."""
         out = []
-        self._flush()
         if self.paused and (self.paused_at is None or now - self.paused_at >= PAUSE_REPEAT_S):
             self.paused_at = now
             out.append((COORD, self._paused_msg()))
@@ -56,7 +55,6 @@ class MembershipRole:
         self._replay_future(out)
 
     def _paused_msg(self) -> Paused:
-        self._flush()
         lo = min(self.pause_since, self.applied)
         return Paused(self.epoch, self.me, self.applied, tuple(self.view.log[lo:self.applied]))
 
@@ -94,7 +92,7 @@ class MembershipRole:
         # that never joined are released by the Release entries it carries)
         self._to("resume")
         self.report = None
-        self._learn(msg.entries, out)
+        self._learn(msg.entries, out, lazy=True)
         if self.me == self.members[0]:
             self._restart(self.applied, out)
         self._replay_future(out)

@@ -238,6 +238,9 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
         agent, limits = build_agent(spec, robot, key)
         me = {"agent": agent}   # (a Replan makes a new one)
         bus = ZenohBus(session, keys, limits, loop)
+        # (a batch waits for my next message or tick unless a message of mine
+        # waits for its entries)
+        bus.defer = lambda: not me["agent"].held
         faults = os.environ.get("ASTC_FAULTS")
         if faults:  # fault injection (tests): drop, double and delay what we send
             try:
@@ -280,7 +283,7 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                 return
             agent = me["agent"]
             emit(agent.handle(msg, epoch, time.monotonic()))
-            if agent.lagging:
+            if agent.lagging and agent.catch_up_when_idle:
                 loop.call_soon(agent.idle)  # after what is already queued
 
         def send_all(out) -> None:
@@ -312,6 +315,7 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                 # (a robot on its mission is ticked often: it reports as it goes)
                 await asyncio.wait_for(stop.wait(), 0.02 if driver.running else 0.25)
             except asyncio.TimeoutError:
+                bus.drain()
                 now = time.monotonic()
                 lost = driver.link_lost
                 send_all(driver.tick(now))

@@ -13,17 +13,21 @@ import json
 import logging
 import os
 import time
+from collections import deque
 from pathlib import Path
 
 import zenoh
 
-from .codec import DecodeError, Limits, decode_envelope, encode
+from .codec import CODES, DecodeError, Limits, decode_envelope, encode
 from .keys import Keys
-from .messages import ALL, COORD
+from .messages import ALL, COORD, Batch
 
 log = logging.getLogger(__name__)
 
 MAX_HOPS = 1 << 40   # far above any run's critical path, far below the codec's limit
+# A Batch tells itself from its envelope's first bytes (a 6-array, a 1-byte
+# version, its 1-byte type code), before any decoding.
+_ARRAY6, _BATCH = 0x96, CODES[Batch]
 
 # A developer's switch (ASTC_TRACE=PREFIX): log every send and receive with a
 # system-wide monotonic time, one file per process, to study hop latencies.
@@ -92,6 +96,16 @@ class ZenohBus:
         self._endpoint: int | None = None
         self._deliver = None
         self.closed = False
+        # Batches of the log that may wait (an agent's, issue 17): when
+        # ``defer()`` says so, a Batch does not wake the loop; it is taken
+        # before the next message that does, or at the process's tick
+        # (``drain``).  Each batch of the one-at-a-time auction went to every
+        # process at once: 99 woke together, and the turn waited behind them
+        # (NewYork1: a turn sent just after a batch took 33 ms, others 0.6 ms).
+        # Taking a message later, or ahead of one queued before it, is a
+        # delay and a reordering, which the agents' plan does not depend on.
+        self.defer = None
+        self._deferred: deque[bytes] = deque()
 
     # -- receiving ----------------------------------------------------------
     def attach(self, endpoint: int, deliver) -> None:
@@ -106,12 +120,28 @@ class ZenohBus:
         raw = sample.payload.to_bytes()
         if TRACE is not None:
             TRACE.append((time.monotonic(), "cb", len(raw)))
+        defer = self.defer
+        if (defer is not None and len(raw) > 2 and raw[0] == _ARRAY6 and raw[2] == _BATCH
+                and defer()):
+            self._deferred.append(raw)   # (a deque: safe from this thread)
+            return
         try:
             self.loop.call_soon_threadsafe(self._on_raw, raw)
         except RuntimeError:
             pass  # the loop is closed: we are shutting down
 
+    def drain(self) -> None:
+        """Take the batches that waited (on the loop)."""
+        d = self._deferred
+        while d:
+            self._receive(d.popleft())
+
     def _on_raw(self, raw: bytes) -> None:
+        if self._deferred:
+            self.drain()   # (what waited goes first)
+        self._receive(raw)
+
+    def _receive(self, raw: bytes) -> None:
         if self.closed:
             return  # queued on the loop before close(): nobody to answer any more
         try:

@@ -286,9 +286,9 @@ def test_a_bidder_answers_before_its_view_catches_up_and_then_catches_up():
         def handle(msg, epoch=0, now=0.0, _a=a, _real=real):
             out = _real(msg, epoch, now)
             if _a.lagging:
-                lagged.append((_a.me, len(_a.view.log), _a.applied))
+                lagged.append((_a.me, len(_a._view.log), _a.applied))
                 _a.idle()
-                assert not _a.lagging and len(_a.view.log) == _a.applied
+                assert not _a.lagging and len(_a._view.log) == _a.applied
             return out
         a.handle = handle
     reps = run_in_memory(agents, InMemoryBus(), max_deliveries=10_000_000)
@@ -436,3 +436,35 @@ def test_improved_plans_shorten_the_stc_tours_and_the_papers_do_not(spec, n, see
             assert len(path) <= len(stc)
             saved += len(stc) - len(path)
         assert (saved > 0) == improve
+
+
+@pytest.mark.parametrize("concurrent", [True, False])
+def test_views_nobody_reads_are_not_brought_up_to_date(concurrent):
+    # Issue 17: an award that came in a message and does not touch my tree
+    # waits until my view is read.  In the improvement phase one robot
+    # holds the turn and reads its view; the others follow their own trees
+    # only, so their views stay behind their logs, and the plans are the
+    # shared view's all the same.  Reading a view catches it up.
+    gm = load_map("random:32x32:0.2:mega:1")
+    starts = random_starts(gm, 6, 1)
+    g = build_graph(gm.free)
+    roots = assign_roots(g, starts)
+
+    def agents_(shared):
+        return make_agents(g, roots, auctioneer="round-robin", max_iter=int(0.375 * gm.free.sum()),
+                           improve=True, concurrent=concurrent, shared_view=shared)
+
+    ref_agents = agents_(True)
+    ref = {r: (rep.edges, rep.path, rep.cost) for r, rep in run_in_memory(ref_agents).items()}
+    agents = agents_(False)
+    got = {r: (rep.edges, rep.path, rep.cost) for r, rep in run_in_memory(agents).items()}
+    assert got == ref
+    assert any(type(e) is Reset for e in ref_agents[0].view.log), "no improvement phase ran"
+    behind = [a for a in agents if len(a._view.log) < a.applied]
+    assert behind, "every view was brought up to date although nobody read it"
+    assert len(behind) < len(agents), "the phase's holder too left its view behind"
+    shared = ref_agents[0].view
+    for a in agents:
+        v = a.view   # (reading it catches it up)
+        assert len(v.log) == a.applied == len(shared.log)
+        assert v.owner == shared.owner and v.cost == shared.cost

@@ -7,6 +7,7 @@ started by hand with ``astc-swarm agent``) around a real Zenoh hub on
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import os
 import signal
@@ -864,21 +865,29 @@ async def test_agent_paused_past_its_lease_is_dropped_and_ignored():
     assert left == [], f"agent processes left behind: {left}"
 
 
-async def test_bus_drops_messages_queued_before_close(caplog):
-    import threading
-
+@contextlib.asynccontextmanager
+async def hub_and_bus(run: str):
+    """A router, one client session on it, and that session's bus (robot 0 of 2)."""
     from protocol.codec import Limits
     from protocol.zenoh_bus import ZenohBus
 
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
-    keys = Keys("closed-bus")
-    loop = asyncio.get_running_loop()
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     hub = await asyncio.to_thread(zenoh.open, zenoh_config(mode="router", listen=[endpoint]))
     session = None
     try:
         session = await asyncio.to_thread(open_client, endpoint)
-        bus = ZenohBus(session, keys, Limits(2, 100), loop)
+        yield hub, session, ZenohBus(session, Keys(run), Limits(2, 100), asyncio.get_running_loop())
+    finally:
+        if session is not None:
+            await asyncio.to_thread(session.close)
+        await asyncio.to_thread(hub.close)
+
+
+async def test_bus_drops_messages_queued_before_close(caplog):
+    import threading
+
+    async with hub_and_bus("closed-bus") as (hub, session, bus):
+        keys = bus.keys
         seen: list[object] = []
 
         def deliver(sender, msg, epoch=0):  # like an agent: every message gets an answer
@@ -909,10 +918,79 @@ async def test_bus_drops_messages_queued_before_close(caplog):
         errors = [r for r in caplog.records if r.levelname in ("ERROR", "CRITICAL")]
         assert errors == [], [r.getMessage() for r in errors]
         assert bus.rejected == 0, bus.reasons
-    finally:
-        if session is not None:
-            await asyncio.to_thread(session.close)
-        await asyncio.to_thread(hub.close)
+
+
+async def test_a_batch_may_wait_for_the_next_message_or_the_tick():
+    # Issue 17: an agent's bus lets a Batch wait (no wake-up of its loop)
+    # while ``defer()`` says so; the next message that does wake it, or
+    # ``drain()`` (the process's tick), takes it first.
+    from protocol.messages import Award, Batch
+
+    async with hub_and_bus("deferred-batches") as (hub, session, bus):
+        keys = bus.keys
+        may_wait = {"now": True}
+        bus.defer = lambda: may_wait["now"]
+        seen: list[object] = []
+        got = asyncio.Event()
+
+        def deliver(sender, msg, epoch=0):
+            seen.append(msg)
+            got.set()
+
+        bus.attach(0, deliver)
+        begin = encode(Begin((0, 1)), COORD)
+
+        async def until(cond, what):
+            deadline = time.monotonic() + 10
+            while not cond():
+                assert time.monotonic() < deadline, what
+                got.clear()
+                try:
+                    await asyncio.wait_for(got.wait(), 0.05)
+                except asyncio.TimeoutError:
+                    pass
+
+        async def put(key, raw):
+            await asyncio.to_thread(hub.put, key, raw)
+
+        deadline = time.monotonic() + 10
+        while not seen:  # the routes are up once a message got through
+            assert time.monotonic() < deadline, "no message ever reached the bus"
+            await put(keys.inbox(0), begin)
+            got.clear()
+            try:
+                await asyncio.wait_for(got.wait(), 0.05)
+            except asyncio.TimeoutError:
+                pass
+
+        def batches():   # (late copies of the Begins above may still come: not counted)
+            return [m.awards[0].k for m in seen if type(m) is Batch]
+
+        def batch(k):
+            return encode(Batch((Award(k, 3, 1, 5, -1, 0, (), 1),)), 1)
+
+        marker = encode(Exit("marker"), COORD)
+        await put(keys.all, batch(1))
+        await until(lambda: len(bus._deferred) == 1, "the batch did not arrive")
+        for _ in range(20):
+            await asyncio.sleep(0)   # the loop is free: nothing was queued for it
+        assert batches() == []
+        await put(keys.inbox(0), marker)   # the next message takes it first
+        await until(lambda: any(type(m) is Exit for m in seen), "the next message did not come")
+        kinds = [type(m).__name__ for m in seen if type(m) is not Begin]
+        assert kinds == ["Batch", "Exit"] and batches() == [1]
+        assert not bus._deferred
+        await put(keys.all, batch(2))
+        await until(lambda: len(bus._deferred) == 1, "the second batch did not arrive")
+        assert batches() == [1]
+        bus.drain()   # the tick takes it
+        assert batches() == [1, 2]
+        may_wait["now"] = False   # (a message of the agent waits for entries)
+        await put(keys.all, batch(3))
+        await until(lambda: batches() == [1, 2, 3], "a batch that may not wait did not wake the loop")
+        assert not bus._deferred
+        assert bus.rejected == 0, bus.reasons
+        bus.close()
 
 
 # ------------------------------------------------------------ 6. agents started by hand
