@@ -21,11 +21,12 @@ import numpy as np
 import zenoh
 
 from protocol.bus import FaultyBus
-from protocol.codec import MAC_BYTES, Limits, mac
+from protocol.codec import MAC_BYTES, Limits, mac, peek_auctioneers, peek_type
 from protocol.keys import Keys
 from execution.executor import ExecConfig
 from execution.robot import Frame, SimulatedRobot
-from protocol.messages import COORD, Execute, Exit, Hello, ProgressAck, Replan, Report, Splice
+from protocol.messages import (COORD, Batch, Execute, Exit, Hello, ProgressAck, Replan, Report,
+                               Round, Splice)
 from protocol.runspec import RunSpec, decode_spec
 from protocol.zenoh_bus import ZenohBus, use_one_thread_runtime, zenoh_config
 from stc.graph import build_graph
@@ -163,6 +164,22 @@ def build_agent(spec: RunSpec, robot: int, key: bytes | None = None,
     return Agent(g, tables, cfg), Limits(spec.robots, g.size, key)
 
 
+def broadcast_may_wait(raw: bytes, agent: Agent, robot: int) -> bool:
+    """May this broadcast wait for robot ``robot``'s next message or tick
+    (protocol.zenoh_bus)?  A Batch, or a Round it holds no auction in, only
+    brings log entries, which its view takes when it is read anyway; unless
+    a message of its own waits for them.  (On Zenoh's thread: a peek only.)"""
+    if agent.held:
+        return False
+    typ = peek_type(raw)
+    if typ is Batch:
+        return True
+    if typ is Round:
+        who = peek_auctioneers(raw)
+        return who is not None and robot not in who
+    return False
+
+
 async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Path | None = None,
                     lease_ms: int | None = None, key: bytes | None = None,
                     start_timeout: float = START_TIMEOUT_S, idle_timeout: float = 600.0) -> int:
@@ -172,11 +189,31 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
     stopping = threading.Event()  # the same, for the start-up threads
     why = {"reason": ""}
 
+    naps: dict = {"fut": None}
+
+    def wake_now() -> None:
+        """End the loop's nap (its tick comes at once)."""
+        f = naps["fut"]
+        if f is not None and not f.done():
+            f.set_result(None)
+
+    async def nap(seconds: float) -> None:
+        # (a future and a timer: waiting on an Event with wait_for makes a
+        # task each time, and 100 agent processes tick on 2 cores)
+        fut = naps["fut"] = loop.create_future()
+        timer = loop.call_later(seconds, wake_now)
+        try:
+            await fut
+        finally:
+            timer.cancel()
+            naps["fut"] = None
+
     def quit_(reason: str) -> None:
         if not stop.is_set():
             why["reason"] = reason
             stop.set()
             stopping.set()
+            wake_now()
 
     async def unless_stopped(coro):
         """Start-up waits give way to SIGINT/SIGTERM at once."""
@@ -238,9 +275,7 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
         agent, limits = build_agent(spec, robot, key)
         me = {"agent": agent}   # (a Replan makes a new one)
         bus = ZenohBus(session, keys, limits, loop)
-        # (a batch waits for my next message or tick unless a message of mine
-        # waits for its entries)
-        bus.defer = lambda: not me["agent"].held
+        bus.defer = lambda raw: broadcast_may_wait(raw, me["agent"], robot)
         faults = os.environ.get("ASTC_FAULTS")
         if faults:  # fault injection (tests): drop, double and delay what we send
             try:
@@ -271,6 +306,7 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                 return
             if isinstance(msg, mission_msgs):
                 send_all(driver.on_message(msg, time.monotonic()))
+                wake_now()   # (the mission's ticks are frequent: from now on)
                 return
             if isinstance(msg, Replan):
                 if msg.epoch > me["agent"].epoch:
@@ -280,9 +316,13 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                     new.epoch = msg.epoch
                     me["agent"] = new
                     hello()
+                    wake_now()   # (hellos again, at their pace)
                 return
             agent = me["agent"]
+            paused = agent.paused
             emit(agent.handle(msg, epoch, time.monotonic()))
+            if agent.paused != paused:
+                wake_now()   # (a paused agent says so at its own pace)
             if agent.lagging and agent.catch_up_when_idle:
                 loop.call_soon(agent.idle)  # after what is already queued
 
@@ -299,6 +339,18 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
             if agent.dropped:
                 quit_("the others took me for dead")
 
+        def tick_period() -> float:
+            """How long the loop naps between ticks.  Every wake-up costs an
+            agent ~0.2 ms of CPU here, and 100 of them share 2 cores."""
+            if driver.running:
+                return 0.02   # a robot on its mission reports as it goes
+            a = me["agent"]
+            if not a.started or a.paused or a.catch_up_when_idle:
+                # saying hello, saying I am paused, or taking the batches that
+                # waited before the turn comes to me (the one-at-a-time auction)
+                return 0.25
+            return 1.0   # rounds, the improvement phase, waiting for the mission
+
         bus.attach(robot, deliver)
         last_check = time.monotonic()
         while not stop.is_set():
@@ -311,10 +363,8 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                     hello()
                 if now - last_msg[0] > start_timeout:
                     quit_("no begin from the coordinator")
-            try:
-                # (a robot on its mission is ticked often: it reports as it goes)
-                await asyncio.wait_for(stop.wait(), 0.02 if driver.running else 0.25)
-            except asyncio.TimeoutError:
+            await nap(tick_period())
+            if not stop.is_set():
                 bus.drain()
                 now = time.monotonic()
                 lost = driver.link_lost

@@ -58,6 +58,36 @@ def encode(msg: object, sender: int, epoch: int = 0, key: bytes | None = None,
     return raw + mac(key, raw) if key else raw
 
 
+def peek_type(raw: bytes) -> type | None:
+    """The message type an encoded envelope names, from its first bytes (a
+    6-array, a 1-byte version, a 1-byte type code), with nothing decoded;
+    None if they do not read so.  Only a hint: the message is checked when
+    it is decoded."""
+    if len(raw) > 2 and raw[0] == 0x96 and raw[1] == PROTOCOL_VERSION:
+        return TYPES.get(raw[2])
+    return None
+
+
+def peek_auctioneers(raw: bytes) -> list | None:
+    """A Round's auctioneers, read from its envelope without decoding its
+    tail (None if that fails).  A hint too, as ``peek_type``."""
+    try:
+        u = msgpack.Unpacker(raw=False)
+        u.feed(raw)
+        if u.read_array_header() != 6:
+            return None
+        for _ in range(5):
+            u.skip()
+        if u.read_array_header() != 4:
+            return None
+        u.skip()
+        u.skip()
+        got = u.unpack()
+    except Exception:
+        return None
+    return got if type(got) is list else None
+
+
 def decode(raw: bytes, limits: Limits) -> tuple[int, int, object]:
     """-> (sender, epoch, message)."""
     sender, epoch, _, msg = decode_envelope(raw, limits)

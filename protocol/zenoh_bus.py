@@ -18,16 +18,13 @@ from pathlib import Path
 
 import zenoh
 
-from .codec import CODES, DecodeError, Limits, decode_envelope, encode
+from .codec import DecodeError, Limits, decode_envelope, encode
 from .keys import Keys
-from .messages import ALL, COORD, Batch
+from .messages import ALL, COORD
 
 log = logging.getLogger(__name__)
 
 MAX_HOPS = 1 << 40   # far above any run's critical path, far below the codec's limit
-# A Batch tells itself from its envelope's first bytes (a 6-array, a 1-byte
-# version, its 1-byte type code), before any decoding.
-_ARRAY6, _BATCH = 0x96, CODES[Batch]
 
 # A developer's switch (ASTC_TRACE=PREFIX): log every send and receive with a
 # system-wide monotonic time, one file per process, to study hop latencies.
@@ -96,14 +93,15 @@ class ZenohBus:
         self._endpoint: int | None = None
         self._deliver = None
         self.closed = False
-        # Batches of the log that may wait (an agent's, issue 17): when
-        # ``defer()`` says so, a Batch does not wake the loop; it is taken
-        # before the next message that does, or at the process's tick
-        # (``drain``).  Each batch of the one-at-a-time auction went to every
-        # process at once: 99 woke together, and the turn waited behind them
-        # (NewYork1: a turn sent just after a batch took 33 ms, others 0.6 ms).
-        # Taking a message later, or ahead of one queued before it, is a
-        # delay and a reordering, which the agents' plan does not depend on.
+        # Broadcasts that may wait (an agent's, issue 17): when
+        # ``defer(raw)`` says so, a message to all does not wake the loop; it
+        # is taken before the next message that does, or at the process's
+        # tick (``drain``).  Each batch of the one-at-a-time auction went to
+        # every process at once: 99 woke together, and the turn waited behind
+        # them (NewYork1: a turn sent just after a batch took 33 ms, others
+        # 0.6 ms).  Taking a message later, or ahead of one queued before it,
+        # is a delay and a reordering, which the agents' plan does not depend
+        # on.  (A robot's own inbox always wakes it.)
         self.defer = None
         self._deferred: deque[bytes] = deque()
 
@@ -112,19 +110,25 @@ class ZenohBus:
         self._endpoint = endpoint
         self._deliver = deliver
         own = self.keys.coord if endpoint == COORD else self.keys.inbox(endpoint)
-        for key in (own, self.keys.all):
-            self._subs.append(self.session.declare_subscriber(key, self._callback))
+        self._subs.append(self.session.declare_subscriber(own, self._callback))
+        self._subs.append(self.session.declare_subscriber(self.keys.all, self._callback_all))
+
+    def _callback_all(self, sample: zenoh.Sample) -> None:
+        defer = self.defer
+        if defer is not None:
+            raw = sample.payload.to_bytes()
+            if defer(raw):
+                if TRACE is not None:
+                    TRACE.append((time.monotonic(), "cb", len(raw)))
+                self._deferred.append(raw)   # (a deque: safe from this thread)
+                return
+        self._callback(sample)
 
     def _callback(self, sample: zenoh.Sample) -> None:
         # Zenoh's thread: copy and hand over, nothing else.
         raw = sample.payload.to_bytes()
         if TRACE is not None:
             TRACE.append((time.monotonic(), "cb", len(raw)))
-        defer = self.defer
-        if (defer is not None and len(raw) > 2 and raw[0] == _ARRAY6 and raw[2] == _BATCH
-                and defer()):
-            self._deferred.append(raw)   # (a deque: safe from this thread)
-            return
         try:
             self.loop.call_soon_threadsafe(self._on_raw, raw)
         except RuntimeError:

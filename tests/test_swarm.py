@@ -929,7 +929,7 @@ async def test_a_batch_may_wait_for_the_next_message_or_the_tick():
     async with hub_and_bus("deferred-batches") as (hub, session, bus):
         keys = bus.keys
         may_wait = {"now": True}
-        bus.defer = lambda: may_wait["now"]
+        bus.defer = lambda raw: may_wait["now"]
         seen: list[object] = []
         got = asyncio.Event()
 
@@ -1186,3 +1186,33 @@ async def test_lost_messages_over_zenoh_still_give_a_complete_plan(monkeypatch):
     assert chk.ok and chk.metrics["coverage_rate"] == 1.0, chk.problems
     assert res.stats["dead"] == []
     assert res.stats["recoveries"], "with 5 % loss some message should have been lost"
+
+
+def test_which_broadcasts_may_wait():
+    # Issue 17: the agent's predicate for its bus (agents.process): a
+    # Batch, or a Round whose auctioneers do not include me, may wait; a
+    # Round naming me, any other broadcast, or anything while a message of
+    # mine waits for entries, may not.  The peeks read authenticated
+    # envelopes too, and garbage is never deferred.
+    from types import SimpleNamespace
+
+    from agents.process import broadcast_may_wait
+    from protocol.codec import peek_auctioneers
+    from protocol.messages import Award, Batch, Round
+
+    idle, waiting = SimpleNamespace(held=[]), SimpleNamespace(held=["a Turn"])
+    award = Award(5, 3, 1, 5, -1, 0, (), 1)
+    for key in (None, b"k" * 32):
+        batch = encode(Batch((award,)), 1, 0, key)
+        rnd = encode(Round(4, 2, (1, 3, 7), (award,)), 0, 0, key, 9)
+        assert peek_auctioneers(rnd) == [1, 3, 7]
+        assert broadcast_may_wait(batch, idle, 2)
+        assert broadcast_may_wait(rnd, idle, 2)
+        assert not broadcast_may_wait(rnd, idle, 3)
+        assert not broadcast_may_wait(batch, waiting, 2)
+        assert not broadcast_may_wait(rnd, waiting, 2)
+        assert not broadcast_may_wait(encode(Done(4, ()), 0, 0, key), idle, 2)
+        assert not broadcast_may_wait(encode(Begin((0, 1)), COORD, 0, key), idle, 2)
+    assert not broadcast_may_wait(b"\x96\x03", idle, 2)
+    assert not broadcast_may_wait(rnd[:12], idle, 2)   # (cut short: no auctioneers read)
+    assert peek_auctioneers(b"junk") is None
