@@ -49,6 +49,10 @@ class AgentConfig:
     # issue 16: every robot's speed in cells/s (same on every agent; () all 1):
     # costs are times, in ticks of stc.speeds (each robot's pace per cell)
     speeds: tuple[float, ...] = ()
+    # issue 17: in the one-at-a-time auction, send the log ahead to the robot
+    # likely to hold the turn after the next (agents.auction._hand_on); for
+    # agents with views of their own (one per process), never --paper
+    hints: bool = False
 
 
 # Messages that carry a log position ``k``: acted on once my log is at k

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from protocol.messages import ALL, Announce, Award, Bid, Turn
+from protocol.messages import ALL, Announce, Award, Batch, Bid, Turn
 
 from .auctioneer import PsuCache, choose_rule1, choose_rule2, rule1_candidates, view_bid
 
@@ -127,8 +127,32 @@ class AuctionRole:
     def _hand_on(self, k: int, nxt: int | None, passes: int, out) -> None:
         if nxt is None:
             self._end(k, out)
-        else:
-            out.append((nxt, Turn(k, passes, self._tail())))
+            return
+        tail = self._tail()
+        out.append((nxt, Turn(k, passes, tail)))
+        if self.cfg.hints and tail:
+            # Beyond the paper (issue 17): the robot likely to hold the turn
+            # after ``nxt`` gets the log now, and catches its view up while
+            # ``nxt`` holds the turn, instead of when the turn reaches it (the
+            # critical path).  Only a hint: a guess that turns out wrong, or a
+            # hint that is lost, changes nothing but when work is done.
+            after = self._likely_after(nxt, k)
+            if after is not None:
+                out.append((after, Batch(tail)))
+
+    def _likely_after(self, r: int, k: int) -> int | None:
+        """Who would hold the turn after robot r, if r's auction woke nobody
+        (round-robin only; None when that is me, or unclear)."""
+        if self.cfg.auctioneer != ROUND_ROBIN:
+            return None
+        members, view = self.members, self.view
+        i = members.index(r)
+        for j in members[i + 1:] + members[:i]:
+            if j == self.me:
+                return None
+            if not view.surely_asleep(j, k, self.cfg.max_iter, self.alive):
+                return j
+        return None
 
     def _start_auction(self, k: int, v: int, out) -> bool:
         """Announce v_a to those who can bid non-zero; False if nobody can."""

@@ -160,7 +160,7 @@ def build_agent(spec: RunSpec, robot: int, key: bytes | None = None,
     cfg = AgentConfig(robot=robot, roots=tuple(roots), auctioneer=spec.auctioneer,
                       max_iter=spec.max_iter, batch=spec.batch, improve=spec.improve,
                       concurrent=spec.concurrent_travel if model == "travel" else spec.concurrent,
-                      travel=travel, speeds=spec.speeds)
+                      travel=travel, speeds=spec.speeds, hints=spec.improve)
     return Agent(g, tables, cfg), Limits(spec.robots, g.size, key)
 
 

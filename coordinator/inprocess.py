@@ -20,7 +20,7 @@ from stc.tree import GraphTables
 def make_agents(g: StcGraph, roots: list[Root], *, auctioneer: str, max_iter: int,
                 batch: int = 64, shared_view: bool = True, improve: bool = False,
                 concurrent: bool = False, travel: tuple[int, ...] = (),
-                speeds: tuple[float, ...] | None = None) -> list[Agent]:
+                speeds: tuple[float, ...] | None = None, hints: bool = False) -> list[Agent]:
     t = GraphTables(g)
     rv = [r.vertex for r in roots]
     speeds = tuple(speeds or ())
@@ -33,7 +33,8 @@ def make_agents(g: StcGraph, roots: list[Root], *, auctioneer: str, max_iter: in
             continue   # not in this problem (a re-planning some robots take part in)
         cfg = AgentConfig(robot=i, roots=tuple(roots), auctioneer=auctioneer,
                           max_iter=max_iter, batch=batch, improve=improve,
-                          concurrent=concurrent, travel=tuple(travel), speeds=speeds)
+                          concurrent=concurrent, travel=tuple(travel), speeds=speeds,
+                          hints=hints)
         out.append(Agent(g, t, cfg, view=view))
     return out
 

@@ -468,3 +468,30 @@ def test_views_nobody_reads_are_not_brought_up_to_date(concurrent):
         v = a.view   # (reading it catches it up)
         assert len(v.log) == a.applied == len(shared.log)
         assert v.owner == shared.owner and v.cost == shared.cost
+
+
+def test_hints_of_the_log_change_no_plan():
+    # Issue 17: in the one-at-a-time auction an agent with a view of its own
+    # sends the log ahead to the robot likely to hold the turn after the
+    # next; that robot catches up early.  The plans are the same as without
+    # hints (and as with the shared view), also when the messages come in
+    # any order.
+    gm = load_map("random:32x32:0.2:mega:2")
+    starts = random_starts(gm, 7, 2)
+    g = build_graph(gm.free)
+    roots = assign_roots(g, starts)
+
+    def plan(hints, shared=False, shuffle=None):
+        agents = make_agents(g, roots, auctioneer="round-robin", max_iter=int(0.375 * gm.free.sum()),
+                             improve=True, concurrent=False, shared_view=shared, hints=hints)
+        bus = CountingBus(agents) if shuffle is None else InMemoryBus(shuffle=shuffle)
+        reps = run_in_memory(agents, bus)
+        return {r: (rep.edges, rep.path, rep.cost) for r, rep in reps.items()}, bus
+
+    ref, _ = plan(False, shared=True)
+    got, bus = plan(True)
+    assert got == ref
+    hinted = bus.kinds["Batch"]
+    unhinted = plan(False)[1].kinds["Batch"]
+    assert hinted > unhinted, (hinted, unhinted)
+    assert plan(True, shuffle=random.Random(3))[0] == ref
