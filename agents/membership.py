@@ -99,8 +99,11 @@ class MembershipRole:
 
     def _restart(self, k: int, out) -> None:
         """As the lowest member after a Resume: restart the stage the log is in."""
-        if self.restored and self._next_grower() is None:
-            self._done(k, out)      # the paper's plan was chosen: that is final
+        if self.restored and self.view.snapshot is None and self._next_grower() is None:
+            # the paper's plan was chosen, and its chains were measured: that
+            # is final (after the first Restore its chains still run, and a
+            # second Restore may come: review of issue 17's changes)
+            self._done(k, out)
         elif self.regrown:          # (after a death: grow into its area first)
             self._grow_turn(k, out)
         elif self.cfg.concurrent:

@@ -323,6 +323,10 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
             emit(agent.handle(msg, epoch, time.monotonic()))
             if agent.paused != paused:
                 wake_now()   # (a paused agent says so at its own pace)
+            if agent.held and bus.deferred:
+                # a broadcast may have been put aside just before this message
+                # was held for its entries (review): take it now, not at the tick
+                loop.call_soon(bus.drain)
             if agent.lagging and agent.catch_up_when_idle:
                 loop.call_soon(agent.idle)  # after what is already queued
 
@@ -344,6 +348,8 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
             agent ~0.2 ms of CPU here, and 100 of them share 2 cores."""
             if driver.running:
                 return 0.02   # a robot on its mission reports as it goes
+            if driver.executor is not None:
+                return 0.25   # halted: its last steps are sent again until acknowledged
             a = me["agent"]
             if not a.started or a.paused or a.catch_up_when_idle:
                 # saying hello, saying I am paused, or taking the batches that

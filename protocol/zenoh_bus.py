@@ -4,7 +4,9 @@ Zenoh calls its subscriber callbacks on its own threads.  A callback only
 copies the payload and hands it to the asyncio loop
 (``loop.call_soon_threadsafe``); decoding, the agent and every Zenoh call
 happen on the loop.  Each robot has an inbox key, so a message wakes only the
-process it is for; ``ALL`` is one key that every process hears.
+process it is for; ``ALL`` is one key that every process hears.  A broadcast
+that an agent can take later (``defer``: a peek at its first bytes) waits in
+a queue without waking the loop at all.
 """
 from __future__ import annotations
 
@@ -133,6 +135,11 @@ class ZenohBus:
             self.loop.call_soon_threadsafe(self._on_raw, raw)
         except RuntimeError:
             pass  # the loop is closed: we are shutting down
+
+    @property
+    def deferred(self) -> int:
+        """How many broadcasts wait."""
+        return len(self._deferred)
 
     def drain(self) -> None:
         """Take the batches that waited (on the loop)."""

@@ -53,7 +53,9 @@ class Invariants:
         for a in self.agents:
             if a.me in sim.killed:
                 continue
-            log = a.view.log
+            # (read without catching the view up: the agent's view may lag its
+            # log, issue 17, and the checks must not change when it catches up)
+            log = a._view.log + a.lagging
             # the logs of live robots are prefixes of one log: one winner per entry
             # (a robot stopped mid-auction may hold an entry nobody else ever saw;
             # it is declared dead and its log no longer counts)
@@ -69,7 +71,9 @@ class Invariants:
             # its own tree is its share of its own view: connected, acyclic, with its start
             tree = a.tree
             assert tree.root in tree.mask
-            assert set(tree.mask) == a.view.members[a.me], f"robot {a.me}: tree and view differ"
+            if not a.lagging:
+                assert set(tree.mask) == a._view.members[a.me], \
+                    f"robot {a.me}: tree and view differ"
             assert len(tree.edges()) == len(tree.mask) - 1
         # a released robot owns nothing, now or later
         live = {k: e for k, by in self.entries.items() for r, e in by.items() if r not in gone}
@@ -80,9 +84,10 @@ class Invariants:
                           if type(ee) is Release and ee.robot == e.winner)
                 assert k < rel, f"entry {k} gives a vertex to robot {e.winner}, released at {rel}"
         for a in self.agents:
-            if a.me not in sim.killed and not a.dropped:
-                for r in a.view.gone:
-                    assert not a.view.members[r], f"robot {a.me} still sees dead robot {r} own vertices"
+            if a.me not in sim.killed and not a.dropped and not a.lagging:
+                for r in a._view.gone:
+                    assert not a._view.members[r], \
+                        f"robot {a.me} still sees dead robot {r} own vertices"
 
     def full_tree_check(self) -> None:
         for a in self.agents:
@@ -300,3 +305,17 @@ def test_rounds_give_the_fault_free_plan_whatever_the_recoveries():
                    check=False)[3]
     assert res.recoveries
     assert {r: rep.edges for r, rep in res.reports.items()} == ref
+
+
+def test_a_recovery_after_the_first_restore_goes_on_with_its_chains():
+    # Review of issue 17's changes (the bug was older): after the first
+    # Restore the chains from the paper's partition still run, and a second
+    # Restore may come.  A recovery there (here at log entry 116, with 5 %
+    # loss) took the plan for final, and the costs differed from the
+    # fault-free run's.
+    spec, n, seed = "random:16x16:0.1:mega:2", 5, 2
+    ref = simulate(spec, n, seed, Faults(), improve=True)[3]
+    got = simulate(spec, n, seed, Faults(loss=0.05), improve=True)[3]
+    assert got.recoveries, "no recovery: the case is gone"
+    assert ({r: (rep.edges, rep.cost) for r, rep in got.reports.items()}
+            == {r: (rep.edges, rep.cost) for r, rep in ref.reports.items()})
