@@ -436,7 +436,9 @@ def _walk_seq(cg: CellGraph, res: Reservations, start: Cell, t0: int, seq: list[
         elif x in res.parked and res.parked[x][0] <= t:
             continue   # a robot that has finished stays there: it covered it
         else:
-            way = _reach(cg, res, cur, t, x)
+            # (a cell a robot parks in later must be reached before it does)
+            park = res.parked.get(x)
+            way = _reach(cg, res, cur, t, x, deadline=park[0] if park else None)
             if way is None:
                 if x in res.parked:
                     continue   # a robot that has finished stays there: it covered it
@@ -476,9 +478,15 @@ def _park(res: Reservations, cell: Cell, t: int, cg: CellGraph | None = None,
 
 
 def _reach(cg: CellGraph, res: Reservations, start: Cell, t0: int, goal: Cell,
-           max_states: int = 400_000) -> list[Cell] | None:
-    """A* over (cell, step) from ``start`` at step t0 to ``goal``, with waits."""
+           max_states: int = 400_000, deadline: int | None = None) -> list[Cell] | None:
+    """A* over (cell, step) from ``start`` at step t0 to ``goal``, with waits;
+    before step ``deadline`` if one is given (the goal is taken for good
+    then: without it, a search that cannot succeed ran to its last state,
+    seconds each, and a hand-over with many such cells stalled a mission for
+    minutes)."""
     h = bfs_from(cg.nbr, [cg.of(goal)], [0])
+    if deadline is None:
+        deadline = 1 << 62
     index = cg.index
     parent = {(start, t0): None}
     heap = [(t0 + int(h[index[start]]), -t0, start)]
@@ -489,8 +497,10 @@ def _reach(cg: CellGraph, res: Reservations, start: Cell, t0: int, goal: Cell,
             return unwind(parent, (x, t))
         for y in moves(cg, res, x, t):
             s = (y, t + 1)
-            if h[index[y]] < 0 or s in parent:
+            hy = int(h[index[y]])
+            # (h is the distance on the map: no way from y arrives sooner)
+            if hy < 0 or s in parent or t + 1 + hy >= deadline:
                 continue
             parent[s] = (x, t)
-            heapq.heappush(heap, (t + 1 + int(h[index[y]]), -(t + 1), y))
+            heapq.heappush(heap, (t + 1 + hy, -(t + 1), y))
     return None

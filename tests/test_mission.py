@@ -445,3 +445,39 @@ def test_a_relay_whose_paths_cannot_be_timed_falls_back_to_the_hand_over_without
         if refused:
             break
     assert refused
+
+
+def test_a_way_to_a_cell_taken_for_good_before_the_robot_can_get_there_is_not_searched(monkeypatch):
+    # A hand-over's timed search for a cell that a robot parks in (finishes
+    # in) before anyone else could reach it cannot succeed: it ran to its
+    # last state (400,000, seconds each) for every such cell of a piece, and
+    # a mission over Zenoh stalled for minutes (tests/test_execution_zenoh's
+    # three kills).  Now the search stops at the parking step.
+    import coordinator.handover as H
+    from stc.entries import CellGraph
+    from stc.timing import Reservations
+
+    free = np.ones((3, 30), dtype=bool)
+    cg = CellGraph(free)
+    res = Reservations()
+    res.add(7, [(0, 28), (0, 29)])          # robot 7 parks in (0, 29) at step 1
+    calls = {"n": 0}
+    real = H.moves
+
+    def counting(*a):
+        calls["n"] += 1
+        return real(*a)
+
+    monkeypatch.setattr(H, "moves", counting)
+    assert H._reach(cg, res, (0, 0), 0, (0, 29), deadline=res.parked[(0, 29)][0]) is None
+    assert calls["n"] <= 1, calls
+    # ... and the hand-over's walk through a piece skips the cell at once
+    # (the robot parked there covers it)
+    calls["n"] = 0
+    assert H._walk_seq(cg, res, (0, 0), 0, [(0, 29)], 3) == []
+    assert calls["n"] <= 1, calls
+    # the same search where the cell is free in time still finds its way
+    res2 = Reservations()
+    res2.add(7, [(2, 28), (2, 29), (1, 29), (0, 29)])   # parks there at step 3, from far off
+    way = H._reach(cg, res2, (0, 27), 0, (0, 29), deadline=res2.parked[(0, 29)][0])
+    assert way is not None and way[-1] == (0, 29) and len(way) - 1 < 3
