@@ -116,21 +116,24 @@ class ZenohBus:
         self._subs.append(self.session.declare_subscriber(self.keys.all, self._callback_all))
 
     def _callback_all(self, sample: zenoh.Sample) -> None:
+        # Zenoh's thread: copy, and put aside or hand over, nothing else.
+        raw = sample.payload.to_bytes()
+        if TRACE is not None:
+            TRACE.append((time.monotonic(), "cb", len(raw)))
         defer = self.defer
-        if defer is not None:
-            raw = sample.payload.to_bytes()
-            if defer(raw):
-                if TRACE is not None:
-                    TRACE.append((time.monotonic(), "cb", len(raw)))
-                self._deferred.append(raw)   # (a deque: safe from this thread)
-                return
-        self._callback(sample)
+        if defer is not None and defer(raw):
+            self._deferred.append(raw)   # (a deque: safe from this thread)
+            return
+        self._hand_over(raw)
 
     def _callback(self, sample: zenoh.Sample) -> None:
         # Zenoh's thread: copy and hand over, nothing else.
         raw = sample.payload.to_bytes()
         if TRACE is not None:
             TRACE.append((time.monotonic(), "cb", len(raw)))
+        self._hand_over(raw)
+
+    def _hand_over(self, raw: bytes) -> None:
         try:
             self.loop.call_soon_threadsafe(self._on_raw, raw)
         except RuntimeError:
@@ -142,7 +145,7 @@ class ZenohBus:
         return len(self._deferred)
 
     def drain(self) -> None:
-        """Take the batches that waited (on the loop)."""
+        """Take the broadcasts that waited (on the loop)."""
         d = self._deferred
         while d:
             self._receive(d.popleft())
