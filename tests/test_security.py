@@ -137,16 +137,21 @@ async def test_agents_with_the_key_file_join_and_one_without_is_turned_away(tmp_
     run = "keyed"
     from cli.commands import read_key
     task = asyncio.ensure_future(plan_over_zenoh(gm, starts, RunConfig(), SwarmOptions(
-        spawn=False, run_id=run, listen=[endpoint], ready_timeout=20,
+        spawn=False, run_id=run, listen=[endpoint], ready_timeout=60,
         key=read_key(key_file, create=False))))
     await asyncio.sleep(0.3)
-    good = [_agent(endpoint, run, i, key_file, tmp_path / f"a{i}.err") for i in range(len(starts))]
+    # The intruder first, while the coordinator waits for the robots: started
+    # beside them, on a loaded machine it could come after the run had ended
+    # and wait for a hub that was gone (CI).  It never gets a config it can
+    # trust, and gives up on its own.
     intruder = _agent(endpoint, run, 0, wrong, tmp_path / "intruder.err")
+    good = []
     try:
+        icode = await asyncio.to_thread(intruder.wait, 30)
+        good = [_agent(endpoint, run, i, key_file, tmp_path / f"a{i}.err")
+                for i in range(len(starts))]
         res = await asyncio.wait_for(task, 60)
         codes = [await asyncio.to_thread(p.wait, 20) for p in good]
-        # the intruder never gets a config it can trust; it gives up on its own
-        icode = await asyncio.to_thread(intruder.wait, 30)
     finally:
         for p in good + [intruder]:
             if p.poll() is None:
