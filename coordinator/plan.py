@@ -26,8 +26,8 @@ class RunConfig:
     batch: int = 64
     improve: bool = False         # run the improvement phase after the paper's auction
     # auctions in rounds (agents.rounds), not one at a time; None (the
-    # default): in rounds with the improvement phase in the start model, one
-    # at a time in the travel model and without it, as the paper (in_rounds)
+    # default): in rounds with the improvement phase (in the travel model
+    # from TRAVEL_ROUNDS_MIN robots), else one at a time, as the paper (in_rounds)
     concurrent: bool | None = None
     # issue 15: may robots travel to their areas?  "auto" (the default, with the
     # improvement phase): the better plan of both models when travel may pay;
@@ -44,20 +44,27 @@ class RunConfig:
 TRAVEL_MODES = ("auto", "never", "always")
 
 
-def in_rounds(cfg: RunConfig, model: str | None = None) -> bool:
+# The smallest fleet whose travel model auctions in rounds (in_rounds).
+TRAVEL_ROUNDS_MIN = 16
+
+
+def in_rounds(cfg: RunConfig, model: str | None = None, robots: int = 0) -> bool:
     """Are the auctions of ``model`` ("start" or "travel") held in rounds
-    (agents.rounds)?  By default (``concurrent`` None) in rounds with the
-    improvement phase in the start model; the travel model's auction keeps
-    one at a time, where rounds plan worse (issue 17's rule: the concurrent
-    mode is the default where its plans are as good; docked warehouse 214
-    in rounds against 196).  The price: where the travel model is planned
-    as a second try and loses, as on NewYork1 (509 against 488), one at a
-    time over Zenoh takes longer (the whole run 143 s against 122-126 s).
-    (Deciding by which model is planned first does not separate the cases:
-    the docked warehouse plans the start model first too.)"""
+    (agents.rounds) for a fleet of ``robots``?  By default (``concurrent``
+    None) in rounds with the improvement phase; the travel model's auction
+    of a small fleet keeps one at a time, where rounds plan worse (issue 17's
+    rule: the concurrent mode is the default where its plans are as good).
+    Measured with the travel model alone (``--travel always``), one at a time
+    against rounds: the docked warehouse (10 robots) 196 against 214, docked
+    office (4) 382 against 384, outdoor (4) 228 against 236; from 18 robots
+    up equal on all 33 instances tried (every real map docked, NewYork1 with
+    its starts, the 20 mazes of the bench), with 1/4 to 1/16 of the critical
+    path (NewYork1: 1,187 hops against 19,191); 6-8 robots (Table 2's start
+    seeds) within 0.2 % either way.  A round of a small fleet holds few
+    auctions, so it saves little there anyway."""
     if cfg.concurrent is not None:
         return cfg.concurrent
-    return cfg.improve and model != "travel"
+    return cfg.improve and (model != "travel" or robots >= TRAVEL_ROUNDS_MIN)
 
 
 def default_max_iter(reachable_free_cells: int) -> int:
@@ -167,7 +174,8 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
         "config": {"auctioneer": cfg.auctioneer, "max_iter": int(max_iter), "seed": cfg.seed,
                    "transport": cfg.transport,
                    "algorithm": "a-stc+improve" if cfg.improve else "a-stc",
-                   "auctions": ("concurrent" if in_rounds(cfg, "start" if roots is None else "travel")
+                   "auctions": ("concurrent" if in_rounds(cfg, "start" if roots is None else "travel",
+                                                          len(starts))
                                 else "sequential"),
                    "model": "travel" if roots is not None else "start"},
     }

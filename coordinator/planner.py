@@ -18,7 +18,8 @@ def _run(gm: GridMap, g, starts, cfg: RunConfig, max_iter: int, roots: list[Root
          travel: tuple[int, ...] | None, t0: float) -> PlanResult:
     agents = make_agents(g, roots, auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch,
                          improve=cfg.improve,
-                         concurrent=in_rounds(cfg, "start" if travel is None else "travel"),
+                         concurrent=in_rounds(cfg, "start" if travel is None else "travel",
+                                               len(starts)),
                          travel=travel or (), speeds=cfg.speeds)
     bus = InMemoryBus()
     reports = run_in_memory(agents, bus)

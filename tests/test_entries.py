@@ -354,7 +354,7 @@ def test_every_cost_the_agents_compare_includes_the_travel():
 
 def test_the_travel_models_auction_is_one_at_a_time_by_default():
     """Issue 17's rule, per model: rounds are the default where they plan as
-    well (the start model); the travel model's auction keeps one at a time
+    well (the start model); a small fleet's travel model keeps one at a time
     (the docked warehouse: 214 in rounds, 1.125 (LB + E); 196 one at a time,
     1.030).  --auctions concurrent still holds rounds in both."""
     from protocol.runspec import RunSpec, decode_spec, encode_spec
@@ -379,3 +379,22 @@ def test_the_travel_models_auction_is_one_at_a_time_by_default():
                    max_iter=1, batch=1, concurrent=True, concurrent_travel=False)
     back = decode_spec(encode_spec(spec))
     assert (back.concurrent, back.concurrent_travel) == (True, False)
+
+
+def test_a_large_fleets_travel_model_auctions_in_rounds():
+    """From TRAVEL_ROUNDS_MIN robots the travel model's auction is held in
+    rounds by default: as good a plan there (here the same makespan as one
+    at a time) on a fraction of the critical path."""
+    from coordinator.plan import TRAVEL_ROUNDS_MIN
+
+    gm = load_map("random:64x64:0.31:mega:0")
+    starts = random_starts(gm, 20, 0)
+    assert len(starts) >= TRAVEL_ROUNDS_MIN
+    plan = plan_in_process(gm, starts, RunConfig(improve=True, travel="always")).plan
+    assert plan["config"]["model"] == "travel" and plan["config"]["auctions"] == "concurrent"
+    seq = plan_in_process(gm, starts, RunConfig(improve=True, travel="always",
+                                                concurrent=False)).plan
+    assert seq["config"]["auctions"] == "sequential"
+    assert plan["metrics"]["makespan"] == seq["metrics"]["makespan"]
+    assert plan["metrics"]["critical_path_hops"] < seq["metrics"]["critical_path_hops"] / 3
+    assert check_plan(plan).ok
