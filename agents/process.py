@@ -21,12 +21,12 @@ import numpy as np
 import zenoh
 
 from protocol.bus import FaultyBus
-from protocol.codec import MAC_BYTES, Limits, mac, peek_auctioneers, peek_type
+from protocol.codec import MAC_BYTES, Limits, mac, peek_auctioneers, peek_result, peek_type
 from protocol.keys import Keys
 from execution.executor import ExecConfig
 from execution.robot import Frame, SimulatedRobot
 from protocol.messages import (COORD, Batch, Execute, Exit, Hello, ProgressAck, Replan, Report,
-                               Round, Splice)
+                               Result, Round, Splice)
 from protocol.runspec import RunSpec, decode_spec
 from protocol.zenoh_bus import ZenohBus, use_one_thread_runtime, zenoh_config
 from stc.graph import build_graph
@@ -180,6 +180,36 @@ def broadcast_may_wait(raw: bytes, agent: Agent, robot: int) -> bool:
     return False
 
 
+class ResultsMayWait:
+    """May this message to robot ``robot`` wait (protocol.zenoh_bus's
+    ``defer_own``)?  A Result of the round its agent leads, until the last of
+    the round's other auctioneers' has come (its own comes on the loop): the
+    leader wakes once a round, not once a result.  It counts on Zenoh's
+    thread what it has seen of the round, handed over or put aside, so the
+    last result always wakes the loop; a result that does not read so, or of
+    another round, never waits.  (On Zenoh's thread: peeks only.)"""
+
+    def __init__(self, robot: int):
+        self.robot = robot
+        self.round: tuple[int, int] | None = None
+        self.seen: set[int] = set()
+
+    def __call__(self, raw: bytes, agent: Agent) -> bool:
+        rd = agent.round   # (read once: the loop may close it meanwhile)
+        if rd is None or agent.held or peek_type(raw) is not Result:
+            return False
+        got = peek_result(raw)
+        if got is None:
+            return False
+        k, r, who = got
+        if k != rd.k or r != rd.r or who not in rd.auctioneers or who == self.robot:
+            return False
+        if self.round != (k, r):
+            self.round, self.seen = (k, r), set()
+        self.seen.add(who)
+        return len(self.seen) < len(rd.auctioneers) - (self.robot in rd.auctioneers)
+
+
 async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Path | None = None,
                     lease_ms: int | None = None, key: bytes | None = None,
                     start_timeout: float = START_TIMEOUT_S, idle_timeout: float = 600.0) -> int:
@@ -276,6 +306,8 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
         me = {"agent": agent}   # (a Replan makes a new one)
         bus = ZenohBus(session, keys, limits, loop)
         bus.defer = lambda raw: broadcast_may_wait(raw, me["agent"], robot)
+        results_wait = ResultsMayWait(robot)
+        bus.defer_own = lambda raw: results_wait(raw, me["agent"])
         faults = os.environ.get("ASTC_FAULTS")
         if faults:  # fault injection (tests): drop, double and delay what we send
             try:

@@ -68,9 +68,9 @@ def peek_type(raw: bytes) -> type | None:
     return None
 
 
-def peek_auctioneers(raw: bytes) -> list | None:
-    """A Round's auctioneers, read from its envelope without decoding its
-    tail (None if that fails).  A hint too, as ``peek_type``."""
+def _peek_body(raw: bytes, arity: int, upto: int) -> list | None:
+    """The first ``upto`` fields of an envelope's body of ``arity`` fields,
+    the rest left undecoded (None if they do not read so)."""
     try:
         u = msgpack.Unpacker(raw=False)
         u.feed(raw)
@@ -78,14 +78,27 @@ def peek_auctioneers(raw: bytes) -> list | None:
             return None
         for _ in range(5):
             u.skip()
-        if u.read_array_header() != 4:
+        if u.read_array_header() != arity:
             return None
-        u.skip()
-        u.skip()
-        got = u.unpack()
+        return [u.unpack() for _ in range(upto)]
     except Exception:
         return None
-    return got if type(got) is list else None
+
+
+def peek_auctioneers(raw: bytes) -> list | None:
+    """A Round's auctioneers, read from its envelope without decoding its
+    tail (None if that fails).  A hint too, as ``peek_type``."""
+    got = _peek_body(raw, 4, 3)
+    return got[2] if got is not None and type(got[2]) is list else None
+
+
+def peek_result(raw: bytes) -> tuple[int, int, int] | None:
+    """A Result's (k, r, auctioneer), its award left undecoded (None if that
+    fails).  A hint too, as ``peek_type``."""
+    got = _peek_body(raw, 4, 3)
+    if got is None or not all(type(x) is int for x in got):
+        return None
+    return got[0], got[1], got[2]
 
 
 def decode(raw: bytes, limits: Limits) -> tuple[int, int, object]:

@@ -105,6 +105,10 @@ class ZenohBus:
         # is a delay and a reordering, which the agents' plan does not depend
         # on.  (A robot's own inbox always wakes it.)
         self.defer = None
+        # ... and a message to this process alone that may wait for another
+        # (``defer_own``): the round's leader takes its auctioneers' results
+        # only when the last has come, one wake-up a round, not one each.
+        self.defer_own = None
         self._deferred: deque[bytes] = deque()
 
     # -- receiving ----------------------------------------------------------
@@ -127,10 +131,14 @@ class ZenohBus:
         self._hand_over(raw)
 
     def _callback(self, sample: zenoh.Sample) -> None:
-        # Zenoh's thread: copy and hand over, nothing else.
+        # Zenoh's thread: copy, and put aside or hand over, nothing else.
         raw = sample.payload.to_bytes()
         if TRACE is not None:
             TRACE.append((time.monotonic(), "cb", len(raw)))
+        defer = self.defer_own
+        if defer is not None and defer(raw):
+            self._deferred.append(raw)
+            return
         self._hand_over(raw)
 
     def _hand_over(self, raw: bytes) -> None:
@@ -141,11 +149,11 @@ class ZenohBus:
 
     @property
     def deferred(self) -> int:
-        """How many broadcasts wait."""
+        """How many messages wait."""
         return len(self._deferred)
 
     def drain(self) -> None:
-        """Take the broadcasts that waited (on the loop)."""
+        """Take the messages that waited (on the loop)."""
         d = self._deferred
         while d:
             self._receive(d.popleft())

@@ -23,7 +23,7 @@ import zenoh
 from coordinator.plan import RunConfig
 from coordinator.planner import plan_in_process
 from coordinator.swarm import SwarmOptions, free_port, plan_over_zenoh
-from protocol.codec import MAX_MESSAGE, encode
+from protocol.codec import MAX_MESSAGE, encode, peek_result
 from protocol.keys import Keys
 from protocol.messages import COORD, PROTOCOL_VERSION, Begin, Done, Exit, Hello
 from protocol.zenoh_bus import zenoh_config
@@ -993,6 +993,60 @@ async def test_a_batch_may_wait_for_the_next_message_or_the_tick():
         bus.close()
 
 
+async def test_a_message_to_me_may_wait_for_the_next_one():
+    # Issue 17: a message to this process alone waits too while
+    # ``defer_own`` says so (the leader's results of a round, until the
+    # last): the next one it does not defer takes it first.
+    from protocol.messages import Result
+
+    async with hub_and_bus("deferred-results") as (hub, session, bus):
+        keys = bus.keys
+        seen: list[object] = []
+        got = asyncio.Event()
+
+        def deliver(sender, msg, epoch=0):
+            seen.append(msg)
+            got.set()
+
+        bus.attach(0, deliver)
+
+        async def put(raw):
+            await asyncio.to_thread(hub.put, keys.inbox(0), raw)
+
+        async def until(cond, what):
+            deadline = time.monotonic() + 10
+            while not cond():
+                assert time.monotonic() < deadline, what
+                got.clear()
+                try:
+                    await asyncio.wait_for(got.wait(), 0.05)
+                except asyncio.TimeoutError:
+                    pass
+
+        begin = encode(Begin((0, 1)), COORD)
+        deadline = time.monotonic() + 10
+        while not seen:  # the routes are up once a message got through
+            assert time.monotonic() < deadline, "no message ever reached the bus"
+            await put(begin)
+            await until(lambda: True, "")
+            await asyncio.sleep(0.05)
+        bus.defer_own = lambda raw: peek_result(raw) == (4, 2, 1)
+
+        def results():
+            return [m.r for m in seen if type(m) is Result]
+
+        await put(encode(Result(4, 2, 1, ()), 1))
+        await until(lambda: len(bus._deferred) == 1, "the result did not arrive")
+        for _ in range(20):
+            await asyncio.sleep(0)   # the loop is free: nothing was queued for it
+        assert results() == []
+        await put(encode(Result(4, 3, 1, ()), 1))   # one that may not wait wakes the loop
+        await until(lambda: len(results()) == 2, "the next result did not wake the loop")
+        assert results() == [2, 3] and not bus._deferred
+        assert bus.rejected == 0, bus.reasons
+        bus.close()
+
+
 # ------------------------------------------------------------ 6. agents started by hand
 
 async def test_agents_started_by_hand(tmp_path):
@@ -1216,3 +1270,45 @@ def test_which_broadcasts_may_wait():
     assert not broadcast_may_wait(b"\x96\x03", idle, 2)
     assert not broadcast_may_wait(rnd[:12], idle, 2)   # (cut short: no auctioneers read)
     assert peek_auctioneers(b"junk") is None
+
+
+def test_which_results_may_wait():
+    # Issue 17: the leader's predicate for its own inbox (agents.process):
+    # the results of the round it leads wait until the last of its other
+    # auctioneers' has come, counted on arrival; results of another round,
+    # from outside the round, or while a message of its own waits for
+    # entries, and garbage, never wait.
+    from types import SimpleNamespace
+
+    from agents.process import ResultsMayWait
+    from agents.rounds import RoundInProgress
+    from protocol.messages import Award, Result
+
+    for key in (None, b"k" * 32):
+        def res(k, r, who, award=()):
+            return encode(Result(k, r, who, award), who, 0, key)
+
+        leader = SimpleNamespace(held=[], round=RoundInProgress(4, 2, (0, 1, 3, 7)))
+        wait = ResultsMayWait(0)
+        assert peek_result(res(4, 2, 3)) == (4, 2, 3)
+        assert wait(res(4, 2, 1), leader)
+        assert wait(res(4, 2, 1), leader)          # a copy: still two to come
+        assert not wait(res(4, 2, 5), leader)      # not an auctioneer of the round
+        assert not wait(res(4, 1, 3), leader)      # another round
+        award = (Award(5, 9, 3, 7, -1, 0, (), 3),)
+        assert wait(res(4, 2, 3, award), leader)
+        assert not wait(res(4, 2, 7), leader)      # the last of the others: it wakes me
+        assert not wait(res(4, 2, 7), leader)
+        # the next round counts afresh; I am not one of its auctioneers here
+        leader.round = RoundInProgress(6, 3, (1, 3))
+        assert wait(res(6, 3, 3), leader)
+        assert not wait(res(6, 3, 1), leader)
+        leader.held = ["a Bid"]
+        leader.round = RoundInProgress(8, 4, (1, 3, 7))
+        assert not wait(res(8, 4, 1), leader)
+        assert not ResultsMayWait(0)(res(4, 2, 1), SimpleNamespace(held=[], round=None))
+        assert not wait(encode(Begin((0, 1)), COORD, 0, key), leader)
+        leader.held = []
+        assert wait(res(8, 4, 1), leader)
+        assert not wait(b"\x96\x03", leader) and not wait(res(8, 4, 3)[:9], leader)
+    assert peek_result(b"junk") is None
