@@ -920,6 +920,21 @@ async def test_bus_drops_messages_queued_before_close(caplog):
         assert bus.rejected == 0, bus.reasons
 
 
+async def _until(got: asyncio.Event, cond, what: str, poke=None) -> None:
+    """Wait (on events, polled every 50 ms) until cond() holds, at most 10 s;
+    ``poke()`` (a coroutine function) is awaited before each wait."""
+    deadline = time.monotonic() + 10
+    while not cond():
+        assert time.monotonic() < deadline, what
+        got.clear()
+        if poke is not None:
+            await poke()
+        try:
+            await asyncio.wait_for(got.wait(), 0.05)
+        except asyncio.TimeoutError:
+            pass
+
+
 async def test_a_batch_may_wait_for_the_next_message_or_the_tick():
     # Issue 17: an agent's bus lets a Batch wait (no wake-up of its loop)
     # while ``defer()`` says so; the next message that does wake it, or
@@ -941,27 +956,13 @@ async def test_a_batch_may_wait_for_the_next_message_or_the_tick():
         begin = encode(Begin((0, 1)), COORD)
 
         async def until(cond, what):
-            deadline = time.monotonic() + 10
-            while not cond():
-                assert time.monotonic() < deadline, what
-                got.clear()
-                try:
-                    await asyncio.wait_for(got.wait(), 0.05)
-                except asyncio.TimeoutError:
-                    pass
+            await _until(got, cond, what)
 
         async def put(key, raw):
             await asyncio.to_thread(hub.put, key, raw)
 
-        deadline = time.monotonic() + 10
-        while not seen:  # the routes are up once a message got through
-            assert time.monotonic() < deadline, "no message ever reached the bus"
-            await put(keys.inbox(0), begin)
-            got.clear()
-            try:
-                await asyncio.wait_for(got.wait(), 0.05)
-            except asyncio.TimeoutError:
-                pass
+        await _until(got, lambda: seen, "no message ever reached the bus",   # (the routes are up)
+                     lambda: put(keys.inbox(0), begin))
 
         def batches():   # (late copies of the Begins above may still come: not counted)
             return [m.awards[0].k for m in seen if type(m) is Batch]
@@ -1014,22 +1015,11 @@ async def test_a_message_to_me_may_wait_for_the_next_one():
             await asyncio.to_thread(hub.put, keys.inbox(0), raw)
 
         async def until(cond, what):
-            deadline = time.monotonic() + 10
-            while not cond():
-                assert time.monotonic() < deadline, what
-                got.clear()
-                try:
-                    await asyncio.wait_for(got.wait(), 0.05)
-                except asyncio.TimeoutError:
-                    pass
+            await _until(got, cond, what)
 
         begin = encode(Begin((0, 1)), COORD)
-        deadline = time.monotonic() + 10
-        while not seen:  # the routes are up once a message got through
-            assert time.monotonic() < deadline, "no message ever reached the bus"
-            await put(begin)
-            await until(lambda: True, "")
-            await asyncio.sleep(0.05)
+        await _until(got, lambda: seen, "no message ever reached the bus",   # (the routes are up)
+                     lambda: put(begin))
         bus.defer_own = lambda raw: peek_result(raw) == (4, 2, 1)
 
         def results():
