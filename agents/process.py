@@ -454,7 +454,9 @@ def agent_main(connect: list[str], run: str, robot: int, config_file: str | None
         if prof:  # a developer's switch: profile this agent process
             import cProfile
 
-            pr = cProfile.Profile()
+            # (CPU time, not wall: with 100 processes on 2 cores a function's
+            # wall time is mostly other processes' turns)
+            pr = cProfile.Profile(time.thread_time)
             try:
                 return pr.runcall(asyncio.run, coro)
             finally:

@@ -139,9 +139,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="also write plan.gif into --out: the robots covering the map step by "
                           "step")
     run.add_argument("--auctions", choices=("concurrent", "sequential"),
-                     help="concurrent: auctions in rounds, many at once (the default in the "
-                          "start model); sequential: one at a time, as the paper (the default "
-                          "with --paper, and in the travel model)")
+                     help="concurrent: auctions in rounds, many at once (the default with "
+                          "the improvement phase); sequential: one at a time, as the paper (the "
+                          "default with --paper, and in the travel model of a fleet under 16 "
+                          "robots)")
     run.add_argument("--travel", choices=("auto", "never", "always"), default="auto",
                      help="may robots walk to areas away from their starts? auto (default): the "
                           "better plan of both models when travel may pay; --paper implies never")
