@@ -187,7 +187,9 @@ class ResultsMayWait:
     leader wakes once a round, not once a result.  It counts on Zenoh's
     thread what it has seen of the round, handed over or put aside, so the
     last result always wakes the loop; a result that does not read so, or of
-    another round, never waits.  (On Zenoh's thread: peeks only.)"""
+    another round, never waits.  (On Zenoh's thread: peeks only; the bus
+    calls it and queues under one lock, so with several callback threads a
+    result put aside is queued before a later one wakes the loop.)"""
 
     def __init__(self, robot: int):
         self.robot = robot
@@ -195,8 +197,10 @@ class ResultsMayWait:
         self.seen: set[int] = set()
 
     def __call__(self, raw: bytes, agent: Agent) -> bool:
+        # (No test of agent.held: a result brings no log entries, and one
+        # handed over uncounted could leave the last of the round waiting.)
         rd = agent.round   # (read once: the loop may close it meanwhile)
-        if rd is None or agent.held or peek_type(raw) is not Result:
+        if rd is None or peek_type(raw) is not Result:
             return False
         got = peek_result(raw)
         if got is None:
@@ -356,8 +360,9 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
             if agent.paused != paused:
                 wake_now()   # (a paused agent says so at its own pace)
             if agent.held and bus.deferred:
-                # a broadcast may have been put aside just before this message
-                # was held for its entries (review): take it now, not at the tick
+                # a broadcast (or a result) may have been put aside just before
+                # this message was held for its entries (review): take it now,
+                # not at the tick
                 loop.call_soon(bus.drain)
             if agent.lagging and agent.catch_up_when_idle:
                 loop.call_soon(agent.idle)  # after what is already queued

@@ -141,8 +141,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--auctions", choices=("concurrent", "sequential"),
                      help="concurrent: auctions in rounds, many at once (the default with "
                           "the improvement phase); sequential: one at a time, as the paper (the "
-                          "default with --paper, and in the travel model of a fleet under 16 "
-                          "robots)")
+                          "default with --paper, and in the travel model of a fleet under "
+                          "18 robots)")   # (coordinator.plan.TRAVEL_ROUNDS_MIN: tested)
     run.add_argument("--travel", choices=("auto", "never", "always"), default="auto",
                      help="may robots walk to areas away from their starts? auto (default): the "
                           "better plan of both models when travel may pay; --paper implies never")

@@ -45,7 +45,7 @@ TRAVEL_MODES = ("auto", "never", "always")
 
 
 # The smallest fleet whose travel model auctions in rounds (in_rounds).
-TRAVEL_ROUNDS_MIN = 16
+TRAVEL_ROUNDS_MIN = 18
 
 
 def in_rounds(cfg: RunConfig, model: str | None = None, robots: int = 0) -> bool:
@@ -60,8 +60,10 @@ def in_rounds(cfg: RunConfig, model: str | None = None, robots: int = 0) -> bool
     up equal on all 33 instances tried (every real map docked, NewYork1 with
     its starts, the 20 mazes of the bench), with 1/4 to 1/16 of the critical
     path (NewYork1: 1,187 hops against 19,191); 6-8 robots (Table 2's start
-    seeds) within 0.2 % either way.  A round of a small fleet holds few
-    auctions, so it saves little there anyway."""
+    seeds, 20 each): the sums of the makespans -0.8 % to +0.6 % per row.
+    The threshold is the smallest fleet measured equal (none between 11 and
+    17 was tried).  A round of a small fleet holds few auctions, so it saves
+    little there anyway."""
     if cfg.concurrent is not None:
         return cfg.concurrent
     return cfg.improve and (model != "travel" or robots >= TRAVEL_ROUNDS_MIN)

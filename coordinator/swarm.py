@@ -333,6 +333,22 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
             await procs.stop()
 
 
+def run_spec(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptions, run: str, max_iter: int,
+             model: str, e) -> RunSpec:
+    """What every agent of the run is told (the map and the config), with
+    the travel model's roots and walks ``e`` (stc.entries.Entries or None)."""
+    n = len(starts)
+    return RunSpec(run=run, map_name=gm.name, grid=tuple(gm.grid_strings()), starts=tuple(starts),
+                   auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch,
+                   resolution_m=gm.resolution_m, origin_m=gm.origin_m, improve=cfg.improve,
+                   concurrent=in_rounds(cfg, "start", n),
+                   concurrent_travel=in_rounds(cfg, "travel", n), model=model, speed=opts.speed,
+                   stuck_after=opts.stuck_after,
+                   travel_roots=tuple((r.vertex, *r.entry) for r in e.roots) if e else (),
+                   travel_offsets=tuple(e.travel) if e else (),
+                   speeds=tuple(cfg.speeds or ()))
+
+
 async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptions, t0: float,
                            g, procs) -> PlanResult:
     n = len(starts)
@@ -345,16 +361,7 @@ async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptio
     # with the map.
     choice = ModelChoice(g, gm.free, starts, cfg)
     model = choice.first()
-    e = choice.entries
-    spec = RunSpec(run=run, map_name=gm.name, grid=tuple(gm.grid_strings()), starts=tuple(starts),
-                   auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch,
-                   resolution_m=gm.resolution_m, origin_m=gm.origin_m, improve=cfg.improve,
-                   concurrent=in_rounds(cfg, "start", n),
-                   concurrent_travel=in_rounds(cfg, "travel", n), model=model, speed=opts.speed,
-                   stuck_after=opts.stuck_after,
-                   travel_roots=tuple((r.vertex, *r.entry) for r in e.roots) if e else (),
-                   travel_offsets=tuple(e.travel) if e else (),
-                   speeds=tuple(cfg.speeds or ()))
+    spec = run_spec(gm, starts, cfg, opts, run, max_iter, model, choice.entries)
     # Per-run message authentication: spawned agents get the key on their
     # launcher's stdin (never on a command line); hand-started ones from
     # --key-file.  Without a key (hand-started agents, no --key-file) the run

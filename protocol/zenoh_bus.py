@@ -14,6 +14,7 @@ import asyncio
 import json
 import logging
 import os
+import threading
 import time
 from collections import deque
 from pathlib import Path
@@ -110,6 +111,7 @@ class ZenohBus:
         # only when the last has come, one wake-up a round, not one each.
         self.defer_own = None
         self._deferred: deque[bytes] = deque()
+        self._lock = threading.Lock()
 
     # -- receiving ----------------------------------------------------------
     def attach(self, endpoint: int, deliver) -> None:
@@ -124,22 +126,27 @@ class ZenohBus:
         raw = sample.payload.to_bytes()
         if TRACE is not None:
             TRACE.append((time.monotonic(), "cb", len(raw)))
-        defer = self.defer
-        if defer is not None and defer(raw):
-            self._deferred.append(raw)   # (a deque: safe from this thread)
-            return
-        self._hand_over(raw)
+        self._put_aside_or_hand_over(self.defer, raw)
 
     def _callback(self, sample: zenoh.Sample) -> None:
         # Zenoh's thread: copy, and put aside or hand over, nothing else.
         raw = sample.payload.to_bytes()
         if TRACE is not None:
             TRACE.append((time.monotonic(), "cb", len(raw)))
-        defer = self.defer_own
-        if defer is not None and defer(raw):
-            self._deferred.append(raw)
+        self._put_aside_or_hand_over(self.defer_own, raw)
+
+    def _put_aside_or_hand_over(self, defer, raw: bytes) -> None:
+        # (One lock round the choice and its queueing: were there several
+        # callback threads, a message put aside must be queued before one
+        # that another thread then hands over, whose drain would miss it.)
+        if defer is None:
+            self._hand_over(raw)
             return
-        self._hand_over(raw)
+        with self._lock:
+            if defer(raw):
+                self._deferred.append(raw)
+                return
+            self._hand_over(raw)
 
     def _hand_over(self, raw: bytes) -> None:
         try:

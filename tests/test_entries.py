@@ -398,3 +398,25 @@ def test_a_large_fleets_travel_model_auctions_in_rounds():
     assert plan["metrics"]["makespan"] == seq["metrics"]["makespan"]
     assert plan["metrics"]["critical_path_hops"] < seq["metrics"]["critical_path_hops"] / 3
     assert check_plan(plan).ok
+
+
+def test_the_agents_over_zenoh_are_told_the_same_rule():
+    """The run spec the coordinator serves says rounds in the travel model
+    from TRAVEL_ROUNDS_MIN robots, as plan.json does; and the CLI's help
+    names the same threshold."""
+    from cli.parser import build_parser
+    from coordinator.plan import TRAVEL_ROUNDS_MIN
+    from coordinator.swarm import SwarmOptions, run_spec
+
+    gm = load_map("random:64x64:0.31:mega:0")
+    for n, rounds in ((TRAVEL_ROUNDS_MIN, True), (TRAVEL_ROUNDS_MIN - 1, False)):
+        starts = random_starts(gm, n, 0)
+        spec = run_spec(gm, starts, RunConfig(improve=True), SwarmOptions(), "r", 10, "travel",
+                        None)
+        assert (spec.concurrent, spec.concurrent_travel) == (True, rounds)
+    spec = run_spec(gm, starts, RunConfig(improve=True, concurrent=False), SwarmOptions(), "r",
+                    10, "travel", None)
+    assert (spec.concurrent, spec.concurrent_travel) == (False, False)
+    run = next(a for a in build_parser()._subparsers._group_actions[0].choices["run"]._actions
+               if "--auctions" in a.option_strings)
+    assert f"under {TRAVEL_ROUNDS_MIN} robots" in run.help

@@ -1265,9 +1265,8 @@ def test_which_broadcasts_may_wait():
 def test_which_results_may_wait():
     # Issue 17: the leader's predicate for its own inbox (agents.process):
     # the results of the round it leads wait until the last of its other
-    # auctioneers' has come, counted on arrival; results of another round,
-    # from outside the round, or while a message of its own waits for
-    # entries, and garbage, never wait.
+    # auctioneers' has come, counted on arrival; results of another round or
+    # from outside the round, and garbage, never wait.
     from types import SimpleNamespace
 
     from agents.process import ResultsMayWait
@@ -1293,12 +1292,15 @@ def test_which_results_may_wait():
         leader.round = RoundInProgress(6, 3, (1, 3))
         assert wait(res(6, 3, 3), leader)
         assert not wait(res(6, 3, 1), leader)
-        leader.held = ["a Bid"]
+        # a message of mine held for entries changes nothing: results bring
+        # none, and each is counted, so the last still wakes me (review)
+        leader.held = ["an Announce"]
         leader.round = RoundInProgress(8, 4, (1, 3, 7))
-        assert not wait(res(8, 4, 1), leader)
+        assert wait(res(8, 4, 1), leader)
+        leader.held = []
+        assert wait(res(8, 4, 3), leader)
         assert not ResultsMayWait(0)(res(4, 2, 1), SimpleNamespace(held=[], round=None))
         assert not wait(encode(Begin((0, 1)), COORD, 0, key), leader)
-        leader.held = []
-        assert wait(res(8, 4, 1), leader)
-        assert not wait(b"\x96\x03", leader) and not wait(res(8, 4, 3)[:9], leader)
+        assert not wait(b"\x96\x03", leader) and not wait(res(8, 4, 7)[:9], leader)
+        assert not wait(res(8, 4, 7), leader)
     assert peek_result(b"junk") is None
