@@ -253,7 +253,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                     used[r] = [at, [w[i:j]], fin, back]
                 finish = max(finish, fin)
                 i = j
-        return {r: (u[0], u[1], u[2]) for r, u in used.items()}, finish
+        return {r: tuple(u) for r, u in used.items()}, finish
 
     got = assign(None)
     if got is None:   # (a piece no survivor can reach: the re-routes still go)
@@ -270,22 +270,23 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                 hi = min(mid, finish)
             else:
                 lo = mid + 1
-    pieces = {r: list(ps) for r, (at, ps, _) in used.items()}
-    starts = {r: at for r, (at, ps, _) in used.items()}
+    pieces = {r: list(ps) for r, (at, ps, _, _) in used.items()}
+    starts = {r: at for r, (at, ps, _, _) in used.items()}
+    backs = {r: back for r, (_, _, _, back) in used.items()}
     cut: dict[int, int] = {}
     tails: list[list[Cell]] = []
     if not whole and relays > 0:
         fin = {r: end[r] for r in alive}
-        fin.update({r: f for r, (_, _, f) in used.items()})
-        finish = _relay(paths, fin, pieces, starts, cut, tails, first, end, reroute | late,
-                        obstacles, cg, dist_from, detour, relays)
+        fin.update({r: f for r, (_, _, f, _) in used.items()})
+        finish = _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, reroute | late,
+                        obstacles, cg, dist_from, detour, back_to, relays)
     for r in reroute - set(pieces):
         pieces[r], starts[r] = [], last_ok[r]
     return Handover(pieces, starts, obstacles, finish, cut, tails)
 
 
-def _relay(paths, fin, pieces, starts, cut, tails, first, end, fixed, obstacles, cg, dist_from,
-           detour, relays: int) -> int:
+def _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, fixed, obstacles, cg,
+           dist_from, detour, back_to, relays: int) -> int:
     """After the bisection: the survivor that would finish last hands the
     end of its work (L cells) to a survivor that takes nothing yet, as a
     detour of that one's path, when both then finish before the giver did:
@@ -296,7 +297,9 @@ def _relay(paths, fin, pieces, starts, cut, tails, first, end, fixed, obstacles,
     cannot share the work finer: each stretch goes to the survivor that
     starts it soonest, and nobody's own work moves.  Each survivor takes at
     most once; ``fixed`` (re-routed or late survivors) neither gives nor
-    takes.  Returns the latest finish."""
+    takes.  A survivor that already takes pieces may take the end too, as
+    one more piece after its last (``backs``: each taker's way back from its
+    last piece to its path).  Returns the latest finish."""
     for _ in range(relays):
         g = max(fin, key=lambda r: (fin[r], -r))
         if g in fixed:
@@ -318,7 +321,14 @@ def _relay(paths, fin, pieces, starts, cut, tails, first, end, fixed, obstacles,
         db = dist_from(w[e])
         best = None
         for s in fin:
-            if s == g or s in pieces or s in fixed:
+            if s == g or s in fixed:
+                continue
+            if s in pieces:
+                if pieces[s] and s in backs:
+                    got = _after_pieces(s, g, w, e, lo, fin, pieces, starts, backs, cg,
+                                        dist_from, back_to)
+                    if got is not None and (best is None or (got[0], s) < best[0]):
+                        best = ((got[0], s), s, got[1], None, got[2])
                 continue
             near = _nearest(db, cg, paths[s][first[s]:])
             if near == UNREACHED:
@@ -337,7 +347,12 @@ def _relay(paths, fin, pieces, starts, cut, tails, first, end, fixed, obstacles,
         if best is None:
             break
         _, s, L, dt, new_s = best
-        pieces[s], starts[s] = [list(w[e - L + 1:e + 1])], dt[1]
+        if dt is None:   # one more piece after the taker's last
+            pieces[s].append(list(w[e - L + 1:e + 1]))
+            backs[s] = back_to(s, starts[s], w[e])
+        else:
+            pieces[s], starts[s] = [list(w[e - L + 1:e + 1])], dt[1]
+            backs[s] = dt[2]
         if own:
             tails.append(list(w[e - L + 1:e + 1]))
             cut[g] = e - L
@@ -348,6 +363,35 @@ def _relay(paths, fin, pieces, starts, cut, tails, first, end, fixed, obstacles,
         fin[g] -= L
         fin[s] = new_s
     return max(fin.values())
+
+
+def _after_pieces(s, g, w, e, lo, fin, pieces, starts, backs, cg, dist_from, back_to):
+    """Survivor s, which takes pieces, takes the end w[e - L + 1..e] of g's
+    work too, walked after its last piece, then back to its path: (the two
+    finishes' latest, L, s's new finish) for the best L, or None if no L
+    lets both finish before g did.  The finish is exact for each L tried:
+    the L that meets the two finishes by the distance to w[e], and a few
+    round it (the distance to the stretch's first cell differs)."""
+    d_last = dist_from(pieces[s][-1][-1])
+    base = fin[s] - backs[s]
+    k = int(d_last[cg.of(w[e])])
+    if k < 0:
+        return None
+    best = None
+    want = (fin[g] - base - k) // 2
+    for L in sorted({want - 2, want, want + 2}):
+        L = min(L, e - lo)
+        if L < 2:
+            continue
+        k0 = int(d_last[cg.of(w[e - L + 1])])
+        back = back_to(s, starts[s], w[e])
+        if k0 < 0 or back is None:
+            continue
+        new_s = base + k0 + L + back
+        m = max(fin[g] - L, new_s)
+        if m < fin[g] and (best is None or m < best[0]):
+            best = (m, L, new_s)
+    return best
 
 
 UNREACHED = 1 << 30

@@ -345,14 +345,15 @@ def test_three_kills_fuzzed_on_few_robots_and_short_paths(spec, n, sseed, seed):
 def test_the_survivor_finishing_last_hands_the_end_of_its_piece_on(random_map):
     """The relay after the bisection (coordinator.handover._relay): on the
     same failures, the planned finish is never later with it and earlier on
-    some; the same cells are handed over, and the tails of the givers' own
+    some, also by pieces given to survivors that take pieces already; the
+    same cells are handed over, and the tails of the givers' own
     paths (cut there: its new path ends where it keeps its own); the timed
     paths stay apart."""
     from coordinator import handover
 
     gm, starts, paths = random_map
     L = max(len(p) for p in paths.values())
-    better = cuts = 0
+    better = cuts = more = 0
     for victim in sorted(paths):
         for frac in (0.25, 0.5):
             now = int(frac * L)
@@ -365,6 +366,9 @@ def test_the_survivor_finishing_last_hands_the_end_of_its_piece_on(random_map):
                 continue
             assert got[12].finish <= got[0].finish
             better += got[12].finish < got[0].finish
+            # a taker of the bisection's pieces may take a giver's end too, as
+            # one more piece after its last
+            more += any(ps and len(got[12].pieces[r]) > len(ps) for r, ps in got[0].pieces.items())
             cells = {k: {x for ps in ho.pieces.values() for w in ps for x in w}
                      for k, ho in got.items()}
             assert cells[12] == cells[0] | {x for w in got[12].relayed for x in w}
@@ -383,7 +387,7 @@ def test_the_survivor_finishing_last_hands_the_end_of_its_piece_on(random_map):
                 if r not in new:
                     for t, x in enumerate(p if r != victim else p[:now + 1]):
                         assert held.setdefault((t, x), r) == r, (victim, frac, r, t, x)
-    assert better > 0 and cuts > 0
+    assert better > 0 and cuts > 0 and more > 0
 
 
 def test_a_robot_refusing_a_splice_another_hand_over_replaced_is_placed_where_it_stopped(
