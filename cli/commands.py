@@ -1,6 +1,7 @@
 """The ``astc-swarm`` commands: run, agent, maps, check and bench."""
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -78,6 +79,7 @@ def cmd_run(args) -> int:
     if args.in_process:
         from coordinator.planner import plan_in_process
 
+        _in_process_faults()
         finish(plan_in_process(gm, starts, cfg))
     else:
         import asyncio
@@ -122,6 +124,22 @@ def zenoh_reason(e: Exception) -> str:
     if m:
         text = m.group(1)
     return re.sub(r"\s+at /\S+\.rs:\d+\.?", "", text).strip()
+
+
+def _in_process_faults() -> None:
+    """ASTC_FAULTS is for agent processes (and the simulation): --in-process
+    refuses a bad one as the other runs do, and says it ignores a good one."""
+    faults = os.environ.get("ASTC_FAULTS")
+    if not faults:
+        return
+    from protocol.bus import FaultyBus
+
+    try:
+        FaultyBus.parse(faults)
+    except ValueError as e:
+        raise InputError(str(e)) from None
+    print("astc-swarm: ASTC_FAULTS is for runs over Zenoh; --in-process ignores it",
+          file=sys.stderr)
 
 
 def _run_speeds(args, n: int) -> tuple[float, ...] | None:

@@ -529,3 +529,18 @@ def test_the_timeline_checker_says_a_missing_file_is_bad_input(tmp_path, capsys)
 
     assert check_main([str(tmp_path / "none.csv"), str(tmp_path / "plan.json")]) == 2
     assert "none.csv: no such file" in capsys.readouterr().err
+
+
+def test_in_process_refuses_a_bad_fault_spec_and_says_it_ignores_a_good_one(
+        tmp_path, capsys, monkeypatch):
+    # (a new user's trial: --in-process took ASTC_FAULTS=bogus=1 silently)
+    monkeypatch.setenv("ASTC_FAULTS", "bogus=1")
+    rc, out, err = cli(["run", "--map", "living-room", "--in-process", "--out", tmp_path / "a",
+                        "--quiet"], capsys)
+    assert rc == 2 and "ASTC_FAULTS" in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "a" / "plan.json").exists()
+    monkeypatch.setenv("ASTC_FAULTS", "delay=0.001")
+    rc, out, err = cli(["run", "--map", "living-room", "--in-process", "--out", tmp_path / "b",
+                        "--quiet"], capsys)
+    assert rc == 0 and "--in-process ignores it" in err, err
+    assert check_plan(json.loads((tmp_path / "b" / "plan.json").read_text())).ok
