@@ -176,7 +176,8 @@ def _tail_costs(tour: list[Cell], cuts: list[int], index: np.ndarray,
 def _plan_one(cg: CellGraph, res: Reservations, start: Cell, tour: list[Cell],
               cuts: list[int], h: np.ndarray, blocked: set[Cell], max_states: int,
               max_wait: int, max_tries: int = 24, t0: int = 0, *,
-              home: tuple[Cell, np.ndarray] | None = None, home_states: int | None = None):
+              home: tuple[Cell, np.ndarray] | None = None, home_states: int | None = None,
+              home_left: list[int] | None = None):
     """The robot's timed path from ``start`` at step ``t0`` (the path begins
     with ``start``): A* over (cell, step) to one of its own cells x, then
     its tour from x cut after the last new cell; the entry x and its
@@ -202,10 +203,20 @@ def _plan_one(cg: CellGraph, res: Reservations, start: Cell, tour: list[Cell],
     closed = set()
     best: tuple[int, list[Cell], int] | None = None
     tries = 0
+    # the walks home searched from every try share one budget (and the
+    # caller's, ``home_left``): boxed in (a packed dock) each would search as
+    # much again (a new user's trial: 20 robots, four to a mega cell, timed
+    # for minutes); the caller then tries another order, or says no way
+    cap = 4 * (home_states or max_states)
+    if home_left is None:
+        home_left = [cap]
+    mine = [min(cap, home_left[0])]
     while heap and len(parent) < max_states:
         f, negt, x = heapq.heappop(heap)
         t = -negt
         if best is not None and (f >= best[0] or tries >= max_tries):
+            break
+        if home is not None and mine[0] <= 0:
             break
         if (x, t) in closed:
             continue
@@ -222,8 +233,10 @@ def _plan_one(cg: CellGraph, res: Reservations, start: Cell, tour: list[Cell],
                     # they can wall a start in, and the robots have long left
                     # them by then; one that comes home later waits for it)
                     budget = home_states or 50 * (int(home[1][index[rest[-1]]]) + 20)
+                    before = mine[0]
                     back = _walk_to(cg, res, rest[-1], te, home[0], home[1], set(),
-                                    budget, max_wait) or []
+                                    min(budget, mine[0]), max_wait, mine) or []
+                    home_left[0] -= before - mine[0]
                 if not back:
                     rest = None
             if rest is not None and (best is None or t + len(rest) + len(back[1:]) < best[0]):
@@ -241,6 +254,12 @@ def _plan_one(cg: CellGraph, res: Reservations, start: Cell, tour: list[Cell],
     if best is None:
         return None
     return (best[1], best[2]) if home is None else (best[1], best[2], best[3])
+
+
+# --return: the states all walks home of one timing may search (about a
+# minute of search here, then a clear error; a packed dock of 20 robots
+# searched for more than 10 minutes before)
+HOME_STATES_PER_TIMING = 3_000_000
 
 
 def time_paths(free: np.ndarray, starts: list[Cell], tours: list[list[Cell]], *,
@@ -300,6 +319,9 @@ def _time(free: np.ndarray, starts: list[Cell], tours: list[list[Cell]], max_sta
                 after[j].add(i)
     order = _order(n, after, est)
     limit = max_wait if max_wait is not None else 4 * max(est) + 16
+    # every walk home searched, over every order tried: at most this many
+    # states (then the error below, at once, not minutes later)
+    home_left = [HOME_STATES_PER_TIMING] if home else None
     for _attempt in range(n + 1):
         res = Reservations()
         out: list[list[Cell] | None] = [None] * n
@@ -313,10 +335,10 @@ def _time(free: np.ndarray, starts: list[Cell], tours: list[list[Cell]], max_sta
             # a small one first (a few states per step of the walk)
             small = min(max_states, 50 * (est[i] + 20))
             p = _plan_one(cg, res, starts[i], tours[i], cuts[i], hs[i], blocked, small, limit,
-                          home=back)
+                          home=back, home_left=home_left)
             if p is None:
                 p = _plan_one(cg, res, starts[i], tours[i], cuts[i], hs[i], set(), max_states,
-                              limit, home=back, home_states=max_states)
+                              limit, home=back, home_states=max_states, home_left=home_left)
             if p is None:
                 failed = i
                 break
@@ -333,7 +355,8 @@ def _time(free: np.ndarray, starts: list[Cell], tours: list[list[Cell]], max_sta
 
 
 def _walk_to(cg: CellGraph, res: Reservations, x0: Cell, t0: int, goal: Cell, h: np.ndarray,
-             blocked: set[Cell], max_states: int, max_wait: int) -> list[Cell] | None:
+             blocked: set[Cell], max_states: int, max_wait: int,
+             left: list[int] | None = None) -> list[Cell] | None:
     """A timed walk from ``x0`` (held at step t0) to ``goal``, where the
     robot parks: A* over (cell, step) with waits, ``h`` the walk to the
     goal from each cell (by index; a lower bound will do), keeping clear of
@@ -354,21 +377,26 @@ def _walk_to(cg: CellGraph, res: Reservations, x0: Cell, t0: int, goal: Cell, h:
     w = clear + 1 - t0 - h0
     if w > 0 and w <= max_wait and not any(res.busy(t0 + k, x0) for k in range(1, w + 1)):
         rest = _walk_to_from(cg, res, x0, t0 + w, goal, h, blocked, max_states,
-                             max_wait - w, clear)
+                             max_wait - w, clear, left)
         if rest is not None:
             return [x0] * w + rest
-    return _walk_to_from(cg, res, x0, t0, goal, h, blocked, max_states, max_wait, clear)
+    return _walk_to_from(cg, res, x0, t0, goal, h, blocked, max_states, max_wait, clear, left)
 
 
 def _walk_to_from(cg: CellGraph, res: Reservations, x0: Cell, t0: int, goal: Cell,
                   h: np.ndarray, blocked: set[Cell], max_states: int, max_wait: int,
-                  clear: int) -> list[Cell] | None:
+                  clear: int, left: list[int] | None = None) -> list[Cell] | None:
+    """``left``: a budget of states shared with other searches; this one
+    takes what it makes from it."""
+    if left is not None:
+        max_states = min(max_states, left[0])
     index = cg.index
     h0 = int(h[index[x0]])
     deadline = max(t0 + h0, clear) + max_wait
     parent: dict[tuple[Cell, int], tuple[Cell, int] | None] = {(x0, t0): None}
     heap = [(max(t0 + h0, clear), -t0, h0, x0)]
     closed = set()
+    found = None
     while heap and len(parent) < max_states:
         _, negt, _, x = heapq.heappop(heap)
         t = -negt
@@ -376,7 +404,8 @@ def _walk_to_from(cg: CellGraph, res: Reservations, x0: Cell, t0: int, goal: Cel
             continue
         closed.add((x, t))
         if x == goal and res.can_park(x, t):
-            return unwind(parent, (x, t))
+            found = unwind(parent, (x, t))
+            break
         for y in moves(cg, res, x, t):
             if y in blocked and y != goal:
                 continue
@@ -386,7 +415,9 @@ def _walk_to_from(cg: CellGraph, res: Reservations, x0: Cell, t0: int, goal: Cel
                 continue
             parent[s] = (x, t)
             heapq.heappush(heap, (max(t + 1 + hy, clear), -(t + 1), hy, y))
-    return None
+    if left is not None:
+        left[0] -= len(parent)
+    return found
 
 
 def walk_home(free: np.ndarray, starts: list[Cell], paths: list[list[Cell]], *,

@@ -283,3 +283,32 @@ def test_return_with_one_speed_for_all_comes_back(capsys):
     _assert_round_trips(plan)
     assert plan["metrics"]["mission_time_s"] == pytest.approx(plan["metrics"]["makespan"] / 2,
                                                               rel=0.01)
+
+
+def test_a_boxed_in_dock_is_refused_once_the_walks_home_used_their_budget(monkeypatch):
+    # (a new user's trial: 20 robots, up to four to a mega cell, --travel
+    # always --return: the walks home were searched for more than 10 minutes)
+    from stc import timing
+    from stc.errors import InputError
+    from stc.maps import load_map
+
+    gm = load_map("random:64x64:0.31:mega:3")
+    starts = [(0, 0), (1, 0), (0, 1), (1, 1), (0, 2), (1, 2), (0, 3), (2, 2), (1, 3), (3, 2),
+              (2, 3), (3, 3), (2, 4), (3, 4)]
+    spent = []
+    real = timing._walk_to_from
+
+    def counted(*a, **k):
+        left = a[-1] if len(a) > 10 else k.get("left")
+        before = left[0] if left is not None else None
+        out = real(*a, **k)
+        if left is not None:
+            spent.append(before - left[0])
+        return out
+
+    monkeypatch.setattr(timing, "HOME_STATES_PER_TIMING", 100_000)
+    monkeypatch.setattr(timing, "_walk_to_from", counted)
+    with pytest.raises(InputError, match="finds no way to its area and back"):
+        plan_in_process(gm, starts, RunConfig(improve=True, travel="always", return_home=True))
+    # (a search stops within one expansion, 5 states, of what was left)
+    assert spent and sum(spent) <= 100_000 + 5 * len(spent)
