@@ -935,6 +935,32 @@ async def _until(got: asyncio.Event, cond, what: str, poke=None) -> None:
             pass
 
 
+async def _listening(hub, bus):
+    """Attach ``bus`` as robot 0 with a deliver that records what comes, and
+    wait until a message from ``hub`` got through (the routes are up; a late
+    copy of that Begin may still come).  -> (seen, until(cond, what),
+    put(key, raw))."""
+    seen: list[object] = []
+    got = asyncio.Event()
+
+    def deliver(sender, msg, epoch=0):
+        seen.append(msg)
+        got.set()
+
+    bus.attach(0, deliver)
+
+    async def until(cond, what):
+        await _until(got, cond, what)
+
+    async def put(key, raw):
+        await asyncio.to_thread(hub.put, key, raw)
+
+    begin = encode(Begin((0, 1)), COORD)
+    await _until(got, lambda: seen, "no message ever reached the bus",
+                 lambda: put(bus.keys.inbox(0), begin))
+    return seen, until, put
+
+
 async def test_a_batch_may_wait_for_the_next_message_or_the_tick():
     # Issue 17: an agent's bus lets a Batch wait (no wake-up of its loop)
     # while ``defer()`` says so; the next message that does wake it, or
@@ -945,24 +971,7 @@ async def test_a_batch_may_wait_for_the_next_message_or_the_tick():
         keys = bus.keys
         may_wait = {"now": True}
         bus.defer = lambda raw: may_wait["now"]
-        seen: list[object] = []
-        got = asyncio.Event()
-
-        def deliver(sender, msg, epoch=0):
-            seen.append(msg)
-            got.set()
-
-        bus.attach(0, deliver)
-        begin = encode(Begin((0, 1)), COORD)
-
-        async def until(cond, what):
-            await _until(got, cond, what)
-
-        async def put(key, raw):
-            await asyncio.to_thread(hub.put, key, raw)
-
-        await _until(got, lambda: seen, "no message ever reached the bus",   # (the routes are up)
-                     lambda: put(keys.inbox(0), begin))
+        seen, until, put = await _listening(hub, bus)
 
         def batches():   # (late copies of the Begins above may still come: not counted)
             return [m.awards[0].k for m in seen if type(m) is Batch]
@@ -1001,36 +1010,19 @@ async def test_a_message_to_me_may_wait_for_the_next_one():
     from protocol.messages import Result
 
     async with hub_and_bus("deferred-results") as (hub, session, bus):
-        keys = bus.keys
-        seen: list[object] = []
-        got = asyncio.Event()
-
-        def deliver(sender, msg, epoch=0):
-            seen.append(msg)
-            got.set()
-
-        bus.attach(0, deliver)
-
-        async def put(raw):
-            await asyncio.to_thread(hub.put, keys.inbox(0), raw)
-
-        async def until(cond, what):
-            await _until(got, cond, what)
-
-        begin = encode(Begin((0, 1)), COORD)
-        await _until(got, lambda: seen, "no message ever reached the bus",   # (the routes are up)
-                     lambda: put(begin))
+        inbox = bus.keys.inbox(0)
+        seen, until, put = await _listening(hub, bus)
         bus.defer_own = lambda raw: peek_result(raw) == (4, 2, 1)
 
         def results():
             return [m.r for m in seen if type(m) is Result]
 
-        await put(encode(Result(4, 2, 1, ()), 1))
+        await put(inbox, encode(Result(4, 2, 1, ()), 1))
         await until(lambda: len(bus._deferred) == 1, "the result did not arrive")
         for _ in range(20):
             await asyncio.sleep(0)   # the loop is free: nothing was queued for it
         assert results() == []
-        await put(encode(Result(4, 3, 1, ()), 1))   # one that may not wait wakes the loop
+        await put(inbox, encode(Result(4, 3, 1, ()), 1))   # one that may not wait wakes the loop
         await until(lambda: len(results()) == 2, "the next result did not wake the loop")
         assert results() == [2, 3] and not bus._deferred
         assert bus.rejected == 0, bus.reasons
