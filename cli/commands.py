@@ -1,7 +1,6 @@
 """The ``astc-swarm`` commands: run, agent, maps, check and bench."""
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
@@ -129,17 +128,11 @@ def zenoh_reason(e: Exception) -> str:
 def _in_process_faults() -> None:
     """ASTC_FAULTS is for agent processes (and the simulation): --in-process
     refuses a bad one as the other runs do, and says it ignores a good one."""
-    faults = os.environ.get("ASTC_FAULTS")
-    if not faults:
-        return
-    from protocol.bus import FaultyBus
+    from coordinator.plan import checked_faults
 
-    try:
-        FaultyBus.parse(faults)
-    except ValueError as e:
-        raise InputError(str(e)) from None
-    print("astc-swarm: ASTC_FAULTS is for runs over Zenoh; --in-process ignores it",
-          file=sys.stderr)
+    if checked_faults():
+        print("astc-swarm: ASTC_FAULTS is for runs over Zenoh; --in-process ignores it",
+              file=sys.stderr)
 
 
 def _run_speeds(args, n: int) -> tuple[float, ...] | None:

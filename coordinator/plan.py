@@ -7,6 +7,7 @@ import math
 from dataclasses import dataclass, field
 
 from protocol.messages import Report
+from stc.errors import InputError
 from stc.graph import StcGraph
 from stc.grid import GridMap
 from stc.metrics import compute_metrics, free_pockets, reachable_cells
@@ -67,6 +68,23 @@ def in_rounds(cfg: RunConfig, model: str | None = None, robots: int = 0) -> bool
     if cfg.concurrent is not None:
         return cfg.concurrent
     return cfg.improve and (model != "travel" or robots >= TRAVEL_ROUNDS_MIN)
+
+
+def checked_faults() -> str | None:
+    """``ASTC_FAULTS`` (fault injection in the agents' buses and the
+    simulation, protocol.bus.FaultyBus), refused if bad (InputError, one line
+    naming the item) before anything runs; None if unset."""
+    import os
+
+    from protocol.bus import FaultyBus
+
+    faults = os.environ.get("ASTC_FAULTS")
+    if faults:
+        try:
+            FaultyBus.parse(faults)
+        except ValueError as e:
+            raise InputError(str(e)) from None
+    return faults or None
 
 
 def default_max_iter(reachable_free_cells: int) -> int:

@@ -25,7 +25,6 @@ import zenoh
 
 from protocol.codec import Limits, mac
 from protocol.keys import Keys
-from protocol.bus import FaultyBus
 from protocol.messages import ALL, COORD, Award, Exit, Fault, Pose, Progress, Replan
 from protocol.runspec import RunSpec, encode_spec
 from protocol.zenoh_bus import ZenohBus, zenoh_config
@@ -38,7 +37,8 @@ from stc.errors import InputError
 
 from .core import CoordinatorCore, CoreConfig
 from .models import TRAVEL, ModelChoice
-from .plan import PlanResult, RunConfig, build_plan, default_max_iter, in_rounds
+from .plan import (PlanResult, RunConfig, build_plan, checked_faults, default_max_iter,
+                   in_rounds)
 
 
 MISSION_REPORTS = (Pose, Progress, Fault)
@@ -315,12 +315,7 @@ async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunCo
     t0 = time.perf_counter()
     g = build_graph(gm.free)
     assign_roots(g, starts)  # validates the starts before anything is spawned
-    faults = os.environ.get("ASTC_FAULTS")
-    if faults:   # (the agents apply it; a bad one is refused before any is spawned)
-        try:
-            FaultyBus.parse(faults)
-        except ValueError as e:
-            raise InputError(str(e)) from None
+    checked_faults()   # (the agents apply it; a bad one is refused before any is spawned)
     if opts.spawn:
         launcher_mode()   # (a bad one is refused before anything starts)
     procs = AgentProcesses() if opts.spawn else None
