@@ -324,11 +324,11 @@ def _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, fixed, obs
             if s == g or s in fixed:
                 continue
             if s in pieces:
-                if pieces[s] and s in backs:
+                if pieces[s]:
                     got = _after_pieces(s, g, w, e, lo, fin, pieces, starts, backs, cg,
                                         dist_from, back_to)
                     if got is not None and (best is None or (got[0], s) < best[0]):
-                        best = ((got[0], s), s, got[1], None, got[2])
+                        best = ((got[0], s), s, got[1], None, got[2], got[3])
                 continue
             near = _nearest(db, cg, paths[s][first[s]:])
             if near == UNREACHED:
@@ -343,16 +343,14 @@ def _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, fixed, obs
             new_s = fin[s] + dt[0] + L
             m = max(fin[g] - L, new_s)
             if m < fin[g] and (best is None or (m, s) < best[0]):
-                best = ((m, s), s, L, dt, new_s)
+                best = ((m, s), s, L, dt, new_s, dt[2])
         if best is None:
             break
-        _, s, L, dt, new_s = best
+        _, s, L, dt, new_s, backs[s] = best
         if dt is None:   # one more piece after the taker's last
             pieces[s].append(list(w[e - L + 1:e + 1]))
-            backs[s] = back_to(s, starts[s], w[e])
         else:
             pieces[s], starts[s] = [list(w[e - L + 1:e + 1])], dt[1]
-            backs[s] = dt[2]
         if own:
             tails.append(list(w[e - L + 1:e + 1]))
             cut[g] = e - L
@@ -368,14 +366,15 @@ def _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, fixed, obs
 def _after_pieces(s, g, w, e, lo, fin, pieces, starts, backs, cg, dist_from, back_to):
     """Survivor s, which takes pieces, takes the end w[e - L + 1..e] of g's
     work too, walked after its last piece, then back to its path: (the two
-    finishes' latest, L, s's new finish) for the best L, or None if no L
-    lets both finish before g did.  The finish is exact for each L tried:
+    finishes' latest, L, s's new finish, its way back) for the best L, or
+    None if no L lets both finish before g did.  The finish is exact for each L tried:
     the L that meets the two finishes by the distance to w[e], and a few
     round it (the distance to the stretch's first cell differs)."""
     d_last = dist_from(pieces[s][-1][-1])
     base = fin[s] - backs[s]
     k = int(d_last[cg.of(w[e])])
-    if k < 0:
+    back = back_to(s, starts[s], w[e])   # (from w[e], whatever L)
+    if k < 0 or back is None:
         return None
     best = None
     want = (fin[g] - base - k) // 2
@@ -384,13 +383,12 @@ def _after_pieces(s, g, w, e, lo, fin, pieces, starts, backs, cg, dist_from, bac
         if L < 2:
             continue
         k0 = int(d_last[cg.of(w[e - L + 1])])
-        back = back_to(s, starts[s], w[e])
-        if k0 < 0 or back is None:
+        if k0 < 0:
             continue
         new_s = base + k0 + L + back
         m = max(fin[g] - L, new_s)
         if m < fin[g] and (best is None or m < best[0]):
-            best = (m, L, new_s)
+            best = (m, L, new_s, back)
     return best
 
 
