@@ -232,6 +232,17 @@ class Agent(LogKeeper, AuctionRole, RoundRole, MembershipRole, ImprovementRole):
     def _on_measure(self, msg: Measure, out: Out) -> None:
         out.append((msg.holder, self._measure(msg.k)))
 
+    def _quote_at_k(self, msg: Quote, out: Out) -> None:
+        """A quote may be asked ahead (``agents.quotes``): once my log has
+        reached its position, I answer from my tree as it is.  If an award
+        changed my tree since, the holder's view knows, and it will not use
+        the answer."""
+        self._learn(msg.tail, out, lazy=True)
+        if msg.k > self.applied:
+            self.held.append(msg)
+        else:
+            self._on_quote(msg, out)
+
     def _on_quote(self, msg: Quote, out: Out) -> None:
         ok, gain, final = self._quote(msg.gains, msg.gives)
         out.append((msg.initiator, QuoteReply(msg.k, self.me, msg.attempt, ok, gain, final)))
@@ -259,7 +270,7 @@ class Agent(LogKeeper, AuctionRole, RoundRole, MembershipRole, ImprovementRole):
 # What each message does once it may be dispatched (by method name, so that
 # a method can be replaced on an agent or its class) ...
 _HANDLERS = {
-    Announce: "_at_k", Turn: "_at_k", Done: "_at_k", Improve: "_at_k", Quote: "_at_k",
+    Announce: "_at_k", Turn: "_at_k", Done: "_at_k", Improve: "_at_k", Quote: "_quote_at_k",
     Grow: "_at_k", Measure: "_at_k", Round: "_at_k",
     Batch: "_on_batch", Bid: "_on_bid", QuoteReply: "_on_quote_reply",
     Measured: "_on_measured", Begin: "_on_begin", Result: "_on_result",

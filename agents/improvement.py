@@ -23,8 +23,10 @@ from stc.tree import SpanningTree
 from stc.walk import ClosedWalk
 
 from .improver import Geodesic, SearchCache, Transfer, find_chains, find_moves, plain_quote, roles
+from .quotes import QuoteBook
 
 MORE_CHAINS = 4   # chains to look for once the first one found was turned down
+AHEAD = 4         # chains quoted ahead, through robots the chain waited on does not touch
 
 
 @dataclass
@@ -40,6 +42,7 @@ class _Improvement:
     attempt: int = 0
     chain: list[Transfer] | None = None
     waiting: set[int] = field(default_factory=set)
+    need: dict[int, tuple] = field(default_factory=dict)   # robot waited on -> its quote's key
     quotes: dict[int, QuoteReply] = field(default_factory=dict)
 
 
@@ -63,6 +66,7 @@ class ImprovementRole:
         self.regrown = False                          # a Reset is in the log
         self.restored = False                         # a Restore is in the log
         self._search_cache: SearchCache | None = None
+        self.quote_book = QuoteBook()                # the holder's quotes (agents.quotes)
 
     @property
     def search_cache(self) -> SearchCache:
@@ -78,11 +82,13 @@ class ImprovementRole:
         self.measured = None
         self.regrow_trees = None
         self.grow_heaps = {}
+        self.quote_book.clear()
 
     def _forget_growth(self) -> None:
         """A robot left: its vertices are free, look at the frontiers anew."""
         self.grow_heaps = {}
         self.floor = None
+        self.quote_book.clear()
 
     def _reset(self) -> None:
         """A Reset in my log: keep my tree, start again from my root."""
@@ -90,11 +96,13 @@ class ImprovementRole:
         self.saved_tree = self.tree.copy()
         self.tree = self._new_tree(self.me)
         self.geos, self.grow_heaps = {}, {}
+        self.quote_book.clear()   # (every tree is new)
 
     def _restore(self) -> None:
         """A Restore in my log: back to my tree from before the regrowth."""
         self.tree = self.saved_tree.copy()
         self.restored = True
+        self.quote_book.clear()
 
     # -- chains of transfers (steps 2-3) ---------------------------------------
     def _most_loaded(self) -> int:
@@ -151,26 +159,39 @@ class ImprovementRole:
                 imp.tried.append(chain)
                 rl = roles(chain)
                 # My quote from my tree; where the view can tell a robot's
-                # exact cost (plain vertices only), from the view; the other
-                # robots on the chain are asked.
-                imp.quotes = {}
+                # exact cost (plain vertices only), from the view; else the
+                # one asked for already, if still good (agents.quotes); the
+                # other robots on the chain are asked.
+                imp.quotes, imp.need = {}, {}
+                book, version = self.quote_book, self.view.version
                 for r, (gains, gives) in rl.items():
                     q = (self._quote(gains, gives) if r == self.me else
                          plain_quote(self.view, r, gains, gives))
                     if q is not None:
                         imp.quotes[r] = QuoteReply(imp.k, r, imp.attempt, *q)
+                        continue
+                    key = (r, gains, gives)
+                    got = book.lookup(key, version[r])
+                    if got is not None and got[2] is not None:
+                        imp.quotes[r] = got[2]
+                        book.reused += 1
+                    else:
+                        imp.need[r] = key
                 if not all(q.ok for q in imp.quotes.values()):
                     continue
                 imp.chain = chain
-                imp.waiting = {r for r in rl if r not in imp.quotes}
+                imp.waiting = set(imp.need)
                 if not imp.waiting:
                     if self._carry_out(imp, out):
                         return
                     continue
                 tail = self._tail()
-                for r in sorted(imp.waiting):
-                    gains, gives = rl[r]
-                    out.append((r, Quote(imp.k, self.me, imp.attempt, gains, gives, tail)))
+                for r in sorted(imp.need):
+                    if book.lookup(imp.need[r], version[r]) is None:   # (else on its way)
+                        self._ask(imp.need[r], tail, out)
+                    else:
+                        book.reused += 1
+                self._ask_ahead(imp, tail, out)
                 return
             if imp.more is not None:
                 # The search stops at its first chain (which nearly always
@@ -239,9 +260,63 @@ class ImprovementRole:
         a, b = qs[giver].cost_final, qs[taker].cost_final
         return a < old and b < old and a * a + b * b < old * old + cost[taker] ** 2
 
+    def _ask(self, key: tuple, tail, out) -> None:
+        r, gains, gives = key
+        attempt = self.quote_book.ask(key, self.view.version[r])
+        out.append((r, Quote(self.applied, self.me, attempt, gains, gives, tail)))
+
+    def _ask_ahead(self, imp: _Improvement, tail, out) -> list[list[Transfer]]:
+        """While the chain's quotes are on their way, ask for those of the
+        chains the next steps will likely try if it goes through: from the
+        most loaded robots it does not touch, through none of its robots nor
+        each other's, so their quotes stay good until then.  (Asking ahead
+        for the search for more, tried if it is turned down, cut few hops
+        for many quotes and searches.)  Returns the chains asked for."""
+        if imp.moves or AHEAD == 0:
+            return []
+        view, cost, book = self.view, self.view.cost, self.quote_book
+        ahead = []
+        busy = set(roles(imp.chain))
+        floor = self._top_floor()
+        free = list(self.alive)
+        for r in busy:
+            free[r] = False
+        cache = self.search_cache.sharing()
+        found = tried = 0
+        for s in sorted(self.members, key=lambda r: (-cost[r], r)):
+            if found >= AHEAD or tried >= 2 * AHEAD or cost[s] <= floor:
+                break
+            if not free[s]:
+                continue
+            tried += 1
+            chains = find_chains(view, s, free, cache=cache, width=1)
+            if not chains:
+                continue
+            rl = roles(chains[0])
+            asks = []
+            for r, (gains, gives) in rl.items():
+                if r == self.me:
+                    continue
+                q = plain_quote(view, r, gains, gives)
+                if q is None:
+                    asks.append((r, gains, gives))
+                elif not q[0]:
+                    break
+            else:
+                found += 1
+                ahead.append(chains[0])
+                for r in rl:
+                    free[r] = False
+                for key in asks:
+                    if book.lookup(key, view.version[key[0]]) is None:
+                        self._ask(key, tail, out)
+        return ahead
+
     def _on_quote_reply(self, q: QuoteReply, out) -> None:
+        key = self.quote_book.answer(q)
         imp = self.improving
-        if imp is None or q.k != imp.k or q.attempt != imp.attempt or q.robot not in imp.waiting:
+        if key is None or imp is None or imp.need.get(q.robot) != key \
+                or q.robot not in imp.waiting:
             return
         imp.waiting.discard(q.robot)
         imp.quotes[q.robot] = q

@@ -25,7 +25,7 @@ cost and nobody else ends above it or climbs to it.  That strictly lowers
 from __future__ import annotations
 
 import heapq
-from collections import deque
+from collections import ChainMap, deque
 
 from stc.ring import joined_round
 from stc.tree import GraphTables
@@ -77,6 +77,19 @@ class SearchCache:
         self.boundary: dict[int, dict] = {}      # robot -> options(), by ``full``
         self.vx: dict[int, tuple] = {}           # vertex -> (facing, alone)
         self.no_chain: dict[tuple, dict[int, int]] = {}  # sources -> versions seen
+
+    def sharing(self) -> "SearchCache":
+        """A cache for searches with some robots left out (``find_chains``'
+        ``alive``): the pieces and vertices are this one's, kept exact with
+        it; it reads what found nothing from this one, and keeps what it
+        finds nothing for to itself (that holds only for the robots left in).
+        For the moment only: the view does not watch it."""
+        other = SearchCache.__new__(SearchCache)
+        other.ring = self.ring
+        # (what found nothing with every robot finds nothing with fewer)
+        other.boundary, other.vx = self.boundary, self.vx
+        other.no_chain = ChainMap({}, self.no_chain)
+        return other
 
     def moved(self, v: int, touched) -> None:
         # what options() knows of a vertex depends on who owns it and the

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from bisect import bisect_right
 
-from protocol.messages import ALL, Award, Batch, Entry, Release, Reset
+from protocol.messages import ALL, Award, Batch, Entry, Quote, Release, Reset
 
 
 class LogKeeper:
@@ -94,8 +94,9 @@ class LogKeeper:
             ready = [m for m in self.held if m.k <= applied]
             self.held = [m for m in self.held if m.k > applied]
             for m in ready:
-                # (an earlier one may have moved the log on: then m is stale)
-                if m.k == self.applied:
+                # (an earlier one may have moved the log on: then m is stale,
+                # but for a quote, agents.quotes)
+                if m.k == self.applied or type(m) is Quote:
                     self._act(m, out)
 
     def _take(self, a: Entry, lazy: bool = False) -> None:

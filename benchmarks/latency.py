@@ -7,6 +7,7 @@ by side on this machine.
     python benchmarks/latency.py --old DIR       # also the start-up of the code in DIR
                                                  # (e.g. a git worktree of an older commit)
     python benchmarks/latency.py --only startup --old DIR --repeat 8   # one part alone
+    python benchmarks/latency.py --only chains --old DIR   # the improvement phase's quotes
 
 1. 100x100/60/1612 over Zenoh (60 agent processes), the default mode
    (auctions in rounds) and ``--auctions sequential``, each without and with
@@ -23,6 +24,11 @@ by side on this machine.
    coordinator's ``ready_s`` (its call to the first auction; the agents'
    leaving after the plan is no part of it), for this code and, with --old,
    the code in DIR.
+5. The improvement phase's chains on maps with partially blocked mega cells
+   (where they need quotes), for this code and, with --old, the code in DIR:
+   in one process the critical path, makespan and runtime; then the first
+   of them over Zenoh without and with 5 ms more per message, alternated.
+   The plans must be equal.
 """
 from __future__ import annotations
 
@@ -41,11 +47,11 @@ SHARED = Path(os.environ.get("ASTC_BENCHMARKS") or ROOT.parent / "shared" / "ben
 CASE = ["--map", "random:100x100:1612:mega:1", "--robots", "60", "--seed", "1"]
 
 
-def cli(args: list[str], env: dict | None = None) -> tuple[dict, float]:
+def cli(args: list[str], env: dict | None = None, tree: Path = ROOT) -> tuple[dict, float]:
     out = Path(tempfile.mkdtemp())
     t = time.perf_counter()
     subprocess.run([sys.executable, "-m", "cli", "run", *args, "--quiet", "--out", str(out)],
-                   cwd=ROOT, check=True, env={**os.environ, **(env or {})})
+                   cwd=tree, check=True, env={**os.environ, **(env or {})})
     wall = time.perf_counter() - t
     return json.loads((out / "plan.json").read_text()), wall
 
@@ -147,15 +153,58 @@ def startup(old: Path | None, repeat: int) -> None:
               f"{statistics.median(got['this code']) / statistics.median(got['old']):.2f}")
 
 
+# maps whose partially blocked mega cells make the chains ask for quotes
+QUOTED = [["--map", "random:64x64:0.31:unit:1", "--robots", "20", "--seed", "0"],
+          ["--map", "random:100x100:0.31:unit:1", "--robots", "60", "--seed", "0"],
+          ["--map", str(SHARED / "ht_chantry-partial-0.109-0.map"),
+           "--starts", f"@{SHARED / 'ht_chantry-partial-0.109-0.starts'}"]]
+
+
+def chains(old: Path | None, repeat: int) -> None:
+    """The improvement phase's chains on maps where they need quotes: this
+    code quotes the chains that share no robot at once (agents.quotes)."""
+    trees = [("this code", ROOT)] + ([("old", old)] if old else [])
+    print("\n## 5. The improvement phase's quotes, in one process")
+    print("| case | code | critical path (hops) | makespan | runtime s | plans equal |")
+    print("|---|---|---|---|---|---|")
+    for case in QUOTED:
+        first = None
+        for name, tree in trees:
+            plan, _ = cli(case + ["--in-process"], tree=tree)
+            m = plan["metrics"]
+            first = first or paths(plan)
+            label = Path(case[1]).name + (f"/{case[3]}" if case[2] == "--robots" else "")
+            print(f"| {label} | {name} | "
+                  f"{m['critical_path_hops']} | {m['makespan']} | {m['runtime_s']:.1f} | "
+                  f"{paths(plan) == first} |", flush=True)
+    case = QUOTED[0]
+    print(f"\n## 5b. {case[1]}/{case[3]} over Zenoh, 5 ms more per message")
+    print("| code | delay | runtime s (runs) | median | plans equal |")
+    print("|---|---|---|---|---|")
+    got = {(name, ms): [] for name, _ in trees for ms in (0, 5)}
+    plans = []
+    for _ in range(repeat):
+        for ms in (0, 5):
+            for name, tree in trees:
+                env = {"ASTC_FAULTS": f"delay={ms / 1000}"} if ms else {}
+                plan, _ = cli(case, env, tree=tree)
+                got[(name, ms)].append(plan["metrics"]["runtime_s"])
+                plans.append(paths(plan))
+    same = all(p == plans[0] for p in plans)
+    for (name, ms), xs in got.items():
+        print(f"| {name} | {ms} ms | {', '.join(f'{x:.1f}' for x in xs)} | "
+              f"{statistics.median(xs):.1f} | {same} |", flush=True)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--skip-newyork", action="store_true")
     ap.add_argument("--old", type=Path, help="a tree of older code, for the start-up")
-    ap.add_argument("--only", choices=("delay", "critical", "newyork", "startup"),
+    ap.add_argument("--only", choices=("delay", "critical", "newyork", "startup", "chains"),
                     help="one part alone")
     args = ap.parse_args(argv)
-    parts = [args.only] if args.only else ["delay", "critical", "newyork", "startup"]
+    parts = [args.only] if args.only else ["delay", "critical", "newyork", "startup", "chains"]
     if args.skip_newyork and "newyork" in parts:
         parts.remove("newyork")
     for part in parts:
@@ -165,6 +214,8 @@ def main(argv=None) -> int:
             critical_path()
         elif part == "newyork":
             newyork(args.repeat)
+        elif part == "chains":
+            chains(args.old, args.repeat)
         else:
             startup(args.old, args.repeat)
     return 0

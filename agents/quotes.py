@@ -1,0 +1,68 @@
+"""The improvement phase's book of quotes (issue 17: chains that share no
+robot run at once).
+
+A quote is robot r's exact cost after gaining one piece and giving another,
+from r's own tree: a pure function of that tree and the two pieces.  r's
+tree changes only with r's vertex set, which bumps the view's
+``version[r]``, so a quote asked at one version holds for as long as r's
+version stays the same.  The phase's holder keeps every quote it asked for
+(answered or not) with the version it was asked at, and uses it again
+instead of asking again.  That lets it ask ahead: while it waits for one
+chain's quotes, it asks for those of the chains the next steps will likely
+try, through robots the waiting chain does not touch.  A step that then
+tries one of them finds its quotes in (or on their way), so chains that
+share no robot are quoted at once, one round trip for all, while the
+phase still decides one chain at a time from the same exact quotes: the
+plan is the one the phase gives asking as it goes.
+"""
+from __future__ import annotations
+
+from protocol.messages import QuoteReply
+
+Key = tuple[int, tuple[int, ...], tuple[int, ...]]   # (robot, gains, gives)
+
+
+class QuoteBook:
+    """The quotes asked for: key -> [version asked at, attempt, reply or None]."""
+
+    def __init__(self) -> None:
+        self.asked: dict[Key, list] = {}
+        self.by_attempt: dict[int, Key] = {}
+        self.next_attempt = 0   # never reused: a late reply to a forgotten ask matches nothing
+        self.sent = 0           # quotes asked for
+        self.reused = 0         # quotes a step took from the book
+
+    def clear(self) -> None:
+        """Trees may change without a version bump (a Reset, a Restore, a
+        pause): forget everything."""
+        self.asked.clear()
+        self.by_attempt.clear()
+
+    def lookup(self, key: Key, version: int) -> list | None:
+        """The ask for ``key`` still valid at ``version``, if any."""
+        got = self.asked.get(key)
+        if got is not None and got[0] == version:
+            return got
+        return None
+
+    def ask(self, key: Key, version: int) -> int:
+        """Record a new ask; returns its attempt number (for the Quote)."""
+        old = self.asked.get(key)
+        if old is not None:
+            self.by_attempt.pop(old[1], None)
+        self.next_attempt += 1
+        a = self.next_attempt
+        self.asked[key] = [version, a, None]
+        self.by_attempt[a] = key
+        self.sent += 1
+        return a
+
+    def answer(self, q: QuoteReply) -> Key | None:
+        """File a reply; returns its key, or None for a copy or a reply to an
+        ask forgotten since."""
+        key = self.by_attempt.get(q.attempt)
+        if key is None or key[0] != q.robot:
+            return None
+        del self.by_attempt[q.attempt]
+        self.asked[key][2] = q
+        return key
