@@ -281,7 +281,7 @@ class ImprovementRole:
         free = list(self.alive)
         for r in busy:
             free[r] = False
-        cache = self.search_cache.sharing()
+        cache = self.search_cache.sharing(book.misses)
         found = tried = 0
         for s in sorted(self.members, key=lambda r: (-cost[r], r)):
             if found >= AHEAD or tried >= 2 * AHEAD or cost[s] <= floor:
@@ -289,10 +289,15 @@ class ImprovementRole:
             if not free[s]:
                 continue
             tried += 1
-            chains = find_chains(view, s, free, cache=cache, width=1)
-            if not chains:
-                continue
-            rl = roles(chains[0])
+            # The chain asked ahead from s before, while none of its robots
+            # changed (its quotes are in the book): no search again.
+            chain = book.ahead_from(s, view.version, free)
+            if chain is None:
+                chains = find_chains(view, s, free, cache=cache, width=1)
+                if not chains:
+                    continue
+                chain = chains[0]
+            rl = roles(chain)
             asks = []
             for r, (gains, gives) in rl.items():
                 if r == self.me:
@@ -304,7 +309,8 @@ class ImprovementRole:
                     break
             else:
                 found += 1
-                ahead.append(chains[0])
+                ahead.append(chain)
+                book.asked_ahead(s, chain, {r: view.version[r] for r in rl})
                 for r in rl:
                     free[r] = False
                 for key in asks:

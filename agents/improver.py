@@ -78,17 +78,17 @@ class SearchCache:
         self.vx: dict[int, tuple] = {}           # vertex -> (facing, alone)
         self.no_chain: dict[tuple, dict[int, int]] = {}  # sources -> versions seen
 
-    def sharing(self) -> "SearchCache":
+    def sharing(self, misses: dict) -> "SearchCache":
         """A cache for searches with some robots left out (``find_chains``'
         ``alive``): the pieces and vertices are this one's, kept exact with
-        it; it reads what found nothing from this one, and keeps what it
-        finds nothing for to itself (that holds only for the robots left in).
-        For the moment only: the view does not watch it."""
+        it; it reads what found nothing from this one (what found nothing
+        with every robot finds nothing with fewer), and keeps what it finds
+        nothing for in ``misses`` (which holds only for the robots left out
+        then: a guess).  The view does not watch it."""
         other = SearchCache.__new__(SearchCache)
         other.ring = self.ring
-        # (what found nothing with every robot finds nothing with fewer)
         other.boundary, other.vx = self.boundary, self.vx
-        other.no_chain = ChainMap({}, self.no_chain)
+        other.no_chain = ChainMap(misses, self.no_chain)
         return other
 
     def moved(self, v: int, touched) -> None:

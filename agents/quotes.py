@@ -31,12 +31,33 @@ class QuoteBook:
         self.next_attempt = 0   # never reused: a late reply to a forgotten ask matches nothing
         self.sent = 0           # quotes asked for
         self.reused = 0         # quotes a step took from the book
+        # Asking ahead is a guess, and the plan does not depend on it: what
+        # it searched is kept, so the holder does not search it again while
+        # nothing it went through changed.
+        self.ahead: dict[int, tuple[list, dict[int, int]]] = {}   # source -> chain, versions
+        self.misses: dict = {}   # the searches ahead that found nothing (SearchCache.sharing)
 
     def clear(self) -> None:
         """Trees may change without a version bump (a Reset, a Restore, a
         pause): forget everything."""
         self.asked.clear()
         self.by_attempt.clear()
+        self.ahead.clear()
+        self.misses.clear()
+
+    def ahead_from(self, source: int, version: list[int], free: list[bool]) -> list | None:
+        """The chain asked ahead from ``source`` before, if none of its
+        robots changed since and all are free now."""
+        got = self.ahead.get(source)
+        if got is None:
+            return None
+        chain, seen = got
+        if all(version[r] == v and free[r] for r, v in seen.items()):
+            return chain
+        return None
+
+    def asked_ahead(self, source: int, chain: list, versions: dict[int, int]) -> None:
+        self.ahead[source] = (chain, versions)
 
     def lookup(self, key: Key, version: int) -> list | None:
         """The ask for ``key`` still valid at ``version``, if any."""

@@ -131,3 +131,17 @@ def test_the_book_keeps_a_quote_while_its_robot_is_unchanged():
     assert b != a and book.answer(QuoteReply(0, 3, a, True, 7, 7)) is None
     book.clear()
     assert book.lookup(key, 6) is None and book.answer(QuoteReply(0, 3, b, True, 1, 1)) is None
+
+
+def test_a_chain_asked_ahead_is_not_searched_again_while_its_robots_stand():
+    book = QuoteBook()
+    chain = [((5,), 1, 2), ((9,), 2, 4)]
+    book.asked_ahead(1, chain, {1: 3, 2: 0, 4: 7})
+    version = [0, 3, 0, 0, 7]
+    free = [True] * 5
+    assert book.ahead_from(1, version, free) == chain
+    assert book.ahead_from(2, version, free) is None        # asked from another robot
+    assert book.ahead_from(1, [0, 3, 1, 0, 7], free) is None   # robot 2 changed since
+    assert book.ahead_from(1, version, [True, True, True, True, False]) is None  # 4 is busy
+    book.clear()
+    assert book.ahead_from(1, version, free) is None
