@@ -199,6 +199,8 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
                                 else "sequential"),
                    "model": "travel" if roots is not None else "start"},
     }
+    if cfg.improve:
+        plan["config"]["travel"] = cfg.travel   # what was asked; "model" says what was chosen
     if cfg.return_home:
         plan["config"]["return"] = True   # every live path ends at its start
     return PlanResult(plan, free_pockets(gm.free, reach))

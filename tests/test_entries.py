@@ -272,6 +272,10 @@ def test_the_default_keeps_the_start_model_when_travel_cannot_pay():
     today = plan_in_process(gm, starts, RunConfig(improve=True, travel="never"))
     assert res.plan["config"]["model"] == "start"
     assert res.plan["metrics"]["makespan"] <= today.plan["metrics"]["makespan"]
+    # plan.json says what was asked beside what was chosen
+    assert res.plan["config"]["travel"] == "auto" and today.plan["config"]["travel"] == "never"
+    paper = plan_in_process(gm, starts, RunConfig()).plan
+    assert "travel" not in paper["config"] and paper["config"]["model"] == "start"
 
 
 def test_the_travel_model_alone_is_reproducible():
