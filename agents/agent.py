@@ -56,7 +56,8 @@ class AgentConfig:
 
 
 # Messages that carry a log position ``k``: acted on once my log is at k
-# (held until then; a copy from the past is dropped).
+# (held until then; a copy from the past is dropped, but for a Quote, which
+# is answered at any position from k on: agents.quotes).
 _AT_K = (Turn, Announce, Done, Improve, Quote, Grow, Measure, Round)
 # Steps taken once per epoch: a duplicate is dropped.
 _ONCE = (Turn, Grow, Improve, Round)

@@ -187,10 +187,13 @@ class ImprovementRole:
                     continue
                 tail = self._tail()
                 for r in sorted(imp.need):
-                    if book.lookup(imp.need[r], version[r]) is None:   # (else on its way)
+                    # (a quote asked ahead and still on its way is waited
+                    # for, not asked again: should it be lost, the stall
+                    # costs what the loss of a new one would, a recovery)
+                    if book.lookup(imp.need[r], version[r]) is None:
                         self._ask(imp.need[r], tail, out)
                     else:
-                        book.reused += 1
+                        book.joined += 1
                 self._ask_ahead(imp, tail, out)
                 return
             if imp.more is not None:
@@ -323,6 +326,11 @@ class ImprovementRole:
         imp = self.improving
         if key is None or imp is None or imp.need.get(q.robot) != key \
                 or q.robot not in imp.waiting:
+            return
+        # (only the phase's holder logs entries, and it logs none while it
+        # waits, so the robot cannot have changed since the step joined this
+        # ask; checked all the same, as a step does, should that ever change)
+        if self.quote_book.lookup(key, self.view.version[q.robot]) is None:
             return
         imp.waiting.discard(q.robot)
         imp.quotes[q.robot] = q

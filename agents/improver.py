@@ -81,10 +81,11 @@ class SearchCache:
     def sharing(self, misses: dict) -> "SearchCache":
         """A cache for searches with some robots left out (``find_chains``'
         ``alive``): the pieces and vertices are this one's, kept exact with
-        it; it reads what found nothing from this one (what found nothing
-        with every robot finds nothing with fewer), and keeps what it finds
-        nothing for in ``misses`` (which holds only for the robots left out
-        then: a guess).  The view does not watch it."""
+        it; it reads what found nothing from this one, and keeps what it
+        finds nothing for in ``misses``.  Both are guesses here (with fewer
+        robots the bulk move may pick another neighbour; a miss held for the
+        robots left out then): fit for asking ahead, whose guesses change no
+        plan, not for the phase's own searches.  The view does not watch it."""
         other = SearchCache.__new__(SearchCache)
         other.ring = self.ring
         other.boundary, other.vx = self.boundary, self.vx

@@ -14,6 +14,12 @@ tries one of them finds its quotes in (or on their way), so chains that
 share no robot are quoted at once, one round trip for all, while the
 phase still decides one chain at a time from the same exact quotes: the
 plan is the one the phase gives asking as it goes.
+
+Why an answer may be given late: only the phase's holder logs entries while
+its book is in use, so a robot that answers at a log position past the
+Quote's has seen only entries the holder has.  If one of them changed the
+robot's area, the holder's view has a new version for it and the answer is
+never used; else the robot's tree is the one the Quote asked about.
 """
 from __future__ import annotations
 
@@ -30,7 +36,8 @@ class QuoteBook:
         self.by_attempt: dict[int, Key] = {}
         self.next_attempt = 0   # never reused: a late reply to a forgotten ask matches nothing
         self.sent = 0           # quotes asked for
-        self.reused = 0         # quotes a step took from the book
+        self.reused = 0         # answers a step took from the book
+        self.joined = 0         # asks a step waited on instead of asking again
         # Asking ahead is a guess, and the plan does not depend on it: what
         # it searched is kept, so the holder does not search it again while
         # nothing it went through changed.
@@ -38,8 +45,12 @@ class QuoteBook:
         self.misses: dict = {}   # the searches ahead that found nothing (SearchCache.sharing)
 
     def clear(self) -> None:
-        """Trees may change without a version bump (a Reset, a Restore, a
-        pause): forget everything."""
+        """Forget everything: at a pause (the replies still on their way
+        belong to the old epoch and will be dropped, so a step must not wait
+        for them: that would stall again, for good), and at a Reset, a
+        Restore or a Release (every tree starts again, or the members
+        change; the versions would tell too, since they never repeat, but
+        nothing kept from before is of use)."""
         self.asked.clear()
         self.by_attempt.clear()
         self.ahead.clear()

@@ -48,6 +48,7 @@ class OwnershipView:
         # not concern it without looking at each (agents.agent._learn)
         self.touching: list[list[int]] = [[] for _ in roots]
         self.specials: list[int] = []
+        self._stamp = 0   # the versions' clock: never goes back, not even at a Reset
         self._init()
 
     def _init(self) -> None:
@@ -83,7 +84,11 @@ class OwnershipView:
         self._asleep_at = [0] * n
         self._touched_at = [0] * n
         self._moves = 0
-        self.version = [0] * n        # bumped whenever a robot's vertex set changes
+        # a stamp, new whenever a robot's vertex set changes (here too: a
+        # version seen before a Reset or Restore never comes again, so what
+        # is kept by version, agents.quotes, cannot be taken for current)
+        self._stamp += 1
+        self.version = [self._stamp] * n
         self._cuts: dict[int, tuple[int, set[int]]] = {}
         for robot, v in enumerate(roots):
             if robot in self.gone:
@@ -232,7 +237,8 @@ class OwnershipView:
         plain = self.t.plain[v]
         if old >= 0:
             self.members[old].discard(v)
-            self.version[old] += 1
+            self._stamp += 1
+            self.version[old] = self._stamp
             touched.add(old)
             if not plain:
                 self.nonplain[old] -= 1
@@ -242,7 +248,8 @@ class OwnershipView:
             self.n_assigned += 1
         if new >= 0:
             self.members[new].add(v)
-            self.version[new] += 1
+            self._stamp += 1
+            self.version[new] = self._stamp
             touched.add(new)
             if not plain:
                 self.nonplain[new] += 1

@@ -271,8 +271,9 @@ class Improve(NamedTuple):
 
 @message(12, "count", "robot", "count", "vertices", "vertices", "entries", speaker="initiator")
 class Quote(NamedTuple):
-    """Initiator -> a robot on a chain: your exact cost if you gain the piece
-    ``gains`` and then give away the piece ``gives`` (either may be empty)?"""
+    """Initiator -> a robot on a chain (one being tried, or one asked ahead,
+    ``agents.quotes``): your exact cost if you gain the piece ``gains`` and
+    then give away the piece ``gives`` (either may be empty)?"""
     k: int
     initiator: int
     attempt: int

@@ -8,7 +8,7 @@ from agents.improver import roles
 from agents.quotes import QuoteBook
 from coordinator.inprocess import make_agents, run_in_memory
 from protocol.bus import InMemoryBus
-from protocol.messages import Quote, QuoteReply
+from protocol.messages import Batch, Quote, QuoteReply
 from stc.graph import build_graph
 from stc.maps import load_map, random_starts
 from stc.roots import assign_roots
@@ -32,15 +32,29 @@ def _plan(spec, n, seed, *, concurrent=True, shuffle=None):
     return paths, log, bus, agents
 
 
+def _asking_as_it_goes(monkeypatch) -> None:
+    """The phase as it was: no chain asked ahead, and each try of a chain
+    asks its quotes again (the book forgets all before every step)."""
+    monkeypatch.setattr(improvement, "AHEAD", 0)
+    step = Agent._try_next_chain
+
+    def forgetting(self, out):
+        self.quote_book.clear()
+        step(self, out)
+
+    monkeypatch.setattr(Agent, "_try_next_chain", forgetting)
+
+
 @pytest.mark.parametrize("concurrent", [True, False])
 @pytest.mark.parametrize("spec,n,seed", CASES)
-def test_asking_ahead_changes_no_award(monkeypatch, spec, n, seed, concurrent):
+def test_the_book_changes_no_award(monkeypatch, spec, n, seed, concurrent):
     """Every award, in order, and every path are those of the phase that
-    asks for each chain's quotes only when it tries the chain."""
+    asks for each chain's quotes when it tries the chain."""
     paths, log, bus, agents = _plan(spec, n, seed, concurrent=concurrent)
     assert sum(a.quote_book.reused for a in agents) > 0
-    monkeypatch.setattr(improvement, "AHEAD", 0)
-    paths0, log0, bus0, _ = _plan(spec, n, seed, concurrent=concurrent)
+    _asking_as_it_goes(monkeypatch)
+    paths0, log0, bus0, agents0 = _plan(spec, n, seed, concurrent=concurrent)
+    assert sum(a.quote_book.reused + a.quote_book.joined for a in agents0) == 0
     assert log == log0
     assert paths == paths0
     assert bus.critical_path <= bus0.critical_path
@@ -49,7 +63,7 @@ def test_asking_ahead_changes_no_award(monkeypatch, spec, n, seed, concurrent):
 def test_asking_ahead_shortens_the_critical_path(monkeypatch):
     """On a map whose chains need quotes, the phase waits on fewer round trips."""
     _, _, bus, agents = _plan(*CASES[0])
-    monkeypatch.setattr(improvement, "AHEAD", 0)
+    _asking_as_it_goes(monkeypatch)
     _, _, bus0, agents0 = _plan(*CASES[0])
     assert sum(a.stats["transfers"] for a in agents) > 100
     # (measured: 593 hops against 737, of which 485 are the auction's)
@@ -145,3 +159,54 @@ def test_a_chain_asked_ahead_is_not_searched_again_while_its_robots_stand():
     assert book.ahead_from(1, version, [True, True, True, True, False]) is None  # 4 is busy
     book.clear()
     assert book.ahead_from(1, version, free) is None
+
+
+@pytest.mark.parametrize("concurrent", [True, False])
+def test_quotes_under_message_loss_give_the_fault_free_plan(concurrent):
+    """5 % of messages lost, in the deterministic simulation: stalls are
+    recovered by a pause and a resume, which must forget the quotes on their
+    way (their replies, of the old epoch, are dropped; waiting for them would
+    stall again, for good), and the plan is the fault-free one."""
+    from sim import Faults
+    from test_sim import simulate
+
+    spec, n, seed = "office", 8, 3
+    ref = simulate(spec, n, seed, Faults(), improve=True, concurrent=concurrent, check=False)[3]
+    got, agents = simulate(spec, n, seed, Faults(loss=0.05), improve=True,
+                           concurrent=concurrent, check=False)[3:6:2]
+    assert got.finished, got.failure
+    assert got.recoveries and sum(a.quote_book.sent for a in agents) > 0
+    assert ({r: (rep.edges, rep.path) for r, rep in got.reports.items()}
+            == {r: (rep.edges, rep.path) for r, rep in ref.reports.items()})
+
+
+def test_a_held_quote_is_answered_when_the_log_jumps_past_it():
+    """A Quote that came before the entries up to its position waits
+    (``held``); when the entries that fill the gap carry the log past its
+    position in one go, it is answered all the same (the other held steps
+    are stale then and dropped)."""
+    gm = load_map("random:30x30:0.15:unit:2")
+    g = build_graph(gm.free)
+    for stop in range(100, 2000, 5):   # stopped mid-run, with logs apart
+        agents = make_agents(g, assign_roots(g, random_starts(gm, 6, 7)),
+                             auctioneer="round-robin", max_iter=10 ** 9, improve=True,
+                             shared_view=False)
+        try:
+            run_in_memory(agents, InMemoryBus(), max_deliveries=stop)
+        except RuntimeError:
+            pass
+        lead = max(agents, key=lambda a: a.applied)
+        r = min((a for a in agents if not a.done), key=lambda a: a.applied, default=None)
+        if r is not None and not r.held and not r.early and lead.applied >= r.applied + 5:
+            break
+    else:
+        pytest.fail("no moment with logs 5 entries apart")
+    a0, log = r.applied, lead.view.log
+    k = a0 + 3   # (entry k is log[k - 1])
+    out = r.handle(Quote(k, lead.me, 99, (), (), tuple(log[a0 + 1:k])), r.epoch)
+    assert out == [] and r.held and r.applied == a0     # entry a0 + 1 is missing
+    out = r.handle(Batch(tuple(log[a0:a0 + 5])), r.epoch)
+    assert r.applied == a0 + 5 > k
+    replies = [m for dest, m in out if isinstance(m, QuoteReply)]
+    assert [(q.robot, q.attempt, q.ok, q.cost_final) for q in replies] == \
+        [(r.me, 99, True, r.tree.cost)]
