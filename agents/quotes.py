@@ -1,5 +1,5 @@
 """The improvement phase's book of quotes (issue 17: chains that share no
-robot run at once).
+robot are quoted at once).
 
 A quote is robot r's exact cost after gaining one piece and giving another,
 from r's own tree: a pure function of that tree and the two pieces.  r's

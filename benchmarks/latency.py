@@ -165,35 +165,40 @@ def chains(old: Path | None, repeat: int) -> None:
     code quotes the chains that share no robot at once (agents.quotes)."""
     trees = [("this code", ROOT)] + ([("old", old)] if old else [])
     print("\n## 5. The improvement phase's quotes, in one process")
-    print("| case | code | critical path (hops) | makespan | runtime s | plans equal |")
+    print("| case | code | critical path (hops) | makespan | runtime s | plan equals this code's |")
     print("|---|---|---|---|---|---|")
+    reference = None    # the first case's plan, this code, in one process
     for case in QUOTED:
+        label = Path(case[1]).name + (f"/{case[3]}" if case[2] == "--robots" else "")
+        if not case[1].startswith("random:") and not Path(case[1]).is_file():
+            print(f"| {label} | (left out: not in {SHARED}; set ASTC_BENCHMARKS) | | | | |")
+            continue
         first = None
         for name, tree in trees:
             plan, _ = cli(case + ["--in-process"], tree=tree)
             m = plan["metrics"]
+            same = "-" if first is None else paths(plan) == first
             first = first or paths(plan)
-            label = Path(case[1]).name + (f"/{case[3]}" if case[2] == "--robots" else "")
+            reference = reference or first
             print(f"| {label} | {name} | "
                   f"{m['critical_path_hops']} | {m['makespan']} | {m['runtime_s']:.1f} | "
-                  f"{paths(plan) == first} |", flush=True)
+                  f"{same} |", flush=True)
     case = QUOTED[0]
     print(f"\n## 5b. {case[1]}/{case[3]} over Zenoh, 5 ms more per message")
-    print("| code | delay | runtime s (runs) | median | plans equal |")
+    print("| code | delay | runtime s (runs) | median | plans equal the in-process plan |")
     print("|---|---|---|---|---|")
     got = {(name, ms): [] for name, _ in trees for ms in (0, 5)}
-    plans = []
+    same = {key: True for key in got}
     for _ in range(repeat):
         for ms in (0, 5):
             for name, tree in trees:
                 env = {"ASTC_FAULTS": f"delay={ms / 1000}"} if ms else {}
                 plan, _ = cli(case, env, tree=tree)
                 got[(name, ms)].append(plan["metrics"]["runtime_s"])
-                plans.append(paths(plan))
-    same = all(p == plans[0] for p in plans)
+                same[(name, ms)] &= paths(plan) == reference
     for (name, ms), xs in got.items():
         print(f"| {name} | {ms} ms | {', '.join(f'{x:.1f}' for x in xs)} | "
-              f"{statistics.median(xs):.1f} | {same} |", flush=True)
+              f"{statistics.median(xs):.1f} | {same[(name, ms)]} |", flush=True)
 
 
 def main(argv=None) -> int:

@@ -293,21 +293,33 @@ async def _woken(event: asyncio.Event, timeout: float) -> None:
         waiter.cancel()
 
 
+@dataclasses.dataclass
+class _Counts:
+    """What the transports had counted when a planning ended: the next
+    planning (the other model, by the same processes) reports its own
+    messages and critical path, as each planning in one process does."""
+    bus_sent: int = 0
+    hops: int = 0
+    sent: dict[int, int] = dataclasses.field(default_factory=dict)   # robot -> messages
+
+
 def _collect(gm: GridMap, g, starts, cfg: RunConfig, max_iter: int, core: CoordinatorCore,
-             bus: ZenohBus, choice: ModelChoice, model: str, t0: float) -> PlanResult:
-    """The plan of one planning, from the robots' reports."""
+             bus: ZenohBus, choice: ModelChoice, model: str, t0: float,
+             before: _Counts) -> tuple[PlanResult, _Counts]:
+    """The plan of one planning, from the robots' reports; and the counts at its end."""
     reports = core.reports
-    messages = bus.sent + sum(r.sent for r in reports.values())
+    messages = (bus.sent - before.bus_sent
+                + sum(r.sent - before.sent.get(i, 0) for i, r in reports.items()))
     alive = [r in reports for r in range(len(starts))]
     hops = max([bus.seen, *(r.hops for r in reports.values())])
     roots = list(choice.entries.roots) if model == TRAVEL else None
     res = build_plan(gm, g, starts, reports, alive, dataclasses.replace(cfg, transport="zenoh"),
                      max_iter, auctions=max((r.k for r in reports.values()), default=0),
-                     messages=messages, runtime_s=time.perf_counter() - t0, critical_path=hops,
-                     roots=roots)
+                     messages=messages, runtime_s=time.perf_counter() - t0,
+                     critical_path=hops - before.hops, roots=roots)
     res.stats = {"rejected": bus.rejected + sum(r.rejected for r in reports.values()),
                  "dead": sorted(core.dead), "recoveries": list(core.recoveries)}
-    return res
+    return res, _Counts(bus.sent, hops, {i: r.sent for i, r in reports.items()})
 
 
 async def plan_over_zenoh(gm: GridMap, starts: list[tuple[int, int]], cfg: RunConfig,
@@ -448,6 +460,7 @@ async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptio
         exited: set[int] = set()
         phases: dict = {}
         spawned = False
+        counts = _Counts()
         try:
             while model is not None:
                 core = now_core["core"]
@@ -497,7 +510,8 @@ async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptio
                 phases.setdefault("ready_s", round((t_begin or t0) - t0, 3))
                 phases[f"{model}_auction_s"] = (round(t_done - t_begin, 3)
                                                 if t_done and t_begin else None)
-                res = _collect(gm, g, starts, cfg, max_iter, core, bus, choice, model, t0)
+                res, counts = _collect(gm, g, starts, cfg, max_iter, core, bus, choice, model,
+                                       t0, counts)
                 res.stats.update(run=run, pids=dict(core.hello))
                 model = choice.after(model, res)
                 if model is not None:

@@ -140,9 +140,13 @@ class FaultyBus:
             name, eq, value = item.partition("=")
             name = name.strip()
             conv = cls.KEYS.get(name)
-            if conv is None or not eq:
+            if conv is None:
                 raise ValueError(f"ASTC_FAULTS: unknown item {item!r} "
                                  f"(known: {', '.join(f'{k}=' for k in cls.KEYS)})")
+            if not eq:
+                raise ValueError(f"ASTC_FAULTS: {name!r} needs a value ({name}=...)")
+            if name in kw:
+                raise ValueError(f"ASTC_FAULTS: {name!r} given twice")
             try:
                 v = conv(value)
             except ValueError:

@@ -213,6 +213,12 @@ def test_the_fault_spec_knows_its_keys_and_refuses_the_rest():
     for bad in ("lose=0.1", "delay", "delay=fast", "loss=2", "jitter=-1", "seed=1.5"):
         with pytest.raises(ValueError, match="ASTC_FAULTS"):
             FaultyBus.parse(bad)
+    # (a new user's trial: the last of two delays won silently; a known key
+    # without its value was called unknown)
+    with pytest.raises(ValueError, match="'delay' given twice"):
+        FaultyBus.parse("delay=0.005,delay=0.1")
+    with pytest.raises(ValueError, match="'delay' needs a value"):
+        FaultyBus.parse("delay")
 
 
 def test_a_fixed_delay_holds_every_message_that_long():

@@ -349,6 +349,27 @@ async def test_zenoh_travel_plan_equals_in_process(concurrent):
     assert chk.ok and chk.metrics["coverage_rate"] == 1.0, chk.problems
 
 
+async def test_each_planning_reports_its_own_messages_and_critical_path():
+    """The start model first, then the travel model, which is kept (office,
+    6 robots, seed 0): plan.json counts the kept planning's messages and
+    critical path over Zenoh, as in one process, not both plannings' (the
+    processes and their counters carry on from one to the next)."""
+    gm, starts = setup("office", 6, 0)
+    cfg = RunConfig(improve=True, seed=0)
+    ref = plan_in_process(gm, starts, cfg)
+    assert ref.plan["config"]["model"] == "travel" and "start_model_makespan" in ref.stats
+    res = await zrun(gm, starts, cfg)
+    assert_same_plan(res.plan, ref.plan)
+    zm, im = res.plan["metrics"], ref.plan["metrics"]
+    # (over Zenoh the counts depend a little on timing; both plannings
+    # together came to about twice the kept one's: 1420 hops against 695.
+    # Zenoh's messages also count the hellos and the hints of the
+    # one-at-a-time auction, which the in-memory bus does not send: 1247
+    # for the travel model alone, against 837 sent in one process.)
+    assert 0.6 < zm["critical_path_hops"] / im["critical_path_hops"] < 1.4, (zm, im)
+    assert 0.8 < zm["messages"] / ref.stats["sent"] < 1.9, (zm, ref.stats)
+
+
 async def test_zenoh_return_plan_equals_in_process():
     """--return over Zenoh: the agents get the roots and offsets priced with
     the way home, and the plan comes back to the dock, as in one process."""
