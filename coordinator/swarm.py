@@ -293,6 +293,44 @@ async def _woken(event: asyncio.Event, timeout: float) -> None:
         waiter.cancel()
 
 
+async def _off_the_loop(fn, interrupted: list, wake: asyncio.Event):
+    """``fn()`` on a thread of its own, the loop free meanwhile: building a
+    plan can take a minute (the timed walks home of --return), and Ctrl-C
+    must not wait for it (the loop's signal handler runs only when the loop
+    does).  A daemon thread: an interrupted run leaves without it."""
+    loop = asyncio.get_running_loop()
+    fut = loop.create_future()
+
+    def settle(result, error) -> None:
+        if not fut.done():
+            if error is not None:
+                fut.set_exception(error)
+            else:
+                fut.set_result(result)
+
+    def work() -> None:
+        try:
+            result, error = fn(), None
+        except BaseException as e:   # (handed to the loop, raised there)
+            result, error = None, e
+        try:
+            loop.call_soon_threadsafe(settle, result, error)
+        except RuntimeError:
+            pass   # the loop is gone: the run was interrupted
+
+    threading.Thread(target=work, name="astc-build-plan", daemon=True).start()
+    while not fut.done():
+        waiter = asyncio.ensure_future(wake.wait())
+        try:
+            await asyncio.wait((fut, waiter), return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            waiter.cancel()
+        wake.clear()
+        if interrupted:
+            raise KeyboardInterrupt
+    return fut.result()
+
+
 @dataclasses.dataclass
 class _Counts:
     """What the transports had counted when a planning ended: the next
@@ -303,7 +341,15 @@ class _Counts:
     sent: dict[int, int] = dataclasses.field(default_factory=dict)   # robot -> messages
 
 
-def _collect(gm: GridMap, g, starts, cfg: RunConfig, max_iter: int, core: CoordinatorCore,
+@dataclasses.dataclass
+class _Finished:
+    """What ``_collect`` reads of a finished planning's coordinator core."""
+    reports: dict
+    dead: set
+    recoveries: list
+
+
+def _collect(gm: GridMap, g, starts, cfg: RunConfig, max_iter: int, core: _Finished,
              bus: ZenohBus, choice: ModelChoice, model: str, t0: float,
              before: _Counts) -> tuple[PlanResult, _Counts]:
     """The plan of one planning, from the robots' reports; and the counts at its end."""
@@ -510,10 +556,14 @@ async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptio
                 phases.setdefault("ready_s", round((t_begin or t0) - t0, 3))
                 phases[f"{model}_auction_s"] = (round(t_done - t_begin, 3)
                                                 if t_done and t_begin else None)
-                res, counts = _collect(gm, g, starts, cfg, max_iter, core, bus, choice, model,
-                                       t0, counts)
+                # (what the loop may still change meanwhile, a late copy of a
+                # report, is copied first)
+                done = _Finished(dict(core.reports), set(core.dead), list(core.recoveries))
+                res, counts = await _off_the_loop(
+                    lambda: _collect(gm, g, starts, cfg, max_iter, done, bus, choice, model, t0,
+                                     counts), interrupted, wake)
                 res.stats.update(run=run, pids=dict(core.hello))
-                model = choice.after(model, res)
+                model = await _off_the_loop(lambda: choice.after(model, res), interrupted, wake)
                 if model is not None:
                     # plan again, in the other model, with the robots still alive
                     now_core["core"] = CoordinatorCore(n, core_cfg, first_epoch=core.epoch + 1,

@@ -788,6 +788,38 @@ def test_sigint_stops_everything(tmp_path):
             proc.wait()
 
 
+_SLOW_BUILD = r"""
+import os, signal, sys, threading
+import coordinator.swarm as swarm
+from cli.commands import main
+
+real = swarm.build_plan
+
+def slow(*args, **kw):
+    os.kill(os.getpid(), signal.SIGINT)   # Ctrl-C, while the plan is being built
+    threading.Event().wait(60)            # (a build that takes a minute)
+    print("built", flush=True)
+    return real(*args, **kw)
+
+swarm.build_plan = slow
+sys.exit(main(["run", "--map", "office", "--quiet", "--out", sys.argv[1]]))
+"""
+
+
+def test_ctrl_c_while_the_plan_is_built_is_not_held_up(tmp_path):
+    """Building the plan from the reports can take a minute (--return's
+    timed walks home); Ctrl-C then interrupts the run at once instead of
+    waiting for it.  (A new user's trial: it ran on the coordinator's loop,
+    whose signal handler had to wait for it.)"""
+    root = Path(__file__).resolve().parent.parent
+    r = subprocess.run([sys.executable, "-c", _SLOW_BUILD, str(tmp_path / "out")], cwd=root,
+                       capture_output=True, text=True, timeout=180)
+    assert r.returncode == 130, (r.returncode, r.stderr[-2000:])
+    assert "built" not in r.stdout, "the interrupt waited for the plan to be built"
+    assert [ln for ln in r.stderr.splitlines() if ln.strip()] == ["astc-swarm: interrupted"]
+    assert not (tmp_path / "out" / "plan.json").exists()
+
+
 def test_sigkilled_coordinator_leaves_no_process(tmp_path):
     """kill -9 of the coordinator alone (it is also the embedded hub), mid-
     auction: its launcher sees its stdin close and stops the agents."""
