@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import functools
 import json
 import os
 import secrets
@@ -311,8 +312,9 @@ async def _off_the_loop(fn, interrupted: list, wake: asyncio.Event):
     def work() -> None:
         try:
             result, error = fn(), None
-        except BaseException as e:   # (handed to the loop, raised there)
-            result, error = None, e
+        except Exception as e:   # (handed to the loop, raised there)
+            # (a future cannot hold a StopIteration: it would never complete)
+            result, error = None, (RuntimeError(repr(e)) if isinstance(e, StopIteration) else e)
         try:
             loop.call_soon_threadsafe(settle, result, error)
         except RuntimeError:
@@ -556,14 +558,15 @@ async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptio
                 phases.setdefault("ready_s", round((t_begin or t0) - t0, 3))
                 phases[f"{model}_auction_s"] = (round(t_done - t_begin, 3)
                                                 if t_done and t_begin else None)
-                # (what the loop may still change meanwhile, a late copy of a
-                # report, is copied first)
+                # (the thread reads a copy: a finished core ignores what comes
+                # in, but that is the core's rule, not this code's)
                 done = _Finished(dict(core.reports), set(core.dead), list(core.recoveries))
                 res, counts = await _off_the_loop(
-                    lambda: _collect(gm, g, starts, cfg, max_iter, done, bus, choice, model, t0,
-                                     counts), interrupted, wake)
+                    functools.partial(_collect, gm, g, starts, cfg, max_iter, done, bus, choice,
+                                      model, t0, counts), interrupted, wake)
                 res.stats.update(run=run, pids=dict(core.hello))
-                model = await _off_the_loop(lambda: choice.after(model, res), interrupted, wake)
+                model = await _off_the_loop(functools.partial(choice.after, model, res),
+                                            interrupted, wake)
                 if model is not None:
                     # plan again, in the other model, with the robots still alive
                     now_core["core"] = CoordinatorCore(n, core_cfg, first_epoch=core.epoch + 1,

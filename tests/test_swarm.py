@@ -812,12 +812,21 @@ def test_ctrl_c_while_the_plan_is_built_is_not_held_up(tmp_path):
     waiting for it.  (A new user's trial: it ran on the coordinator's loop,
     whose signal handler had to wait for it.)"""
     root = Path(__file__).resolve().parent.parent
-    r = subprocess.run([sys.executable, "-c", _SLOW_BUILD, str(tmp_path / "out")], cwd=root,
-                       capture_output=True, text=True, timeout=180)
-    assert r.returncode == 130, (r.returncode, r.stderr[-2000:])
-    assert "built" not in r.stdout, "the interrupt waited for the plan to be built"
-    assert [ln for ln in r.stderr.splitlines() if ln.strip()] == ["astc-swarm: interrupted"]
-    assert not (tmp_path / "out" / "plan.json").exists()
+    proc = subprocess.Popen([sys.executable, "-c", _SLOW_BUILD, str(tmp_path / "out")],
+                            cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=180)
+        assert proc.returncode == 130, (proc.returncode, err[-2000:])
+        assert "built" not in out, "the interrupt waited for the plan to be built"
+        assert [ln for ln in err.splitlines() if ln.strip()] == ["astc-swarm: interrupted"]
+        assert not (tmp_path / "out" / "plan.json").exists()
+        assert wait_group_gone(proc.pid, 10.0), f"left behind: {describe_group(proc.pid)}"
+    finally:
+        kill_group(proc.pid)
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 def test_sigkilled_coordinator_leaves_no_process(tmp_path):
