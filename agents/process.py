@@ -152,15 +152,17 @@ def build_agent(spec: RunSpec, robot: int, key: bytes | None = None,
     prepare(list(spec.grid))   # (at once, when the launcher did it before the fork)
     g, tables = _PREPARED[tuple(spec.grid)]
     model = model or spec.model
-    if model == "travel":
+    if model in ("travel", "travel-rounds"):   # (coordinator.models' TRAVEL, TRAVEL_ROUNDS)
         roots = [Root(v, (r, c), ()) for v, r, c in spec.travel_roots]
         travel = tuple(spec.travel_offsets)
+        concurrent = model == "travel-rounds" or spec.concurrent_travel
     else:
         roots, travel = assign_roots(g, list(spec.starts)), ()
+        concurrent = spec.concurrent
     cfg = AgentConfig(robot=robot, roots=tuple(roots), auctioneer=spec.auctioneer,
                       max_iter=spec.max_iter, batch=spec.batch, improve=spec.improve,
-                      concurrent=spec.concurrent_travel if model == "travel" else spec.concurrent,
-                      travel=travel, speeds=spec.speeds, hints=spec.improve)
+                      concurrent=concurrent, travel=travel, speeds=spec.speeds,
+                      hints=spec.improve)
     return Agent(g, tables, cfg), Limits(spec.robots, g.size, key)
 
 

@@ -37,9 +37,18 @@ from stc.entries import Entries, choose_entries, walking_bound
 from stc.graph import StcGraph
 from stc.speeds import paces, ticks_per_second
 
-from .plan import TRAVEL_MODES, PlanResult, RunConfig
+from .plan import TRAVEL_MODES, PlanResult, RunConfig, in_rounds
 
 START, TRAVEL = "start", "travel"
+# The travel model again, its auctions in rounds: for a fleet whose travel
+# model auctions one at a time (under TRAVEL_ROUNDS_MIN robots), rounds give
+# a different plan, better on some starts and worse on others (issue 15's
+# Table 2 rows: the medians over 20 start seeds of the better of both).
+TRAVEL_ROUNDS = "travel-rounds"
+
+
+def is_travel(model: str) -> bool:
+    return model in (TRAVEL, TRAVEL_ROUNDS)
 
 
 def _time(res: PlanResult) -> float:
@@ -67,6 +76,9 @@ class ModelChoice:
         self.home = cfg.return_home
         self.estimate = self.one_way = 0.0
         self.vmax = max(cfg.speeds or (1,))
+        # plan the travel model in rounds too, where by default it is not
+        self.rounds_too = (cfg.concurrent is None and cfg.improve
+                           and not in_rounds(cfg, TRAVEL, len(starts)))
         if cfg.improve and cfg.travel != "never":   # (--paper never travels)
             self.entries = choose_entries(g, free, starts,
                                           pace=paces(cfg.speeds, len(starts)), home=self.home)
@@ -91,23 +103,31 @@ class ModelChoice:
     def after(self, model: str, res: PlanResult) -> str | None:
         """``res`` is the plan of ``model``: the next model to plan, or None."""
         self.plans[model] = res
-        if self.entries is None or self.mode != "auto" or len(self.plans) == 2:
+        if self.entries is None:
+            return None
+        if model == TRAVEL and self.rounds_too:
+            return TRAVEL_ROUNDS     # (the same model, its auctions in rounds)
+        if self.mode != "auto" or START in self.plans and TRAVEL in self.plans:
             return None
         if model == START:
             robots = res.plan["robots"]
             scale = (sum(len(r["path"]) for r in robots)
                      / max(1.0, sum(r["estimated_cost"] for r in robots)))
             balanced = self.entries.balanced(scale, self.speeds)
-            if _time(res) <= balanced:
+            if _time(res) <= balanced and not self.rounds_too:
                 self.note["travel_estimate"] = balanced
                 return None
+            # (the balance is an estimate: a small fleet, which plans fast,
+            # tries the travel model anyway, both ways)
             return TRAVEL
         # the travel model first: the start model only if it might beat it
-        return START if self.twice_e < _time(res) else None
+        best = min(_time(r) for m, r in self.plans.items() if is_travel(m))
+        return START if self.twice_e < best else None
 
     def best(self) -> PlanResult:
-        # (a tie goes to the paper's model)
-        best = min(self.plans.values(), key=lambda r: (_key(r), r is not self.plans.get(START)))
+        # (a tie goes to the paper's model, then to one auction at a time)
+        best = min(self.plans.values(), key=lambda r: (_key(r), r is not self.plans.get(START),
+                                                       r is self.plans.get(TRAVEL_ROUNDS)))
         best.stats.update(self.note)
         for model, res in self.plans.items():
             if res is not best:

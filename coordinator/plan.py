@@ -101,9 +101,10 @@ class PlanResult:
 def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports: dict[int, Report],
                alive: list[bool], cfg: RunConfig, max_iter: int, *, auctions: int, messages: int,
                runtime_s: float, critical_path: int | None = None,
-               roots: list[Root] | None = None) -> PlanResult:
+               roots: list[Root] | None = None, concurrent: bool | None = None) -> PlanResult:
     """``roots``: the travel model's entries (stc.entries); None: the roots
-    of the paper's model (areas hold their starts)."""
+    of the paper's model (areas hold their starts).  ``concurrent``: were the
+    auctions in rounds (None: as ``in_rounds`` says for the model)?"""
     reach = reachable_cells(gm.free, [s for s, a in zip(starts, alive) if a])
     live = [alive[i] and reports.get(i) is not None for i in range(len(starts))]
     reported = [[tuple(x) for x in reports[i].path] if live[i] else []
@@ -194,8 +195,9 @@ def build_plan(gm: GridMap, g: StcGraph, starts: list[tuple[int, int]], reports:
         "config": {"auctioneer": cfg.auctioneer, "max_iter": int(max_iter), "seed": cfg.seed,
                    "transport": cfg.transport,
                    "algorithm": "a-stc+improve" if cfg.improve else "a-stc",
-                   "auctions": ("concurrent" if in_rounds(cfg, "start" if roots is None else "travel",
-                                                          len(starts))
+                   "auctions": ("concurrent" if (concurrent if concurrent is not None else
+                                                 in_rounds(cfg, "start" if roots is None
+                                                           else "travel", len(starts)))
                                 else "sequential"),
                    "model": "travel" if roots is not None else "start"},
     }

@@ -10,16 +10,16 @@ from stc.metrics import reachable_cells
 from stc.roots import Root, assign_roots
 
 from .inprocess import make_agents, run_in_memory
-from .models import TRAVEL, ModelChoice
+from .models import TRAVEL_ROUNDS, ModelChoice, is_travel
 from .plan import PlanResult, RunConfig, build_plan, default_max_iter, in_rounds
 
 
 def _run(gm: GridMap, g, starts, cfg: RunConfig, max_iter: int, roots: list[Root],
-         travel: tuple[int, ...] | None, t0: float) -> PlanResult:
+         travel: tuple[int, ...] | None, t0: float, rounds: bool = False) -> PlanResult:
+    """One planning; ``rounds``: the travel model in rounds (TRAVEL_ROUNDS)."""
+    concurrent = rounds or in_rounds(cfg, "start" if travel is None else "travel", len(starts))
     agents = make_agents(g, roots, auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch,
-                         improve=cfg.improve,
-                         concurrent=in_rounds(cfg, "start" if travel is None else "travel",
-                                               len(starts)),
+                         improve=cfg.improve, concurrent=concurrent,
                          travel=travel or (), speeds=cfg.speeds)
     bus = InMemoryBus()
     reports = run_in_memory(agents, bus)
@@ -27,7 +27,8 @@ def _run(gm: GridMap, g, starts, cfg: RunConfig, max_iter: int, roots: list[Root
     auctions = max(a.applied for a in agents)  # awards: auctions and transfers
     res = build_plan(gm, g, starts, reports, [True] * len(starts), cfg, max_iter,
                      auctions=auctions, messages=0, runtime_s=runtime,
-                     critical_path=bus.critical_path, roots=roots if travel is not None else None)
+                     critical_path=bus.critical_path, roots=roots if travel is not None else None,
+                     concurrent=concurrent)
     res.stats = {"deliveries": bus.delivered, "sent": bus.sent,
                  "passes": sum(a.stats["passes"] for a in agents)}
     return res
@@ -44,9 +45,10 @@ def plan_in_process(gm: GridMap, starts: list[tuple[int, int]], cfg: RunConfig) 
     choice = ModelChoice(g, gm.free, starts, cfg)
     model = choice.first()
     while model is not None:
-        if model == TRAVEL:
+        if is_travel(model):
             e = choice.entries
-            res = _run(gm, g, starts, cfg, max_iter, list(e.roots), e.travel, t0)
+            res = _run(gm, g, starts, cfg, max_iter, list(e.roots), e.travel, t0,
+                       rounds=model == TRAVEL_ROUNDS)
         else:
             res = _run(gm, g, starts, cfg, max_iter, roots, None, t0)
         model = choice.after(model, res)

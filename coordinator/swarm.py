@@ -37,7 +37,7 @@ from stc.roots import assign_roots
 from stc.errors import InputError
 
 from .core import CoordinatorCore, CoreConfig
-from .models import TRAVEL, ModelChoice
+from .models import TRAVEL_ROUNDS, ModelChoice, is_travel
 from .plan import (PlanResult, RunConfig, build_plan, checked_faults, default_max_iter,
                    in_rounds)
 
@@ -360,11 +360,12 @@ def _collect(gm: GridMap, g, starts, cfg: RunConfig, max_iter: int, core: _Finis
                 + sum(r.sent - before.sent.get(i, 0) for i, r in reports.items()))
     alive = [r in reports for r in range(len(starts))]
     hops = max([bus.seen, *(r.hops for r in reports.values())])
-    roots = list(choice.entries.roots) if model == TRAVEL else None
+    roots = list(choice.entries.roots) if is_travel(model) else None
     res = build_plan(gm, g, starts, reports, alive, dataclasses.replace(cfg, transport="zenoh"),
                      max_iter, auctions=max((r.k for r in reports.values()), default=0),
                      messages=messages, runtime_s=time.perf_counter() - t0,
-                     critical_path=hops - before.hops, roots=roots)
+                     critical_path=hops - before.hops, roots=roots,
+                     concurrent=True if model == TRAVEL_ROUNDS else None)
     res.stats = {"rejected": bus.rejected + sum(r.rejected for r in reports.values()),
                  "dead": sorted(core.dead), "recoveries": list(core.recoveries)}
     return res, _Counts(bus.sent, hops, {i: r.sent for i, r in reports.items()})

@@ -138,8 +138,9 @@ class Exit(NamedTuple):
 @message(22, "count", "reason", from_coord=True)
 class Replan(NamedTuple):
     """Coordinator -> all: plan again, now in ``model`` (``start``: areas hold
-    their starts; ``travel``: the run config's travel roots and offsets), from
-    epoch ``epoch`` on: each agent starts afresh and says hello."""
+    their starts; ``travel``: the run config's travel roots and offsets;
+    ``travel-rounds``: those, the auctions in rounds), from epoch ``epoch``
+    on: each agent starts afresh and says hello."""
     epoch: int
     model: str
 

@@ -373,8 +373,8 @@ def test_the_travel_models_auction_is_one_at_a_time_by_default():
     rounds = plan_in_process(gm, starts, RunConfig(improve=True, concurrent=True)).plan
     assert rounds["config"]["auctions"] == "concurrent"
     assert rounds["metrics"]["makespan"] > plan["metrics"]["makespan"]
-    scattered = load_map("office")
-    start_plan = plan_in_process(scattered, list(scattered.default_starts),
+    scattered = load_map("free-40")
+    start_plan = plan_in_process(scattered, random_starts(scattered, 8, 0),
                                  RunConfig(improve=True)).plan
     assert start_plan["config"]["model"] == "start"
     assert start_plan["config"]["auctions"] == "concurrent"
@@ -383,6 +383,38 @@ def test_the_travel_models_auction_is_one_at_a_time_by_default():
                    max_iter=1, batch=1, concurrent=True, concurrent_travel=False)
     back = decode_spec(encode_spec(spec))
     assert (back.concurrent, back.concurrent_travel) == (True, False)
+
+
+def test_a_small_fleet_plans_the_travel_model_both_ways_and_keeps_the_best():
+    """Under TRAVEL_ROUNDS_MIN robots the travel model's auction is one at a
+    time by default, and in rounds too: a different plan, better on some
+    starts (issue 15's Table 2 rows).  The built-in office: the start model
+    360, the travel model 358 one at a time, 356 in rounds, which is kept."""
+    from coordinator.models import TRAVEL_ROUNDS
+
+    gm = load_map("office")
+    starts = list(gm.default_starts)
+    res = plan_in_process(gm, starts, RunConfig(improve=True))
+    alone = {mode: plan_in_process(gm, starts, RunConfig(improve=True, **kw)).plan
+             for mode, kw in (("start", {"travel": "never"}),
+                              ("travel", {"travel": "always", "concurrent": False}),
+                              ("rounds", {"travel": "always", "concurrent": True}))}
+    got = {m: p["metrics"]["makespan"] for m, p in alone.items()}
+    assert res.stats["start_model_makespan"] == got["start"]
+    assert res.stats["travel_model_makespan"] == got["travel"]
+    best = min(got.values())
+    assert res.plan["metrics"]["makespan"] == best < max(got.values())
+    kept = next(m for m in ("start", "travel", "rounds") if got[m] == best)
+    assert res.plan["config"]["model"] == ("start" if kept == "start" else "travel")
+    assert res.plan["config"]["auctions"] == ("sequential" if kept == "travel" else "concurrent")
+    if kept == "rounds":
+        assert f"{TRAVEL_ROUNDS}_model_makespan" not in res.stats
+        assert [r["path"] for r in res.plan["robots"]] == \
+            [r["path"] for r in alone["rounds"]["robots"]]
+    # --travel always plans both ways too; a large fleet, or --auctions, one way
+    always = plan_in_process(gm, starts, RunConfig(improve=True, travel="always"))
+    assert always.plan["metrics"]["makespan"] == min(got["travel"], got["rounds"])
+    assert "start_model_makespan" not in always.stats
 
 
 def test_a_large_fleets_travel_model_auctions_in_rounds():

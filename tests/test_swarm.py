@@ -349,6 +349,21 @@ async def test_zenoh_travel_plan_equals_in_process(concurrent):
     assert chk.ok and chk.metrics["coverage_rate"] == 1.0, chk.problems
 
 
+async def test_zenoh_travel_model_in_rounds_equals_in_process():
+    """The built-in office's 4 robots: the start model, the travel model one
+    auction at a time, then in rounds (a third planning, by the same
+    processes: a Replan names it), whose plan is kept, as in one process."""
+    gm, starts = setup("office")
+    cfg = RunConfig(improve=True)
+    ref = plan_in_process(gm, starts, cfg)
+    assert (ref.plan["config"]["model"], ref.plan["config"]["auctions"]) == ("travel", "concurrent")
+    res = await zrun(gm, starts, cfg)
+    assert_same_plan(res.plan, ref.plan)
+    assert set(res.stats["phases"]) >= {"start_auction_s", "travel_auction_s",
+                                        "travel-rounds_auction_s"}
+    assert res.stats["travel_model_makespan"] == ref.stats["travel_model_makespan"]
+
+
 async def test_each_planning_reports_its_own_messages_and_critical_path():
     """The start model first, then the travel model, which is kept (office,
     6 robots, seed 0): plan.json counts the kept planning's messages and
