@@ -152,7 +152,11 @@ def build_agent(spec: RunSpec, robot: int, key: bytes | None = None,
     prepare(list(spec.grid))   # (at once, when the launcher did it before the fork)
     g, tables = _PREPARED[tuple(spec.grid)]
     model = model or spec.model
-    if model in ("travel", "travel-rounds"):   # (coordinator.models' TRAVEL, TRAVEL_ROUNDS)
+    if model not in ("start", "travel", "travel-rounds"):   # (coordinator.models' names)
+        raise ValueError(f"unknown model {model!r} to plan")
+    if model != "start" and not spec.travel_roots:
+        raise ValueError(f"model {model!r} without travel roots in the run config")
+    if model in ("travel", "travel-rounds"):
         roots = [Root(v, (r, c), ()) for v, r, c in spec.travel_roots]
         travel = tuple(spec.travel_offsets)
         concurrent = model == "travel-rounds" or spec.concurrent_travel

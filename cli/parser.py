@@ -141,11 +141,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--auctions", choices=("concurrent", "sequential"),
                      help="concurrent: auctions in rounds, many at once (the default with "
                           "the improvement phase); sequential: one at a time, as the paper (the "
-                          "default with --paper, and in the travel model of a fleet under "
-                          "18 robots)")   # (coordinator.plan.TRAVEL_ROUNDS_MIN: tested)
+                          "default with --paper; a fleet under 18 robots plans its travel "
+                          "model both ways by default, and keeps the better plan)")
+                     # (coordinator.plan.TRAVEL_ROUNDS_MIN: tested)
     run.add_argument("--travel", choices=("auto", "never", "always"), default="auto",
                      help="may robots walk to areas away from their starts? auto (default): the "
-                          "better plan of both models when travel may pay; --paper implies never")
+                          "best plan of both models when travel may pay (a fleet under 18 "
+                          "robots: whenever there is travel); --paper implies never")
     run.add_argument("--speeds", type=_speeds, metavar="V0,V1,...",
                      help="each robot's speed in cells per second, one per robot (a mixed "
                           "fleet: costs, bids and the mission time are times, so a fast robot "

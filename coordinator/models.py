@@ -15,7 +15,10 @@ at least the estimate (a docked fleet), the travel model first, and the start
 model only if 2E is below its makespan; else the start model first, and the
 travel model only if that makespan is above a perfect balance of the parts
 and walks (``Entries.balanced``, its Fig. 3 costs scaled by the start plan's
-real path length per cost).
+real path length per cost).  A fleet under TRAVEL_ROUNDS_MIN robots, which
+plans fast, skips that estimate (it plans the travel model whenever there is
+travel), and, where its travel model auctions one at a time by default,
+plans it in rounds too (TRAVEL_ROUNDS): up to three plans, the best kept.
 
 With speeds (issue 16) every figure here is a time in seconds: plans compare
 by ``mission_time_s``, the estimate is the parts' largest payment in time, 2E
@@ -37,7 +40,7 @@ from stc.entries import Entries, choose_entries, walking_bound
 from stc.graph import StcGraph
 from stc.speeds import paces, ticks_per_second
 
-from .plan import TRAVEL_MODES, PlanResult, RunConfig, in_rounds
+from .plan import TRAVEL_MODES, TRAVEL_ROUNDS_MIN, PlanResult, RunConfig, in_rounds
 
 START, TRAVEL = "start", "travel"
 # The travel model again, its auctions in rounds: for a fleet whose travel
@@ -76,7 +79,10 @@ class ModelChoice:
         self.home = cfg.return_home
         self.estimate = self.one_way = 0.0
         self.vmax = max(cfg.speeds or (1,))
-        # plan the travel model in rounds too, where by default it is not
+        # a small fleet plans fast: the travel model whenever it has travel
+        # (the balance below is an estimate), and in rounds too where by
+        # default its auctions are one at a time
+        self.small = cfg.improve and len(starts) < TRAVEL_ROUNDS_MIN
         self.rounds_too = (cfg.concurrent is None and cfg.improve
                            and not in_rounds(cfg, TRAVEL, len(starts)))
         if cfg.improve and cfg.travel != "never":   # (--paper never travels)
@@ -113,12 +119,12 @@ class ModelChoice:
             robots = res.plan["robots"]
             scale = (sum(len(r["path"]) for r in robots)
                      / max(1.0, sum(r["estimated_cost"] for r in robots)))
+            if self.small:
+                return TRAVEL
             balanced = self.entries.balanced(scale, self.speeds)
-            if _time(res) <= balanced and not self.rounds_too:
+            if _time(res) <= balanced:
                 self.note["travel_estimate"] = balanced
                 return None
-            # (the balance is an estimate: a small fleet, which plans fast,
-            # tries the travel model anyway, both ways)
             return TRAVEL
         # the travel model first: the start model only if it might beat it
         best = min(_time(r) for m, r in self.plans.items() if is_travel(m))

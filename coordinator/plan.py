@@ -53,8 +53,10 @@ def in_rounds(cfg: RunConfig, model: str | None = None, robots: int = 0) -> bool
     """Are the auctions of ``model`` ("start" or "travel") held in rounds
     (agents.rounds) for a fleet of ``robots``?  By default (``concurrent``
     None) in rounds with the improvement phase; the travel model's auction
-    of a small fleet keeps one at a time, where rounds plan worse (issue 17's
-    rule: the concurrent mode is the default where its plans are as good).
+    of a small fleet keeps one at a time, where rounds plan worse on average
+    (issue 17's rule: the concurrent mode is the default where its plans are
+    as good), and the default plans it in rounds as well, keeping the better
+    plan (coordinator.models.TRAVEL_ROUNDS: better on some starts).
     Measured with the travel model alone (``--travel always``), one at a time
     against rounds: the docked warehouse (10 robots) 196 against 214, docked
     office (4) 382 against 384, outdoor (4) 228 against 236; from 18 robots

@@ -15,7 +15,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple, Union
 
-PROTOCOL_VERSION = 3
+# (4: a Replan may name "travel-rounds", which an agent of version 3 would plan
+# in the start model)
+PROTOCOL_VERSION = 4
 
 # Destinations of an outgoing message, besides a robot id (>= 0).
 ALL = -1

@@ -400,21 +400,20 @@ def test_a_small_fleet_plans_the_travel_model_both_ways_and_keeps_the_best():
                               ("travel", {"travel": "always", "concurrent": False}),
                               ("rounds", {"travel": "always", "concurrent": True}))}
     got = {m: p["metrics"]["makespan"] for m, p in alone.items()}
+    assert got["rounds"] < got["travel"] < got["start"]     # (this map's case)
     assert res.stats["start_model_makespan"] == got["start"]
     assert res.stats["travel_model_makespan"] == got["travel"]
-    best = min(got.values())
-    assert res.plan["metrics"]["makespan"] == best < max(got.values())
-    kept = next(m for m in ("start", "travel", "rounds") if got[m] == best)
-    assert res.plan["config"]["model"] == ("start" if kept == "start" else "travel")
-    assert res.plan["config"]["auctions"] == ("sequential" if kept == "travel" else "concurrent")
-    if kept == "rounds":
-        assert f"{TRAVEL_ROUNDS}_model_makespan" not in res.stats
-        assert [r["path"] for r in res.plan["robots"]] == \
-            [r["path"] for r in alone["rounds"]["robots"]]
-    # --travel always plans both ways too; a large fleet, or --auctions, one way
+    assert f"{TRAVEL_ROUNDS}_model_makespan" not in res.stats   # (it is the kept one)
+    assert res.plan["metrics"]["makespan"] == got["rounds"]
+    assert (res.plan["config"]["model"], res.plan["config"]["auctions"]) == ("travel", "concurrent")
+    assert [r["path"] for r in res.plan["robots"]] == [r["path"] for r in alone["rounds"]["robots"]]
+    # --travel always plans both ways too; --auctions one way, and still plans travel
     always = plan_in_process(gm, starts, RunConfig(improve=True, travel="always"))
-    assert always.plan["metrics"]["makespan"] == min(got["travel"], got["rounds"])
+    assert always.plan["metrics"]["makespan"] == got["rounds"]
     assert "start_model_makespan" not in always.stats
+    one_way = plan_in_process(gm, starts, RunConfig(improve=True, concurrent=False))
+    assert one_way.plan["metrics"]["makespan"] == got["travel"]
+    assert f"{TRAVEL_ROUNDS}_model_makespan" not in one_way.stats
 
 
 def test_a_large_fleets_travel_model_auctions_in_rounds():
@@ -456,3 +455,16 @@ def test_the_agents_over_zenoh_are_told_the_same_rule():
     run = next(a for a in build_parser()._subparsers._group_actions[0].choices["run"]._actions
                if "--auctions" in a.option_strings)
     assert f"under {TRAVEL_ROUNDS_MIN} robots" in run.help
+    # an agent builds the model a Replan names, and refuses a name it does not know
+    from agents.process import build_agent
+    from coordinator.models import ModelChoice
+
+    office, small = _docked("office", 4)
+    cfg = RunConfig(improve=True)
+    e = ModelChoice(build_graph(office.free), office.free, small, cfg).entries
+    spec = run_spec(office, small, cfg, SwarmOptions(), "r", 10, "travel", e)
+    assert not spec.concurrent_travel
+    assert build_agent(spec, 0, None, "travel-rounds")[0].cfg.concurrent
+    assert not build_agent(spec, 0, None, "travel")[0].cfg.concurrent
+    with pytest.raises(ValueError, match="unknown model"):
+        build_agent(spec, 0, None, "travel-round")
