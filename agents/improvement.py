@@ -187,12 +187,7 @@ class ImprovementRole:
                     continue
                 tail = self._tail()
                 for r in sorted(imp.need):
-                    # (a quote asked ahead and still on its way is waited
-                    # for, not asked again: should it be lost, the stall
-                    # costs what the loss of a new one would, a recovery)
-                    if book.lookup(imp.need[r], version[r]) is None:
-                        self._ask(imp.need[r], tail, out)
-                    else:
+                    if not self._ask(imp.need[r], tail, out):
                         book.joined += 1
                 self._ask_ahead(imp, tail, out)
                 return
@@ -263,10 +258,18 @@ class ImprovementRole:
         a, b = qs[giver].cost_final, qs[taker].cost_final
         return a < old and b < old and a * a + b * b < old * old + cost[taker] ** 2
 
-    def _ask(self, key: tuple, tail, out) -> None:
+    def _ask(self, key: tuple, tail, out) -> bool:
+        """Ask robot ``key[0]`` for this quote, unless an ask of it still good
+        is in the book (answered, or on its way: waited for, not asked again;
+        should it be lost, the stall costs what the loss of a new one would,
+        a recovery).  Did it ask?"""
         r, gains, gives = key
-        attempt = self.quote_book.ask(key, self.view.version[r])
+        book, version = self.quote_book, self.view.version[r]
+        if book.lookup(key, version) is not None:
+            return False
+        attempt = book.ask(key, version)
         out.append((r, Quote(self.applied, self.me, attempt, gains, gives, tail)))
+        return True
 
     def _ask_ahead(self, imp: _Improvement, tail, out) -> list[list[Transfer]]:
         """While the chain's quotes are on their way, ask for those of the
@@ -317,8 +320,7 @@ class ImprovementRole:
                 for r in rl:
                     free[r] = False
                 for key in asks:
-                    if book.lookup(key, view.version[key[0]]) is None:
-                        self._ask(key, tail, out)
+                    self._ask(key, tail, out)
         return ahead
 
     def _on_quote_reply(self, q: QuoteReply, out) -> None:

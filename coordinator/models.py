@@ -54,6 +54,11 @@ def is_travel(model: str) -> bool:
     return model in (TRAVEL, TRAVEL_ROUNDS)
 
 
+def auctions_in_rounds(cfg: RunConfig, model: str, robots: int) -> bool:
+    """Are ``model``'s auctions held in rounds (plan.json's config.auctions)?"""
+    return model == TRAVEL_ROUNDS or in_rounds(cfg, TRAVEL if is_travel(model) else START, robots)
+
+
 def _time(res: PlanResult) -> float:
     """The plan's mission time, unrounded (with every speed 1, its makespan)."""
     return max((len(r["path"]) / r.get("speed", 1) for r in res.plan["robots"] if r["path"]),
@@ -116,11 +121,11 @@ class ModelChoice:
         if self.mode != "auto" or START in self.plans and TRAVEL in self.plans:
             return None
         if model == START:
+            if self.small:
+                return TRAVEL
             robots = res.plan["robots"]
             scale = (sum(len(r["path"]) for r in robots)
                      / max(1.0, sum(r["estimated_cost"] for r in robots)))
-            if self.small:
-                return TRAVEL
             balanced = self.entries.balanced(scale, self.speeds)
             if _time(res) <= balanced:
                 self.note["travel_estimate"] = balanced

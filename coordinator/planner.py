@@ -10,14 +10,14 @@ from stc.metrics import reachable_cells
 from stc.roots import Root, assign_roots
 
 from .inprocess import make_agents, run_in_memory
-from .models import TRAVEL_ROUNDS, ModelChoice, is_travel
-from .plan import PlanResult, RunConfig, build_plan, default_max_iter, in_rounds
+from .models import ModelChoice, auctions_in_rounds, is_travel
+from .plan import PlanResult, RunConfig, build_plan, default_max_iter
 
 
 def _run(gm: GridMap, g, starts, cfg: RunConfig, max_iter: int, roots: list[Root],
-         travel: tuple[int, ...] | None, t0: float, rounds: bool = False) -> PlanResult:
-    """One planning; ``rounds``: the travel model in rounds (TRAVEL_ROUNDS)."""
-    concurrent = rounds or in_rounds(cfg, "start" if travel is None else "travel", len(starts))
+         travel: tuple[int, ...] | None, t0: float, model: str) -> PlanResult:
+    """One planning of ``model`` (coordinator.models' names)."""
+    concurrent = auctions_in_rounds(cfg, model, len(starts))
     agents = make_agents(g, roots, auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch,
                          improve=cfg.improve, concurrent=concurrent,
                          travel=travel or (), speeds=cfg.speeds)
@@ -47,10 +47,9 @@ def plan_in_process(gm: GridMap, starts: list[tuple[int, int]], cfg: RunConfig) 
     while model is not None:
         if is_travel(model):
             e = choice.entries
-            res = _run(gm, g, starts, cfg, max_iter, list(e.roots), e.travel, t0,
-                       rounds=model == TRAVEL_ROUNDS)
+            res = _run(gm, g, starts, cfg, max_iter, list(e.roots), e.travel, t0, model)
         else:
-            res = _run(gm, g, starts, cfg, max_iter, roots, None, t0)
+            res = _run(gm, g, starts, cfg, max_iter, roots, None, t0, model)
         model = choice.after(model, res)
     best = choice.best()
     best.plan["metrics"]["runtime_s"] = round(time.perf_counter() - t0, 4)

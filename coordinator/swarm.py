@@ -37,7 +37,7 @@ from stc.roots import assign_roots
 from stc.errors import InputError
 
 from .core import CoordinatorCore, CoreConfig
-from .models import TRAVEL_ROUNDS, ModelChoice, is_travel
+from .models import ModelChoice, auctions_in_rounds, is_travel
 from .plan import (PlanResult, RunConfig, build_plan, checked_faults, default_max_iter,
                    in_rounds)
 
@@ -365,7 +365,7 @@ def _collect(gm: GridMap, g, starts, cfg: RunConfig, max_iter: int, core: _Finis
                      max_iter, auctions=max((r.k for r in reports.values()), default=0),
                      messages=messages, runtime_s=time.perf_counter() - t0,
                      critical_path=hops - before.hops, roots=roots,
-                     concurrent=True if model == TRAVEL_ROUNDS else None)
+                     concurrent=auctions_in_rounds(cfg, model, len(starts)))
     res.stats = {"rejected": bus.rejected + sum(r.rejected for r in reports.values()),
                  "dead": sorted(core.dead), "recoveries": list(core.recoveries)}
     return res, _Counts(bus.sent, hops, {i: r.sent for i, r in reports.items()})
