@@ -282,7 +282,7 @@ class _ForkedLauncher:
         os.kill(self.pid, signal.SIGKILL)
 
 
-async def _woken(event: asyncio.Event, timeout: float) -> None:
+async def _woken(event: asyncio.Event, timeout: float | None) -> None:
     """Wait for ``event``, at most ``timeout`` seconds.  Not asyncio.wait_for:
     before Python 3.12 it swallows a cancellation (Ctrl-C) that lands as the
     event is set, and the run would go on without its agents, which stop on
@@ -308,6 +308,7 @@ async def _off_the_loop(fn, interrupted: list, wake: asyncio.Event):
                 fut.set_exception(error)
             else:
                 fut.set_result(result)
+        wake.set()
 
     def work() -> None:
         try:
@@ -322,11 +323,7 @@ async def _off_the_loop(fn, interrupted: list, wake: asyncio.Event):
 
     threading.Thread(target=work, name="astc-build-plan", daemon=True).start()
     while not fut.done():
-        waiter = asyncio.ensure_future(wake.wait())
-        try:
-            await asyncio.wait((fut, waiter), return_when=asyncio.FIRST_COMPLETED)
-        finally:
-            waiter.cancel()
+        await _woken(wake, None)   # (the work's end, a message, or Ctrl-C)
         wake.clear()
         if interrupted:
             raise KeyboardInterrupt
