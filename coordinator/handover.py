@@ -10,7 +10,10 @@ after its own remaining path (from where that path ends, over the shortest
 way).  Every survivor's load is its remaining path, plus the walk to a
 piece, plus the piece; the pieces and who takes each are chosen so the
 latest finish is earliest (a bisection on that finish, each stretch to the
-survivor that can start it soonest and as long as it fits).  ``takeover``
+survivor that can start it soonest and as long as it fits).  A taker walks
+its stretch whichever way ends sooner: in at its first cell, or at its last
+(a survivor whose path ends beside the far end of the walk starts there).
+``takeover``
 gives the whole walk to the one survivor that can start it soonest
 (Hazon and Kaminka's robust MSTC: the next robot takes the dead one's
 remaining path), the baseline the bench compares with.
@@ -229,28 +232,39 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                         j = min(len(w), i + (limit - base))
                         if j <= i:
                             continue
-                    if u is None:
-                        dt = detour(r, w[i], w[j - 1])
-                        if dt is None:
-                            continue
-                        at, back = dt[1], dt[2]
-                        fin = end[r] + dt[0] + (j - i)
-                    else:
-                        at, back = u[0], back_to(r, u[0], w[j - 1])
-                        if back is None:
-                            continue
-                        fin = base + (j - i) + back
+                    # either way along the stretch: in at its first cell
+                    # and out at its last, or in at its last (``rev``)
+                    ways = []
+                    for rev in ((False, True) if not whole and j - i > 1 else (False,)):
+                        a, b = (w[j - 1], w[i]) if rev else (w[i], w[j - 1])
+                        if u is None:
+                            dt = detour(r, a, b)
+                            if dt is None:
+                                continue
+                            ways.append((end[r] + dt[0] + (j - i), rev, dt[1], dt[2]))
+                        else:
+                            back = back_to(r, u[0], b)
+                            if back is None:
+                                continue
+                            k0 = int(dist_from(u[1][-1][-1])[cg.of(a)])
+                            if k0 < 0:
+                                continue
+                            ways.append((u[2] - u[3] + k0 + (j - i) + back, rev, u[0], back))
+                    if not ways:
+                        continue
+                    fin, rev, at, back = min(ways)
                     key = (-(j - i) if limit is not None else fin, fin, r)
                     if best is None or key < best[0]:
-                        best = (key, r, j, at, fin, back)
+                        best = (key, r, j, at, fin, back, rev)
                 if best is None:
                     return None
-                _, r, j, at, fin, back = best
+                _, r, j, at, fin, back, rev = best
+                piece = w[i:j][::-1] if rev else w[i:j]
                 if r in used:
-                    used[r][1].append(w[i:j])
+                    used[r][1].append(piece)
                     used[r][2], used[r][3] = fin, back
                 else:
-                    used[r] = [at, [w[i:j]], fin, back]
+                    used[r] = [at, [piece], fin, back]
                 finish = max(finish, fin)
                 i = j
         return {r: tuple(u) for r, u in used.items()}, finish

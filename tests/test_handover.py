@@ -1,0 +1,36 @@
+"""coordinator.handover: the pieces of a dead robot's walk and who takes them."""
+import numpy as np
+
+from coordinator import handover
+
+
+def _corridor_case():
+    """Two rows of 20 free cells; robot 0 dies on its first cell of row 0,
+    robot 1 walks row 1 left to right: it ends beside the *end* of the dead
+    robot's walk, 19 cells from its start."""
+    free = np.ones((2, 20), dtype=bool)
+    paths = {0: [(0, c) for c in range(20)], 1: [(1, c) for c in range(20)]}
+    covered = {(0, 0), (1, 0)}
+    return free, paths, covered
+
+
+def test_a_piece_is_walked_the_way_that_ends_sooner():
+    free, paths, covered = _corridor_case()
+    ho = handover.hand_over(free, paths, 0, {0: 0}, covered, margin=2)
+    # in at the walk's last cell, beside its own end, and back along the
+    # row: 19 steps of its own, 1 over, 18 back (walked forwards, from the
+    # far end's first cell, it would be 19 + 19 + 18 = 56)
+    assert ho.finish <= 19 + 1 + 18 + 1
+    new = handover.timed_paths(ho, free, paths, {0: 0})
+    got = new[1]
+    assert got[:20] == paths[1]                        # its own path first
+    assert {(0, c) for c in range(1, 20)} <= set(got)  # then all the dead one left
+    assert len(got) - 1 <= ho.finish
+    assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) <= 1 for a, b in zip(got, got[1:]))
+
+
+def test_the_takeover_baseline_walks_the_dead_path_as_it_was():
+    # (Hazon and Kaminka's takeover: the remaining path itself, not reversed)
+    free, paths, covered = _corridor_case()
+    ho = handover.hand_over(free, paths, 0, {0: 0}, covered, margin=2, whole=True)
+    assert ho.pieces[1] == [[(0, c) for c in range(1, 20)]]
