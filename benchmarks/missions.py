@@ -4,6 +4,7 @@ hand-over against the baselines, on the same failures.
     python benchmarks/missions.py            # 100x100/60 and a docked office
     python benchmarks/missions.py --quick    # the docked office only
     python benchmarks/missions.py --zenoh    # also one real run at 60 robots (latency)
+    python benchmarks/missions.py --mixed    # also 100x100/60 at 1 and 2 cells/s (x 40)
 
 Each case is planned once (the default mode); then one robot is killed at
 25, 50 and 75 % of the mission, for a few robots, in the deterministic
@@ -17,6 +18,11 @@ core; mission time is simulated, 40 cells/s).  Strategies:
   new planning problem of the travel model, coordinator.replan);
 * ours: pieces of the dead robot's remaining walk, each a detour of the
   survivor that can take it with the least delay (coordinator.handover).
+
+With --mixed, a mixed fleet too (issue 16, item 3): robot i at 1 cell/s for
+even i, 2 for odd i (planned so), on the mission 40 and 80 cells/s, on one
+clock of ticks (stc.speeds.mission_clock); its ``full`` is not run (the full
+re-planning times every robot alike).
 
 For each: the completion time over the ideal (the failure time plus the
 cells left then over the survivors' total speed), the cells never covered,
@@ -44,6 +50,7 @@ sys.path.insert(0, str(ROOT))
 from coordinator.plan import RunConfig  # noqa: E402
 from coordinator.planner import plan_in_process  # noqa: E402
 from execution.check import check_timeline  # noqa: E402
+from execution.speeds import ideal_completion  # noqa: E402
 from sim.mission import MissionFaults, simulate_mission  # noqa: E402
 from stc.maps import load_map, random_starts  # noqa: E402
 from stc.maps.starts import docked_starts  # noqa: E402
@@ -52,34 +59,44 @@ SPEED = 40.0
 STRATEGIES = ("none", "takeover", "full", "ours")
 
 
-def cases(quick: bool):
+def cases(quick: bool, mixed: bool = False):
     office = load_map("office")
-    out = [("docked office, 6 robots", office, docked_starts(office, 6))]
+    out = [("docked office, 6 robots", office, docked_starts(office, 6), None)]
     if not quick:
         gm = load_map("random:100x100:0:mega:1")
-        out.append(("100x100, 60 robots", gm, random_starts(gm, 60, 1)))
+        out.append(("100x100, 60 robots", gm, random_starts(gm, 60, 1), None))
+        if mixed:
+            out.append(("100x100, 60 robots at 1 and 2 cells/s", gm, random_starts(gm, 60, 1),
+                        tuple(1.0 if i % 2 == 0 else 2.0 for i in range(60))))
     return out
 
 
-def run_case(name, gm, starts, victims):
-    plan = plan_in_process(gm, starts, RunConfig(improve=True)).plan
+def run_case(name, gm, starts, victims, speeds=None):
+    plan = plan_in_process(gm, starts, RunConfig(improve=True, speeds=speeds)).plan
     paths = {r["id"]: [tuple(x) for x in r["path"]] for r in plan["robots"] if r["alive"]}
-    T = max(len(p) - 1 for p in paths.values()) / SPEED
+    # each robot's mission speed (cells/s): SPEED, or its planned speed times SPEED
+    v = [SPEED * (speeds[r] if speeds else 1.0) for r in range(len(starts))]
+    T = max((len(p) - 1) / v[r] for r, p in paths.items())
     rows = []
     for frac in (0.25, 0.5, 0.75):
-        for v in victims:
+        for victim in victims:
             t_fail = frac * T
-            if t_fail * SPEED >= len(paths[v]) - 1:
+            if t_fail * v[victim] >= len(paths[victim]) - 1:
                 continue
-            rec = {"case": name, "fail_at": frac, "robot": v}
+            rec = {"case": name, "fail_at": frac, "robot": victim}
             ideal = None
             for strategy in STRATEGIES:
+                if speeds and strategy == "full":
+                    continue
                 t0 = time.perf_counter()
-                m = simulate_mission(gm.free, starts, paths, MissionFaults(kills=[(t_fail, v)]),
+                m = simulate_mission(gm.free, starts, paths,
+                                     MissionFaults(kills=[(t_fail, victim)]),
                                      speed=SPEED, strategy="handover" if strategy == "ours"
-                                     else strategy)
+                                     else strategy, speeds=v if speeds else None)
                 wall = time.perf_counter() - t0
-                chk = check_timeline(m.rows, gm.free, {r: starts[r] for r in paths}, m.failures)
+                chk = check_timeline(m.rows, gm.free, {r: starts[r] for r in paths}, m.failures,
+                                     tolerance=0.002 if speeds else 0.0,
+                                     speeds=dict(enumerate(v)) if speeds else None)
                 tr = m.core.tracker
                 if ideal is None:
                     # the cells left when it failed, over the survivors' speed
@@ -88,7 +105,7 @@ def run_case(name, gm, starts, victims):
                     for e in m.rows:
                         first.setdefault((e.row, e.col), e.t)
                     left = tr.reachable - sum(1 for t in first.values() if t <= seen)
-                    ideal = seen + left / ((len(paths) - 1) * SPEED)
+                    ideal = ideal_completion(seen, left, [v[r] for r in paths if r != victim])
                 entered = sum(1 for e in m.rows)
                 rec[strategy] = {"end_over_ideal": round(m.end / ideal, 4),
                                  "lost": tr.reachable - tr.covered_count,
@@ -129,10 +146,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--zenoh", action="store_true")
+    ap.add_argument("--mixed", action="store_true", help="also a mixed fleet (1 and 2 cells/s)")
     args = ap.parse_args(argv)
     allrows = []
-    for name, gm, starts in cases(args.quick):
-        allrows += run_case(name, gm, starts, victims=(0, 3, 5))
+    for name, gm, starts, speeds in cases(args.quick, args.mixed):
+        allrows += run_case(name, gm, starts, victims=(0, 3, 5), speeds=speeds)
     print()
     print("| case | strategy | completion / ideal (median, worst) | cells lost (max) | "
           "repeated coverage (median) | re-plan compute s (median) | timelines ok |")
@@ -140,6 +158,8 @@ def main(argv=None) -> int:
     for name in dict.fromkeys(r["case"] for r in allrows):
         rs = [r for r in allrows if r["case"] == name]
         for s in STRATEGIES:
+            if s not in rs[0]:
+                continue
             e = [r[s]["end_over_ideal"] for r in rs]
             print(f"| {name} | {s} | {statistics.median(e):.3f}, {max(e):.3f} | "
                   f"{max(r[s]['lost'] for r in rs)} | "

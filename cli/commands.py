@@ -94,6 +94,7 @@ def cmd_run(args) -> int:
                             ros2_domain=(args.ros_domain or 0) if args.ros2 else None,
                             ros2_hold=args.ros2_hold, on_plan=finish,
                             execute=args.execute, speed=speeds[0] if speeds else 1.0,
+                            speeds=speeds if args.execute else None,
                             out=args.out,
                             stuck_after=args.stuck_after if args.stuck_after is not None else 5.0)
         if args.no_spawn and not args.quiet:
@@ -137,8 +138,9 @@ def _in_process_faults() -> None:
 
 def _run_speeds(args, n: int) -> tuple[float, ...] | None:
     """--speeds (one per robot) or --speed (all), checked; None: every robot at 1 cell/s.
-    A mission (--execute) runs at one speed: its hand-overs time every robot alike."""
-    from stc.speeds import check_speeds, uniform
+    A mission (--execute) of a mixed fleet runs on a clock of ticks: its speeds
+    must keep the slowest robot's ticks per cell small (stc.speeds.mission_paces)."""
+    from stc.speeds import check_speeds, mission_paces, uniform
 
     if args.speed is not None:
         return check_speeds((args.speed,) * n, n)
@@ -147,15 +149,14 @@ def _run_speeds(args, n: int) -> tuple[float, ...] | None:
         raise InputError("--return: the walks home are timed at one speed; give --speed V "
                          "or no speeds with --return")
     if args.execute and not uniform(speeds):
-        raise InputError("--execute: a mission runs every robot at one speed (--speed V); "
-                         "mixed --speeds are for planning only")
+        mission_paces(speeds)
     return speeds
 
 
 def _finish_mission(args, gm, starts, res) -> int:
     """After an executed mission: plan.json's ``execution``, coverage.png,
     mission.gif (--animate), and the timeline checked."""
-    from execution.check import check_timeline
+    from execution.check import check_timeline, mission_speeds
     from execution.plots import plot_coverage, write_mission_gif
     from execution.timeline import read_failures, read_timeline
     from outputs.files import write_plan
@@ -169,7 +170,8 @@ def _finish_mission(args, gm, starts, res) -> int:
     # can reach it (the splices start a margin ahead): counted, not failed
     chk = check_timeline(entries, gm.free, {r: tuple(starts[r]) for r in alive}, fails,
                          tolerance=0.002, grace=float(ex.get("margin_s", 1.0))
-                         + max(ex.get("replan_latency_s") or [0.0]))
+                         + max(ex.get("replan_latency_s") or [0.0]),
+                         speeds=mission_speeds(res.plan["robots"], ex))
     ex["check"] = "ok" if chk.ok else chk.problems[:5]
     ex["bumps"] = chk.metrics.get("bumps", 0)
     ex["cut_off"] = chk.metrics.get("cut_off", 0)

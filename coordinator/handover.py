@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from stc.entries import CellGraph, bfs_from
-from stc.timing import Reservations, moves, unwind
+from stc.timing import Reservations, moves
 
 Cell = tuple[int, int]
 RELAYS = 12   # at most this many relays per hand-over (_relay)
@@ -105,7 +105,8 @@ def orphaned_walks(paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
 def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
               covered: set[Cell], *, margin: int = 2, candidates: int = 24,
               whole: bool = False, blocked: dict[Cell, int] | None = None,
-              relays: int = RELAYS, relayed: list[list[Cell]] = ()) -> Handover | None:
+              relays: int = RELAYS, relayed: list[list[Cell]] = (),
+              pace: dict[int, int] | None = None) -> Handover | None:
     """The pieces of the work left and who takes them, each walked as a
     detour from the step of its taker's path that makes the detour shortest;
     a survivor may take several, one after another.  ``whole``: the
@@ -114,9 +115,20 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     may stand in (it drove on unheard), obstacles like its own -> from step.
     ``relays``: how many times the survivor that would finish last may hand
     the end of its work on (``_relay``); ``relayed``: tails handed on by
-    earlier hand-overs (walked again where their taker did not)."""
+    earlier hand-overs (walked again where their taker did not).
+
+    ``pace``: a mixed fleet's ticks per cell, per robot (stc.speeds; none:
+    1 each).  Then ``paths`` and every step here are in ticks, each path a
+    *tick path* (its cells held ``pace`` ticks each, ``stc.speeds.tick_path``):
+    a stretch of k cells costs its taker k times its pace, it leaves its
+    path only where it would move on, and no relay is tried."""
     obstacles = dead_obstacles(paths, dead, blocked)
     walks = orphaned_walks(paths, now, dead, covered, obstacles, relayed)
+    paced = bool(pace) and max(pace.values()) > 1
+    if paced:
+        walks = [_cells(w) for w in walks]   # (a tick path holds each cell for ticks)
+        relays = 0
+    q_of = (lambda r: pace.get(r, 1)) if paced else (lambda r: 1)
     alive = [r for r in paths if r not in dead]
     # A survivor whose path runs into a dead robot (planned when that one was
     # to move on) must leave it before: its new path starts at the latest
@@ -163,7 +175,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     src = sorted({x for w in walks for x in w})
     d = bfs_from(cg.nbr, [cg.of(x) for x in src], [0] * len(src))
 
-    near = sorted(alive, key=lambda r: (_nearest(d, cg, paths[r][first[r]:]), r))
+    near = sorted(alive, key=lambda r: (_nearest(d, cg, paths[r][first[r]:]) * q_of(r), r))
     near = near[:max(1, candidates)]
     bfs: dict[Cell, np.ndarray] = {}
 
@@ -180,27 +192,30 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
         if at + 1 >= len(p):
             return 0
         kb = int(dist_from(b)[cg.of(p[at + 1])])
-        return kb - 1 if kb >= 0 else None
+        return (kb - 1) * q_of(r) if kb >= 0 else None
 
     def detour(r: int, a: Cell, b: Cell) -> tuple[int, int, int] | None:
         """(extra steps, the step after which r leaves its path, the part of
         the extra that is the way back) for a stretch a..b."""
         p = paths[r]
+        q = q_of(r)
         da = dist_from(a)
         if whole:   # the takeover: after its own path (or before a dead robot in it)
             i = last_ok[r]
             ka = int(da[cg.of(p[i])])
-            return (ka, i, 0) if ka >= 0 else None
+            return (ka * q, i, 0) if ka >= 0 else None
         best = None
         for i in range(first[r], last_ok[r] + 1):
+            if q > 1 and i + 1 < len(p) and p[i + 1] == p[i]:
+                continue   # (a slow robot leaves a cell only once it has held it its pace)
             ka = int(da[cg.of(p[i])])
             if ka < 0:
                 continue
             back = back_to(r, i, b)
             if back is None:
                 continue
-            if best is None or ka + back < best[0]:
-                best = (ka + back, i, back)
+            if best is None or ka * q + back < best[0]:
+                best = (ka * q + back, i, back)
         return best
 
     def assign(limit: int | None):
@@ -216,6 +231,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                 best = None
                 for r in near:
                     u = used.get(r)
+                    q = q_of(r)   # (ticks per cell: 1 but in a mixed fleet)
                     if u is None:
                         dt = detour(r, w[i], w[i])
                         if dt is None:
@@ -225,11 +241,11 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                         k0 = int(dist_from(u[1][-1][-1])[cg.of(w[i])])
                         if k0 < 0:
                             continue
-                        base = u[2] - u[3] + k0
+                        base = u[2] - u[3] + k0 * q
                     if limit is None:
                         j = len(w)
                     else:
-                        j = min(len(w), i + (limit - base))
+                        j = min(len(w), i + (limit - base) // q)
                         if j <= i:
                             continue
                     # either way along the stretch: in at its first cell
@@ -241,7 +257,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                             dt = detour(r, a, b)
                             if dt is None:
                                 continue
-                            ways.append((end[r] + dt[0] + (j - i), rev, dt[1], dt[2]))
+                            ways.append((end[r] + dt[0] + (j - i) * q, rev, dt[1], dt[2]))
                         else:
                             back = back_to(r, u[0], b)
                             if back is None:
@@ -249,7 +265,8 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                             k0 = int(dist_from(u[1][-1][-1])[cg.of(a)])
                             if k0 < 0:
                                 continue
-                            ways.append((u[2] - u[3] + k0 + (j - i) + back, rev, u[0], back))
+                            ways.append((u[2] - u[3] + (k0 + j - i) * q + back, rev, u[0],
+                                         back))
                     if not ways:
                         continue
                     fin, rev, at, back = min(ways)
@@ -280,8 +297,11 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
             mid = (lo + hi) // 2
             got = assign(mid)
             if got is not None:
-                used, finish = got
-                hi = min(mid, finish)
+                # (a stretch's way back may end it past the limit: keep the
+                # best plan seen, not the last)
+                if got[1] <= finish:
+                    used, finish = got
+                hi = min(mid, got[1])
             else:
                 lo = mid + 1
     pieces = {r: list(ps) for r, (at, ps, _, _) in used.items()}
@@ -416,6 +436,11 @@ def _nearest(dist: np.ndarray, cg: CellGraph, cells) -> int:
     return min(ds) if ds else UNREACHED
 
 
+def _cells(walk: list[Cell]) -> list[Cell]:
+    """The walk without its waits (a cell repeated at once)."""
+    return [x for k, x in enumerate(walk) if k == 0 or walk[k - 1] != x]
+
+
 def _split(walks: list[list[Cell]], keep) -> list[list[Cell]]:
     """The walks cut where ``keep`` says no (those cells dropped)."""
     out = []
@@ -443,11 +468,13 @@ def _last_clear(path: list[Cell], now: int, obstacles: dict[Cell, int]) -> int:
 
 
 def timed_paths(ho: Handover, free: np.ndarray, paths: dict[int, list[Cell]],
-                dead: dict[int, int]) -> dict[int, list[Cell]]:
+                dead: dict[int, int], pace: dict[int, int] | None = None
+                ) -> dict[int, list[Cell]]:
     """Each survivor that takes a piece: its whole new timed path (its path
     up to where it leaves it, the way to the piece, the piece, the way back
     and the rest of its path), clear of every other robot's timed path and
-    of the dead."""
+    of the dead.  ``pace``: tick paths of a mixed fleet (``hand_over``):
+    each new cell is held the robot's pace at least."""
     cg = CellGraph(walkable(free, ho.obstacles))
     res = Reservations()
     movers = sorted(ho.pieces, key=lambda r: (ho.starts[r], r))
@@ -463,22 +490,24 @@ def timed_paths(ho: Handover, free: np.ndarray, paths: dict[int, list[Cell]],
         p = paths[r]
         at = ho.starts[r]
         stop = ho.cut.get(r, len(p) - 1) + 1   # (a relay's giver keeps its path to its cut)
+        q = (pace or {}).get(r, 1)
         path = list(p[:at + 1])
         for piece in ho.pieces[r]:
-            path += _walk_seq(cg, res, path[-1], len(path) - 1, piece, r)
+            path += _walk_seq(cg, res, path[-1], len(path) - 1, piece, r, q)
         if at + 1 < stop:
-            path += _walk_seq(cg, res, path[-1], len(path) - 1, p[at + 1:stop], r)
-        path += _park(res, path[-1], len(path) - 1, cg)
+            path += _walk_seq(cg, res, path[-1], len(path) - 1, p[at + 1:stop], r, q)
+        path += _park(res, path[-1], len(path) - 1, cg, q=q)
         res.add(r, path)
         out[r] = path
     return out
 
 
 def _walk_seq(cg: CellGraph, res: Reservations, start: Cell, t0: int, seq: list[Cell],
-              robot: int) -> list[Cell]:
+              robot: int, q: int = 1) -> list[Cell]:
     """The cells after ``start`` (held at step t0) that visit ``seq`` in
     order: each next cell in one step where it is clear, else by a timed
-    search (waits, or a way round someone in the way)."""
+    search (waits, or a way round someone in the way).  ``q``: the robot's
+    pace, the steps (ticks) it holds each cell it enters."""
     out: list[Cell] = []
     cur, t = start, t0
     for x in seq:
@@ -486,15 +515,15 @@ def _walk_seq(cg: CellGraph, res: Reservations, start: Cell, t0: int, seq: list[
             continue
         if cg.of(x) < 0:
             continue   # a dead robot stands, or may stand, there now: nobody goes in
-        if abs(x[0] - cur[0]) + abs(x[1] - cur[1]) == 1 and not res.busy(t + 1, x) \
+        if abs(x[0] - cur[0]) + abs(x[1] - cur[1]) == 1 and _clear(res, t, x, q) \
                 and not res.swap(t + 1, cur, x):
-            out.append(x)
+            out += [x] * q
         elif x in res.parked and res.parked[x][0] <= t:
             continue   # a robot that has finished stays there: it covered it
         else:
             # (a cell a robot parks in later must be reached before it does)
             park = res.parked.get(x)
-            way = _reach(cg, res, cur, t, x, deadline=park[0] if park else None)
+            way = _reach(cg, res, cur, t, x, deadline=park[0] if park else None, q=q)
             if way is None:
                 if x in res.parked:
                     continue   # a robot that has finished stays there: it covered it
@@ -506,8 +535,45 @@ def _walk_seq(cg: CellGraph, res: Reservations, start: Cell, t0: int, seq: list[
     return out
 
 
+def _clear(res: Reservations, t: int, y: Cell, q: int) -> bool:
+    """Nobody holds y in the q steps after step t."""
+    return not any(res.busy(t + k, y) for k in range(1, q + 1))
+
+
+def _succ(cg: CellGraph, res: Reservations, x: Cell, t: int, q: int):
+    """(cell, step) after (x, t): as ``stc.timing.moves`` with q = 1; a
+    robot of pace q waits one step, or moves and holds its new cell q steps."""
+    if q == 1:
+        for y in moves(cg, res, x, t):
+            yield y, t + 1
+        return
+    index = cg.index
+    rows, cols = cg.shape
+    r, c = x
+    for y in ((r - 1, c), (r, c + 1), (r + 1, c), (r, c - 1)):
+        if 0 <= y[0] < rows and 0 <= y[1] < cols and index[y] >= 0 and \
+                _clear(res, t, y, q) and not res.swap(t + 1, x, y):
+            yield y, t + q
+    if not res.busy(t + 1, x):
+        yield x, t + 1
+
+
+def _unwind(parent: dict, s) -> list[Cell]:
+    """``stc.timing.unwind`` where a state may come several steps after
+    its parent: the cell once per step."""
+    states = []
+    while s is not None:
+        states.append(s)
+        s = parent[s]
+    states.reverse()
+    out = [states[0][0]]
+    for (_, t0), (y, t1) in zip(states, states[1:]):
+        out += [y] * (t1 - t0)
+    return out
+
+
 def _park(res: Reservations, cell: Cell, t: int, cg: CellGraph | None = None,
-          max_states: int = 200_000) -> list[Cell]:
+          max_states: int = 200_000, q: int = 1) -> list[Cell]:
     """The steps after ``cell`` (held at step t) to a cell the robot may
     stay in for good (a robot that has finished stays where it is): waits
     where it is if nobody comes through later, else steps aside, by a
@@ -521,20 +587,21 @@ def _park(res: Reservations, cell: Cell, t: int, cg: CellGraph | None = None,
     while heap and len(parent) < max_states:
         _, u, x = heapq.heappop(heap)
         if res.can_park(x, u):
-            return unwind(parent, (x, u))[1:]
-        for y in moves(cg, res, x, u):
-            s = (y, u + 1)
+            return _unwind(parent, (x, u))[1:]
+        for y, u2 in _succ(cg, res, x, u, q):
+            s = (y, u2)
             if s in parent:
                 continue
             parent[s] = (x, u)
             # fewest moves first, then the earliest (a wait is cheap: the
             # others' paths are fixed and only have to go by)
-            heapq.heappush(heap, (u + 1 - t + (2 if y != x else 0), u + 1, y))
+            heapq.heappush(heap, (u2 - t + (2 if y != x else 0), u2, y))
     raise RuntimeError(f"no cell to park in from {list(cell)} at step {t}")
 
 
 def _reach(cg: CellGraph, res: Reservations, start: Cell, t0: int, goal: Cell,
-           max_states: int = 400_000, deadline: int | None = None) -> list[Cell] | None:
+           max_states: int = 400_000, deadline: int | None = None,
+           q: int = 1) -> list[Cell] | None:
     """A* over (cell, step) from ``start`` at step t0 to ``goal``, with waits;
     before step ``deadline`` if one is given (the goal is taken for good
     then: without it, a search that cannot succeed ran to its last state,
@@ -545,18 +612,18 @@ def _reach(cg: CellGraph, res: Reservations, start: Cell, t0: int, goal: Cell,
         deadline = 1 << 62
     index = cg.index
     parent = {(start, t0): None}
-    heap = [(t0 + int(h[index[start]]), -t0, start)]
+    heap = [(t0 + int(h[index[start]]) * q, -t0, start)]
     while heap and len(parent) < max_states:
         f, negt, x = heapq.heappop(heap)
         t = -negt
         if x == goal:
-            return unwind(parent, (x, t))
-        for y in moves(cg, res, x, t):
-            s = (y, t + 1)
+            return _unwind(parent, (x, t))
+        for y, t2 in _succ(cg, res, x, t, q):
+            s = (y, t2)
             hy = int(h[index[y]])
             # (h is the distance on the map: no way from y arrives sooner)
-            if hy < 0 or s in parent or t + 1 + hy >= deadline:
+            if hy < 0 or s in parent or t2 + hy * q >= deadline:
                 continue
             parent[s] = (x, t)
-            heapq.heappush(heap, (t + 1 + hy, -(t + 1), y))
+            heapq.heappush(heap, (t2 + hy * q, -t2, y))
     return None

@@ -47,7 +47,12 @@ class MissionCore:
     free: np.ndarray
     starts: list[Cell]
     paths: dict[int, list[Cell]]      # each live robot's timed path (one cell per step)
-    speed: float = 1.0                # cells per second, every robot
+    speed: float = 1.0                # cells per second, every robot (steps per second)
+    # a mixed fleet (issue 16, item 3): each robot's ticks per cell
+    # (stc.speeds.mission_paces); then every path is a tick path (each cell
+    # held its robot's pace), a step is a tick and ``speed`` is ticks per
+    # second: one clock for all, as the plan's timed paths are in ticks
+    paces: dict[int, int] | None = None
     delay_ms: int = 500               # mission time 0 is this long after Execute
     margin_s: float = 1.0             # a cut path goes on this long before its new tail
     strategy: str = "handover"        # handover | takeover | none (see replan)
@@ -114,8 +119,17 @@ class MissionCore:
         timed path): the cells of its path up to there are blocked too."""
         if robot not in self.paths or robot in self.dead:
             return []
-        step = self.tracker.robots[robot].step
+        st = self.tracker.robots[robot]
+        step = st.step
         path = self.paths[robot]
+        given = self._given.get(robot)
+        if given and path[min(step, len(path) - 1)] != st.cell:
+            # a splice sent to it had not reached it yet: it drove the newest
+            # path before that one that has it where it was last heard (else
+            # its cell, the obstacle, would be taken from a path it never
+            # drove, and survivors sent through where it stands)
+            path = self.paths[robot] = next(
+                (p for p in reversed(given) if p[min(step, len(p) - 1)] == st.cell), path)
         may_be_in: list[Cell] = []
         if not said:
             here = path[min(step, len(path) - 1)]
@@ -143,6 +157,8 @@ class MissionCore:
     # -- re-planning ----------------------------------------------------------
     def next_problem(self, now: float) -> Replanning | None:
         """The next problem to plan (the failures so far), or None."""
+        if self.paces and max(self.paces.values()) > 1:
+            raise ValueError("the full re-planning times every robot alike: not for a mixed fleet")
         if self.planning is not None or not self.pending:
             return None
         seen = min(t for t, _ in self.pending)
@@ -189,11 +205,11 @@ class MissionCore:
                 ho = handover.hand_over(self.free, paths, now_step, self.dead, covered,
                                         margin=margin, whole=self.strategy == "takeover",
                                         blocked=self.blocked, relayed=self.relayed,
-                                        relays=relays)
+                                        relays=relays, pace=self.paces)
                 if ho is None:
                     return []
                 try:
-                    new = handover.timed_paths(ho, self.free, paths, self.dead)
+                    new = handover.timed_paths(ho, self.free, paths, self.dead, self.paces)
                     break
                 except RuntimeError:
                     # (a relay's giver parked in a door its taker must pass:

@@ -33,6 +33,7 @@ from stc.graph import build_graph
 from stc.grid import GridMap
 from stc.metrics import reachable_cells
 from stc.roots import assign_roots
+from stc.speeds import mission_clock, uniform
 
 from stc.errors import InputError
 
@@ -68,6 +69,9 @@ class SwarmOptions:
     ros2_hold: float | None = None      # ... for this long (None: until Ctrl-C)
     execute: bool = False               # drive the plan (coordinator.mission)
     speed: float = 1.0                  # cells per second, on the mission
+    # a mixed fleet on the mission (each robot's cells per second; ``speed``
+    # is not used): every robot drives its tick path (stc.speeds.mission_clock)
+    speeds: tuple[float, ...] | None = None
     mission_delay_ms: int = 500         # mission time 0 is this long after the Execute
     out: Path | None = None             # where timeline.csv goes, as the mission runs
     stuck_after: float = 5.0            # a robot this late for its next step is stuck
@@ -395,7 +399,8 @@ def run_spec(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptions, run: str, 
                    auctioneer=cfg.auctioneer, max_iter=max_iter, batch=cfg.batch,
                    resolution_m=gm.resolution_m, origin_m=gm.origin_m, improve=cfg.improve,
                    concurrent=in_rounds(cfg, "start", n),
-                   concurrent_travel=in_rounds(cfg, "travel", n), model=model, speed=opts.speed,
+                   concurrent_travel=in_rounds(cfg, "travel", n), model=model,
+                   speed=_mission_clock(opts, {})[2],
                    stuck_after=opts.stuck_after,
                    travel_roots=tuple((r.vertex, *r.entry) for r in e.roots) if e else (),
                    travel_offsets=tuple(e.travel) if e else (),
@@ -602,6 +607,14 @@ async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptio
         session.close()
 
 
+def _mission_clock(opts: SwarmOptions, paths: dict) -> tuple[dict, dict | None, float]:
+    """The mission's paths, paces and steps per second (every executor's
+    speed): a mixed fleet drives tick paths on one clock of ticks."""
+    if opts.speeds and not uniform(opts.speeds):
+        return mission_clock(paths, opts.speeds)
+    return paths, None, opts.speed
+
+
 async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions,
                        mission: dict, emit, wake: asyncio.Event, procs, exited: set,
                        interrupted: list, dismiss) -> dict:
@@ -616,7 +629,8 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
 
     paths = {r["id"]: [tuple(x) for x in r["path"]] for r in best.plan["robots"]
              if r["alive"] and r["path"]}
-    core = MissionCore(gm.free, list(starts), paths, speed=opts.speed,
+    paths, pace, steps_per_s = _mission_clock(opts, paths)
+    core = MissionCore(gm.free, list(starts), paths, speed=steps_per_s, paces=pace,
                        delay_ms=opts.mission_delay_ms)
     out = Path(opts.out) if opts.out is not None else None
     timeline = TimelineWriter(out / "timeline.csv") if out else None
@@ -671,7 +685,11 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
             failures.write(core.tracker.failures[written:], time.monotonic())
             failures.close()
     tr = core.tracker
-    return {"timeline": "timeline.csv" if out else None, "speed": opts.speed,
+    return {"timeline": "timeline.csv" if out else None,
+            # (a mixed fleet: no one speed; robots[].speed has each, and
+            # ``ticks_per_s`` the clock their paths were driven on)
+            "speed": None if pace else opts.speed,
+            **({"ticks_per_s": steps_per_s} if pace else {}),
             "completion_s": round(max((st.t_step for st in tr.robots.values() if st.alive),
                                       default=0.0), 3),
             "covered": tr.covered_count, "reachable": tr.reachable,

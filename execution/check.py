@@ -7,7 +7,9 @@ entered; each robot starts at its start at t=0, steps only to a free
 are in one cell at once (a robot is in its last-entered cell until its next
 entry; a robot that stopped, finished or dead, stays there, a dead robot
 being an obstacle where it died); no two robots swap cells at one instant;
-and a robot lost at time t enters nothing after t.  A failure may name cells
+and a robot lost at time t enters nothing after t.  Given the robots'
+speeds (cells/s), none enters cells faster than its speed: a new cell 1/speed
+at least after the one before (a mixed fleet's slow robots too).  A failure may name cells
 past the dead robot's last entry where it may stand (it drove on unheard:
 ``Failure.may_be_in``): nobody may enter them after it was lost either.
 Cells that a dead robot cut off for good (it stopped in the only way to
@@ -32,7 +34,8 @@ Cell = tuple[int, int]
 
 def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int, Cell],
                    failures: Sequence[Failure] = (), *, tolerance: float = 0.0,
-                   grace: float = 0.0, max_problems: int = 20) -> CheckResult:
+                   grace: float = 0.0, max_problems: int = 20,
+                   speeds: dict[int, float] | None = None) -> CheckResult:
     """``starts``: robot id -> start cell, for the robots that executed.
     ``tolerance`` (s): entries this close in time count as one instant (for
     clocks of whole milliseconds).  ``grace`` (s): a robot that enters the
@@ -41,7 +44,8 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
     a little before it was seen), bumped into it before any re-plan could
     reach it (a robot close behind another that dies): such entries are
     counted (``metrics["bumps"]``), not problems.  Any other is a problem,
-    as is every meeting of two live robots."""
+    as is every meeting of two live robots.  ``speeds``: robot id -> cells/s
+    (the plan's ``robots[].speed``), the fastest each may go."""
     res = CheckResult()
     bad = res.problems
 
@@ -90,6 +94,10 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
                 if abs(e.row - prev.row) + abs(e.col - prev.col) > 1:
                     fail(f"robot {r}: jump from {[prev.row, prev.col]} to {list(cell)} "
                          f"at t={e.t:g}")
+                v = (speeds or {}).get(r)
+                if v and cell != (prev.row, prev.col) and e.t - prev.t < 1 / v - tolerance:
+                    fail(f"robot {r}: enters {list(cell)} at t={e.t:g}, {e.t - prev.t:.3f} s "
+                         f"after {[prev.row, prev.col]}: faster than its {v:g} cells/s")
             if r in died and e.t > died[r] + tolerance:
                 fail(f"robot {r} was lost at t={died[r]:g} but enters {list(cell)} at t={e.t:g}")
             where = may_be_in.get(cell)
@@ -198,6 +206,19 @@ def _bump(es: list[Entry], died: float | None, cell: Cell, t: float, grace: floa
             and died - grace <= t <= died + grace)
 
 
+def mission_speeds(robots: list[dict], execution: dict | None) -> dict[int, float] | None:
+    """Each robot's speed on the mission plan.json's ``execution`` records
+    (cells/s): its ``speed`` for all, or, for a mixed fleet (``ticks_per_s``),
+    each robot's ``robots[].speed``; None without an ``execution`` (the
+    timeline came from elsewhere, at a speed the plan does not say)."""
+    ex = execution or {}
+    if ex.get("speed"):
+        return {int(r["id"]): float(ex["speed"]) for r in robots}
+    if ex.get("ticks_per_s"):
+        return {int(r["id"]): float(r["speed"]) for r in robots if r.get("speed")}
+    return None
+
+
 def check_files(timeline_csv: str | Path, plan_json: str | Path,
                 failures_csv: str | Path | None = None, **kw) -> CheckResult:
     """Read the files and check; a file that cannot be read is a problem, not an exception."""
@@ -214,6 +235,7 @@ def check_files(timeline_csv: str | Path, plan_json: str | Path,
         # other plan robot that shows up in the timeline.
         starts = {int(r["id"]): (int(r["start"][0]), int(r["start"][1]))
                   for r in plan["robots"] if r.get("path") or int(r["id"]) in in_timeline}
+        kw.setdefault("speeds", mission_speeds(plan["robots"], plan.get("execution")))
     except TimelineError as e:
         return CheckResult(problems=[str(e)])
     except (OSError, KeyError, IndexError, TypeError, ValueError) as e:

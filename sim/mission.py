@@ -22,6 +22,7 @@ from coordinator.replan import plan_in_memory
 from execution.executor import ExecConfig, Executor, SpliceError
 from execution.robot import SimulatedRobot
 from protocol.messages import COORD, Execute, ProgressAck, Splice
+from stc.speeds import mission_clock
 
 Cell = tuple[int, int]
 
@@ -55,12 +56,18 @@ def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list
                      faults: MissionFaults, *, speed: float = 20.0, seed: int = 0,
                      tick: float = 0.01, replan_latency: float = 0.05,
                      stuck_after: float = 0.5, time_limit: float = 600.0, check=None,
-                     strategy: str = "handover") -> MissionResult:
+                     strategy: str = "handover", speeds=None) -> MissionResult:
     """``strategy``: handover (ours), takeover, none (no re-planning), or
-    full (the agents re-plan everything left, from where the robots are)."""
+    full (the agents re-plan everything left, from where the robots are).
+    ``speeds``: a mixed fleet's speeds by robot id (cells/s; ``speed`` is
+    then not used): ``paths`` are the plan's, in each robot's own steps, and
+    the mission runs them as tick paths (``stc.speeds.mission_clock``)."""
     rng = random.Random(seed)
+    pace = None
+    if speeds is not None:
+        paths, pace, speed = mission_clock(paths, list(speeds))  # (a sequence by robot id)
     core = MissionCore(free, starts, {r: list(p) for r, p in paths.items()}, speed=speed,
-                       delay_ms=0, margin_s=0.25,
+                       delay_ms=0, margin_s=0.25, paces=pace,
                        strategy=strategy if strategy != "full" else "handover")
     cfg = ExecConfig(stuck_after=stuck_after, resend_after=0.2)
     robots: dict[int, SimulatedRobot] = {}

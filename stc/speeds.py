@@ -216,3 +216,40 @@ def retime(paths: list[list], pace, travel: list[int] | None = None
 
 __all__ = ["K", "check_speeds", "paces", "ticks_per_second", "uniform", "mission_time",
            "time_lower_bound", "timed_conflicts", "retime"]
+
+
+MAX_MISSION_PACE = 16   # ticks per cell, at most, on a mission of a mixed fleet
+
+
+def mission_paces(speeds) -> tuple[int, ...]:
+    """The paces a mission of these speeds runs at (``paces``), or an
+    InputError: a mission drives every robot on one tick clock, one path
+    entry per tick (``tick_path``), so the slowest robot's pace is the
+    length of its paths over its cells.  Speeds of simple ratios (1 and 2,
+    1 and 1.5, 0.5, 1 and 2) keep the paces small."""
+    got = paces(speeds)
+    if got and max(got) > MAX_MISSION_PACE:
+        raise InputError(f"--speeds for a mission: {', '.join(f'{v:g}' for v in speeds)} need "
+                         f"{max(got)} ticks per cell for the slowest robot, more than "
+                         f"{MAX_MISSION_PACE}; give speeds of simpler ratios (e.g. 1 and 2, or "
+                         "1 and 1.5)")
+    return got
+
+
+def tick_path(path, pace: int) -> list:
+    """A path timed in the robot's own steps (``timed_conflicts``: entry k
+    held during ticks [k pace, (k + 1) pace)) as one entry per tick."""
+    return [x for x in path for _ in range(pace)]
+
+
+def mission_clock(paths: dict, speeds) -> tuple[dict, dict | None, float]:
+    """A mission's timed paths on one clock: (the paths, each robot's pace
+    or None, steps per second).  One speed for all: the paths as they are,
+    at that speed.  A mixed fleet: tick paths (``tick_path``), at
+    ``ticks_per_second``, so every executor, the tracker and the hand-over
+    count one step per tick."""
+    if uniform(speeds):
+        return dict(paths), None, float(speeds[0]) if speeds else 1.0
+    pace = mission_paces(speeds)
+    return ({r: tick_path(p, pace[r]) for r, p in paths.items()}, {r: pace[r] for r in paths},
+            ticks_per_second(speeds))

@@ -25,12 +25,14 @@ SPEED = 80.0
 
 
 def start_mission(tmp_path: Path, map_args: list[str], extra: list[str] = (),
-                  env: dict | None = None) -> tuple[subprocess.Popen, Path]:
+                  env: dict | None = None, speed: list[str] | None = None
+                  ) -> tuple[subprocess.Popen, Path]:
     out = tmp_path / "out"
     err = open(tmp_path / "stderr", "wb")
     try:
-        proc = subprocess.Popen([PY, "-m", "cli", "run", *map_args, "--execute", "--speed",
-                                 str(SPEED), "--out", str(out), "--quiet", *extra],
+        proc = subprocess.Popen([PY, "-m", "cli", "run", *map_args, "--execute",
+                                 *(speed or ["--speed", str(SPEED)]),
+                                 "--out", str(out), "--quiet", *extra],
                                 cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err,
                                 stdin=subprocess.DEVNULL, start_new_session=True,
                                 env={**os.environ, **(env or {})})
@@ -101,6 +103,37 @@ def test_a_robot_killed_while_it_covers_is_replaced(tmp_path, map_args, n):
     assert ex["alive"] == [r != victim for r in range(n)]
     assert len(ex["replan_latency_s"]) == 1
     assert (out / "rosbag2" / "metadata.yaml").exists()
+
+
+def test_a_mixed_fleet_drives_at_its_speeds_and_a_killed_robot_is_replaced(tmp_path):
+    """Issue 16, item 3, on a mission: robots at 40 and 80 cells/s drive
+    their plan on one clock of ticks, one is SIGKILLed; the checker (which
+    reads each robot's speed from plan.json) fails a robot that enters cells
+    faster than its speed."""
+    map_args, n = CASES[1]
+    speeds = [40.0 if r % 2 == 0 else 80.0 for r in range(n)]
+    proc, out = start_mission(tmp_path, map_args,
+                              speed=["--speeds", ",".join(f"{v:g}" for v in speeds)])
+    try:
+        _, agents = wait_agents(proc, n, 60)
+        victim = random.Random(7).randrange(n)
+        wait_rows(out, proc, n + 30 * n)
+        os.kill(agents[victim], signal.SIGKILL)
+        plan = finish(proc, out, tmp_path)
+    finally:
+        kill_group(proc.pid)
+    ex = plan["execution"]
+    assert [r["speed"] for r in plan["robots"]] == speeds
+    assert ex["speed"] is None and ex["ticks_per_s"] == 80.0
+    assert [f["robot"] for f in ex["failures"]] == [victim]
+    assert ex["covered"] + ex["cut_off"] == ex["reachable"] and ex["check"] == "ok"
+    # the fast robots went at 80 cells/s, the slow at 40
+    rows = [line.split(",") for line in (out / "timeline.csv").read_text().splitlines()[1:]]
+    gap = {}
+    for r in range(n):
+        ts = [float(t) for t, rr, *_ in rows if int(rr) == r]
+        gap[r] = min(b - a for a, b in zip(ts, ts[1:]))
+    assert all(abs(gap[r] - 1 / speeds[r]) < 0.003 for r in range(n)), gap
 
 
 @pytest.mark.slow

@@ -377,8 +377,11 @@ def test_the_survivor_finishing_last_hands_the_end_of_its_piece_on(random_map):
             for g, c in got[12].cut.items():
                 if not got[12].pieces[g]:   # it takes nothing: its own path, to its cut
                     assert new[g][:c + 1] == paths[g][:c + 1] and len(new[g]) < len(paths[g])
-            for w in got[12].relayed:      # every tail walked by the one it went to
-                assert any(set(w) <= set(p) for r, p in new.items()), w
+            # every tail walked by the ones it went to (a survivor that takes
+            # a tail as its last piece may hand the end of it on in turn)
+            walked = set().union(*map(set, new.values()))
+            for w in got[12].relayed:
+                assert set(w) <= walked, w
             held: dict = {}
             for r, p in new.items():
                 for t, x in enumerate(p):
@@ -485,3 +488,26 @@ def test_a_way_to_a_cell_taken_for_good_before_the_robot_can_get_there_is_not_se
     res2.add(7, [(2, 28), (2, 29), (1, 29), (0, 29)])   # parks there at step 3, from far off
     way = H._reach(cg, res2, (0, 27), 0, (0, 29), deadline=res2.parked[(0, 29)][0])
     assert way is not None and way[-1] == (0, 29) and len(way) - 1 < 3
+
+
+def test_a_robot_lost_before_a_splice_reached_it_is_an_obstacle_where_it_drove():
+    """The core takes a splice's path as the robot's the moment it sends it;
+    a robot that dies before the splice arrives drove the path before.  Its
+    obstacle is where it was last heard on that path (found by a 3-kill
+    mission with re-plans slower than the margin: the obstacle was put on the
+    spliced path, a cell away, and a survivor drove into the dead robot)."""
+    from coordinator.handover import dead_obstacles
+    from coordinator.mission import MissionCore
+    from protocol.messages import Progress
+
+    free = np.ones((3, 8), dtype=bool)
+    old = [(0, c) for c in range(8)]
+    core = MissionCore(free, [(0, 0), (2, 0)], {0: old, 1: [(2, c) for c in range(8)]},
+                       speed=10.0)
+    spliced = old[:3] + [(1, 2), (1, 3), (0, 3)] + old[4:]
+    core._splice({0: spliced}, {0: 2})        # sent; lost with the robot
+    core.on_message(0, Progress(0, tuple((k, 0, k, 100 * k) for k in range(1, 6))), 0.55)
+    core.on_failure(0, "token gone", 0.6)
+    assert core.paths[0] == old
+    assert (0, 5) in dead_obstacles(core.paths, core.dead)
+    assert (0, 3) not in core.blocked and (0, 3) not in dead_obstacles(core.paths, core.dead)

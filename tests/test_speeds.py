@@ -460,14 +460,16 @@ def test_cli_refuses_bad_speeds(args, words):
     assert len(lines) == 1 and words in lines[0], p.stderr
 
 
-def test_cli_refuses_a_mixed_fleet_on_a_mission(tmp_path):
-    """A mission (--execute) runs every robot at one speed: mixed --speeds
-    are refused before anything starts; equal ones are that speed."""
+def test_cli_refuses_a_mission_of_speeds_it_cannot_clock(tmp_path):
+    """A mixed fleet's mission runs on one clock of ticks (stc.speeds.mission_clock):
+    speeds of awkward ratios (1 and 1.01: 45045 ticks per cell) are refused before
+    anything starts, in one line; simple ones are run (tests/test_mixed_missions.py)."""
     p = cli("run", "--map", "office", "--execute", "--out", str(tmp_path / "o"),
-            "--speeds", "1,2,1,2")
+            "--speeds", "1,1.01,1,1")
     assert p.returncode == 2, p.stderr
-    assert "mixed --speeds are for planning only" in p.stderr
+    assert "ticks per cell" in p.stderr and "1.01" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
 
 
 def test_cli_plans_with_speeds(tmp_path):

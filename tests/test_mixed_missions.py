@@ -1,0 +1,171 @@
+"""Missions of mixed fleets (issue 16, item 3): robots of different speeds
+drive their plan on one clock of ticks (stc.speeds.mission_clock), and a dead
+robot's work is handed over in ticks, a slow taker paying its pace per cell.
+In the deterministic simulation, and the hand-over on its own."""
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import pytest
+
+from coordinator import handover
+from coordinator.plan import RunConfig
+from coordinator.planner import plan_in_process
+from execution.check import check_timeline, mission_speeds
+from execution.timeline import Entry
+from sim.mission import MissionFaults, simulate_mission
+from stc.errors import InputError
+from stc.maps import load_map, random_starts
+from stc.speeds import mission_clock, mission_paces, tick_path, timed_conflicts
+
+SLOW, FAST = 40.0, 80.0
+
+
+def test_a_tick_path_holds_each_cell_its_pace():
+    assert tick_path([(0, 0), (0, 1), (0, 1)], 2) == [(0, 0)] * 2 + [(0, 1)] * 4
+    paths, pace, tps = mission_clock({0: [(0, 0), (0, 1)], 1: [(1, 0)]}, [1.0, 2.0])
+    assert pace == {0: 2, 1: 1} and tps == 2.0
+    assert paths[0] == [(0, 0), (0, 0), (0, 1), (0, 1)] and paths[1] == [(1, 0)]
+    # one speed for all: the paths as they are, at that speed
+    same = {0: [(0, 0), (0, 1)]}
+    assert mission_clock(same, [3.0]) == (same, None, 3.0)
+    with pytest.raises(InputError, match="ticks per cell"):
+        mission_paces([1.0, 1.01])
+
+
+def _corridor(pace: int):
+    """Two rows of 20 cells; robot 0 dies on its first cell of row 0; robot 1,
+    of ``pace`` ticks per cell, drives row 1 left to right (tick paths)."""
+    free = np.ones((2, 20), dtype=bool)
+    plan = {0: [(0, c) for c in range(20)], 1: [(1, c) for c in range(20)]}
+    paths = {0: tick_path(plan[0], 1), 1: tick_path(plan[1], pace)}
+    return free, paths
+
+
+def _runs(path):
+    """Lengths of the runs of one cell in a path."""
+    out, k = [], 0
+    for i, x in enumerate(path):
+        k += 1
+        if i + 1 == len(path) or path[i + 1] != x:
+            out.append(k)
+            k = 0
+    return out
+
+
+def test_a_slow_taker_holds_every_cell_its_pace_and_its_finish_is_priced_in_ticks():
+    free, paths = _corridor(2)
+    ho = handover.hand_over(free, paths, 0, {0: 0}, {(0, 0), (1, 0)}, margin=2, pace={0: 1, 1: 2})
+    new = handover.timed_paths(ho, free, paths, {0: 0}, {0: 1, 1: 2})[1]
+    assert new[:40] == paths[1]                         # its own path first, as it was
+    assert {(0, c) for c in range(1, 20)} <= set(new)   # then all the dead one left
+    assert min(_runs(new)) >= 2                         # never faster than its pace
+    # its own 20 cells, then the 19 left, 2 ticks each
+    assert len(new) == 2 * (20 + 19)
+    # the hand-over's finish is the new path's, in ticks, within the one cell
+    # it counts twice (the step into a stretch, and the stretch's first
+    # cell, as without paces); priced in cells it would be about 60
+    assert len(new) - 1 <= ho.finish <= len(new) - 1 + 2
+    # and the paths meet nowhere, timed as the plan's are (ticks, pace 1 each)
+    assert timed_conflicts([0, 1], [paths[0][:1], new], [1, 1]) == []
+
+
+def test_a_slow_taker_leaves_its_path_only_once_it_has_held_its_cell_its_pace():
+    # the one cell left, (0, 11), lies beside the slow robot's path mid-way:
+    # leaving from the first of its 2 ticks in (1, 11) would be cheapest, and
+    # would leave that cell after 1 tick
+    free = np.ones((2, 20), dtype=bool)
+    paths = {0: [(0, 10), (0, 11)], 1: tick_path([(1, c) for c in range(20)], 2)}
+    ho = handover.hand_over(free, paths, 0, {0: 0}, {(0, 10), (1, 0)}, margin=2,
+                            pace={0: 1, 1: 2})
+    new = handover.timed_paths(ho, free, paths, {0: 0}, {0: 1, 1: 2})[1]
+    assert (0, 11) in new and new[-1] == (1, 19)
+    assert min(_runs(new)) >= 2
+
+
+def test_with_one_pace_the_hand_over_is_the_one_without_paces():
+    free, paths = _corridor(1)
+    a = handover.hand_over(free, paths, 0, {0: 0}, {(0, 0), (1, 0)}, margin=2)
+    b = handover.hand_over(free, paths, 0, {0: 0}, {(0, 0), (1, 0)}, margin=2, pace={0: 1, 1: 1})
+    assert (a.pieces, a.starts, a.finish) == (b.pieces, b.starts, b.finish)
+
+
+@pytest.fixture(scope="module")
+def fleet():
+    """random 40x40, 8 robots: even ones at 40 cells/s, odd ones at 80."""
+    gm = load_map("random:40x40:0.1:mega:2")
+    starts = random_starts(gm, 8, 3)
+    speeds = [SLOW if i % 2 == 0 else FAST for i in range(8)]
+    plan = plan_in_process(gm, starts, RunConfig(improve=True, speeds=tuple(speeds))).plan
+    paths = {r["id"]: [tuple(x) for x in r["path"]] for r in plan["robots"] if r["alive"]}
+    return gm, starts, paths, speeds, plan["metrics"]["mission_time_s"]
+
+
+def _run(fleet, faults, seed=0, strategy="handover"):
+    gm, starts, paths, speeds, _ = fleet
+    m = simulate_mission(gm.free, starts, paths, faults, speeds=speeds, seed=seed,
+                         strategy=strategy)
+    chk = check_timeline(m.rows, gm.free, {r: starts[r] for r in paths}, m.failures,
+                         tolerance=0.002, grace=0.5, speeds=dict(enumerate(speeds)))
+    return m, chk
+
+
+def test_a_mixed_fleet_drives_at_its_speeds(fleet):
+    m, chk = _run(fleet, MissionFaults())
+    assert chk.ok, chk.problems         # (a robot faster than its speed fails it)
+    assert m.end == pytest.approx(fleet[4], abs=2 / FAST)
+    # the fast robots really go at 80: a new cell 1/80 s after the one before
+    gaps = {}
+    for r in range(8):
+        ts = [e.t for e in m.rows if e.robot == r]
+        gaps[r] = min(b - a for a, b in zip(ts, ts[1:]))
+    assert all(gaps[r] == pytest.approx(1 / FAST, abs=0.002) for r in (1, 3, 5, 7))
+    assert all(gaps[r] == pytest.approx(1 / SLOW, abs=0.002) for r in (0, 2, 4, 6))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_robot_of_a_mixed_fleet_killed_at_a_random_moment(fleet, seed):
+    gm, starts, paths, speeds, T = fleet
+    rng = random.Random(seed)
+    victim = rng.choice(sorted(paths))
+    m, chk = _run(fleet, MissionFaults(kills=[(rng.uniform(0.1, 0.9) * T, victim)]), seed)
+    assert chk.ok, chk.problems
+    assert chk.metrics["covered"] + chk.metrics["cut_off"] == chk.metrics["reachable"]
+    assert [f.robot for f in m.failures] == [victim] and len(m.replan_latency) == 1
+
+
+def test_three_kills_a_pause_and_lossy_messages_in_a_mixed_fleet_replay_exactly(fleet):
+    T = fleet[4]
+    faults = MissionFaults(kills=[(0.2 * T, 1), (0.45 * T, 4), (0.7 * T, 7)],
+                           pauses=[(0.3 * T, 0.4 * T, 2)], lease=0.1 * T, loss=0.05, delay=0.01)
+    a, chk = _run(fleet, faults, seed=7)
+    assert chk.ok, chk.problems
+    assert sorted(f.robot for f in a.failures) == [1, 2, 4, 7]
+    b, _ = _run(fleet, faults, seed=7)
+    assert a.rows == b.rows and a.end == b.end
+
+
+def test_the_hand_over_beats_the_takeover_in_a_mixed_fleet(fleet):
+    ends = {}
+    for strategy in ("handover", "takeover"):
+        m, chk = _run(fleet, MissionFaults(kills=[(0.3 * fleet[4], 2)]), strategy=strategy)
+        assert chk.ok, chk.problems
+        ends[strategy] = m.end
+    assert ends["handover"] < ends["takeover"]
+
+
+def test_the_check_fails_a_robot_faster_than_its_speed():
+    free = np.ones((1, 3), dtype=bool)
+    rows = [Entry(0.0, 0, 0, 0), Entry(0.025, 0, 0, 1), Entry(0.04, 0, 0, 2)]
+    assert check_timeline(rows, free, {0: (0, 0)}, tolerance=0.002, speeds={0: 40.0}).ok is False
+    assert check_timeline(rows, free, {0: (0, 0)}, tolerance=0.002, speeds={0: 80.0}).ok
+    assert check_timeline(rows, free, {0: (0, 0)}, tolerance=0.002).ok   # (no speeds: not checked)
+
+
+def test_the_files_check_takes_the_speeds_the_mission_ran_at():
+    robots = [{"id": 0, "speed": 1.0}, {"id": 1, "speed": 2.0}]
+    assert mission_speeds(robots, {"speed": 80.0}) == {0: 80.0, 1: 80.0}
+    assert mission_speeds(robots, {"speed": None, "ticks_per_s": 2.0}) == {0: 1.0, 1: 2.0}
+    # a plan alone does not say how fast a timeline from elsewhere was driven
+    assert mission_speeds(robots, None) is None
