@@ -1,8 +1,9 @@
 """The agent's part in an executed mission (issue 16): it drives its robot
 along the timed path the coordinator sends (``Execute``), reports poses and
 progress (the executor's rate limits), takes acknowledgements and the new
-paths of a re-planning (``Splice``), and stops its robot for good when the
-run is over for it.  Sans-I/O: the caller gives the wall clock, which the
+paths of a re-planning (``Splice``), acknowledges the mission's membership
+after a loss (``Members``: it halts for good if it is not in it), and stops
+its robot for good when the run is over for it.  Sans-I/O: the caller gives the wall clock, which the
 mission clock follows from the moment the Execute said.
 
 A robot adapter (``execution.robot.RobotAdapter``) does the driving: a
@@ -23,7 +24,7 @@ import dataclasses
 
 from execution.executor import ExecConfig, Executor, SpliceError
 from execution.robot import Frame, RobotAdapter, SimulatedRobot
-from protocol.messages import Execute, ProgressAck, Splice
+from protocol.messages import Execute, Members, ProgressAck, Splice
 
 
 LINK_FLOOR_S = 2.0
@@ -82,9 +83,11 @@ class MissionDriver:
         elif self.executor is not None and not self.frozen:
             if isinstance(msg, ProgressAck) and msg.robot == self.robot:
                 self.executor.on_ack(msg.step)
+            elif isinstance(msg, Members):
+                return self.executor.on_members(msg.epoch, msg.alive)
             elif isinstance(msg, Splice) and msg.robot == self.robot:
                 try:
-                    self.executor.splice(msg.step, msg.path, msg.at_ms / 1000)
+                    self.executor.splice(msg.step, msg.path, msg.at_ms / 1000, msg.epoch)
                 except SpliceError:
                     # too late to follow: the coordinator's plan for this robot
                     # and what it drives now differ, so it must not go on; it

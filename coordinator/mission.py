@@ -13,6 +13,14 @@ the least delay) and splices into their executors (``Splice``).  With
 other way: a problem the agents plan (``coordinator.replan``: the full
 re-planning of everything left, from where the robots are).
 
+Every hand-over starts a new *membership* (``Members``: its number, the
+epoch, and the robots still in it), sent to every robot of the mission
+before the splices, which carry its number: a member acknowledges it
+(``MembersAck``; sent again until it does), a robot left out of it halts for
+good, and a splice of an older membership than the agent knows is stale.
+The membership is agreed when every member has acknowledged it
+(``memberships``: when each began and was agreed).
+
 Inputs: ``start``, ``on_message``, ``on_failure``, ``tick`` (with the
 caller's mission clock, in seconds); each returns the messages to send.
 """
@@ -25,7 +33,7 @@ import numpy as np
 
 from execution.mission import MissionTracker
 from execution.timeline import Entry
-from protocol.messages import Execute, Fault, Pose, Progress, Splice
+from protocol.messages import Execute, Fault, Members, MembersAck, Pose, Progress, Splice
 
 from . import handover, replan
 
@@ -40,6 +48,19 @@ class Replanning:
     robots: list[int]                 # the robots whose work it re-plans
     problem: replan.Problem | None = None
     done_at: float | None = None
+
+
+@dataclass
+class Membership:
+    """One membership of the mission (after a hand-over)."""
+    epoch: int
+    t: float                          # mission time it began (its Members went out)
+    alive: tuple[int, ...]
+    agreed_at: float | None = None    # when the last member acknowledged it
+    acked: set[int] = field(default_factory=set)
+
+
+MEMBERS_EVERY = 0.25   # s: a membership not yet acknowledged is sent again this often
 
 
 @dataclass
@@ -77,6 +98,22 @@ class MissionCore:
         # the largest margin a splice was given (s): a robot close behind one
         # that dies can bump into it this long after (execution.check's grace)
         self.margin_used_s = max(2, math.ceil(self.margin_s * self.speed)) / self.speed
+        self.memberships: list[Membership] = []
+        self._members_sent = -math.inf
+
+    @property
+    def epoch(self) -> int:
+        """The mission's membership number (0: everyone, as planned)."""
+        return self.memberships[-1].epoch if self.memberships else 0
+
+    def _new_membership(self, now: float) -> Out:
+        """The robots still in, under a new number: to every robot."""
+        m = Membership(self.epoch + 1, now,
+                       tuple(r for r in sorted(self.paths) if r not in self.dead))
+        self.memberships.append(m)
+        self._members_sent = now
+        msg = Members(m.epoch, m.alive)
+        return [(r, msg) for r in sorted(self.paths)]
 
     # -- the mission's life -------------------------------------------------
     def start(self) -> Out:
@@ -94,6 +131,12 @@ class MissionCore:
     def on_message(self, sender: int, msg: object, now: float) -> Out:
         if isinstance(msg, (Pose, Progress)):
             self.tracker.on_message(sender, msg)
+        elif isinstance(msg, MembersAck):
+            m = self.memberships[-1] if self.memberships else None
+            if m is not None and sender == msg.robot and msg.epoch == m.epoch \
+                    and msg.robot in m.alive and msg.robot not in self.dead:
+                m.acked.add(msg.robot)
+                self._agreed(now)
         elif isinstance(msg, Fault):
             if sender == msg.robot and msg.robot in self.paths:
                 if msg.kind == "refused" and msg.robot in self._given:
@@ -149,7 +192,21 @@ class MissionCore:
         return []
 
     def tick(self, now: float) -> Out:
-        return self.tracker.acks(now)
+        out = self.tracker.acks(now)
+        m = self.memberships[-1] if self.memberships else None
+        if m is not None and m.agreed_at is None and now - self._members_sent >= MEMBERS_EVERY:
+            # (a Members or its ack may be lost: again to those that have not)
+            self._members_sent = now
+            msg = Members(m.epoch, m.alive)
+            out += [(r, msg) for r in m.alive if r not in m.acked and r not in self.dead]
+        return out
+
+    def _agreed(self, now: float) -> None:
+        """The newest membership is agreed once every member still alive
+        has acknowledged it (one lost since leaves it to the next)."""
+        m = self.memberships[-1]
+        if m.agreed_at is None and all(r in m.acked for r in m.alive if r not in self.dead):
+            m.agreed_at = now
 
     def take_rows(self) -> list[Entry]:
         return self.tracker.take_rows()
@@ -190,8 +247,9 @@ class MissionCore:
         rp = Replanning(seen, robots)
         self.replanning.append(rp)
         rp.done_at = now
+        out = self._new_membership(now)   # (first: the splices carry its number)
         if self.strategy == "none":
-            return []
+            return out
         covered = {tuple(int(v) for v in x) for x in np.argwhere(self.tracker.covered)}
         margin = max(2, math.ceil(self.margin_s * self.speed))
         for _attempt in range(4):
@@ -207,7 +265,7 @@ class MissionCore:
                                         blocked=self.blocked, relayed=self.relayed,
                                         relays=relays, pace=self.paces)
                 if ho is None:
-                    return []
+                    return out
                 try:
                     new = handover.timed_paths(ho, self.free, paths, self.dead, self.paces)
                     break
@@ -226,7 +284,7 @@ class MissionCore:
             margin *= 2
         self.margin_used_s = max(self.margin_used_s, margin / self.speed)
         self.relayed += ho.relayed
-        return self._splice(new, steps)
+        return out + self._splice(new, steps)
 
     def _splice(self, new: dict[int, list[Cell]], steps: dict[int, int]) -> Out:
         out: Out = []
@@ -237,7 +295,7 @@ class MissionCore:
             # (rounded up: a robot may run late, never ahead of the schedule
             # the hand-over's reservations and blocked cells assume)
             out.append((r, Splice(r, step, tuple(tuple(x) for x in whole[step:]),
-                                  math.ceil(1000 * step / self.speed))))
+                                  math.ceil(1000 * step / self.speed), self.epoch)))
             self.tracker.robots[r].last_step = len(whole) - 1
         return out
 
@@ -253,4 +311,5 @@ class MissionCore:
         new = replan.splice(pb, self.free, self.paths, tours, self.dead)
         rp.done_at = now
         self.replanning.append(rp)
-        return self._splice(new, {r: min(pb.splice[r], len(self.paths[r]) - 1) for r in new})
+        return self._new_membership(now) + self._splice(
+            new, {r: min(pb.splice[r], len(self.paths[r]) - 1) for r in new})

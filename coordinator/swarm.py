@@ -26,7 +26,7 @@ import zenoh
 
 from protocol.codec import Limits, mac
 from protocol.keys import Keys
-from protocol.messages import ALL, COORD, Award, Exit, Fault, Pose, Progress, Replan
+from protocol.messages import ALL, COORD, Award, Exit, Fault, MembersAck, Pose, Progress, Replan
 from protocol.runspec import RunSpec, encode_spec
 from protocol.zenoh_bus import ZenohBus, zenoh_config
 from stc.graph import build_graph
@@ -43,7 +43,7 @@ from .plan import (PlanResult, RunConfig, build_plan, checked_faults, default_ma
                    in_rounds)
 
 
-MISSION_REPORTS = (Pose, Progress, Fault)
+MISSION_REPORTS = (Pose, Progress, Fault, MembersAck)
 
 
 class SwarmError(RuntimeError):
@@ -697,6 +697,13 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
                           "may_be_in": [list(x) for x in f.may_be_in]}
                          for f in tr.failures],
             "replan_latency_s": latencies, "strategy": core.strategy,
+            # each hand-over's membership: when its Members went out, who is in
+            # it, and how long until every member had acknowledged it (null:
+            # not all did, as one was lost before: the next one followed)
+            "membership": [{"epoch": m.epoch, "t": round(m.t, 3), "alive": list(m.alive),
+                            "agreed_s": (round(m.agreed_at - m.t, 3)
+                                         if m.agreed_at is not None else None)}
+                           for m in core.memberships],
             "margin_s": round(core.margin_used_s, 3),
             # each robot at the mission's end (robots[].alive keeps the plan's
             # meaning: false there means no path, and the plan is kept whole)

@@ -20,7 +20,11 @@ rate-limited messages for the coordinator:
 
 ``splice(step, tail)`` replaces the path from ``step`` on (a re-plan hands
 it a new tail); it refuses a tail that does not start where the robot is,
-or will be, at that step.
+or will be, at that step, and ignores one planned for an older membership
+than the last splice it took (stale: that later hand-over was planned from
+it, and came first).  ``on_members`` takes
+the mission's membership (``Members``): a member acknowledges it, a robot
+left out of it halts for good.
 
 Inputs: ``on_tick(now)`` (polls the driver, returns the messages to send),
 ``on_pose``/``on_reached`` (the driver's reports; the executor is its
@@ -33,7 +37,7 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
-from protocol.messages import COORD, Fault, Pose, Progress
+from protocol.messages import COORD, Fault, MembersAck, Pose, Progress
 
 from .robot import XY, Cell, Frame, RobotAdapter, Waypoint
 
@@ -106,6 +110,11 @@ class Executor:
         self.link_lost = False            # halted: the coordinator went unheard (link_timeout)
         self._heard = 0.0                 # the last ack, or since when steps wait for one
         self._acked_seen = self.acked
+        # the mission's membership (issue 16): its number, and who is in it
+        self.epoch = 0
+        self.members: tuple[int, ...] | None = None
+        self.splice_epoch = 0             # the membership of the last splice taken
+        self.left_out = False             # a membership without it came: halted for good
         adapter.bind(self)
         adapter.follow(0, self.waypoints(0))
 
@@ -134,12 +143,19 @@ class Executor:
         return [Waypoint(k, self.path[k], self.due(k), f.centre(self.path[k]) if f else None)
                 for k in range(first, len(self.path))]
 
-    def splice(self, step: int, tail: Sequence[Cell], at: float | None = None) -> None:
+    def splice(self, step: int, tail: Sequence[Cell], at: float | None = None,
+               epoch: int = 0) -> bool:
         """Replace the path from ``step`` on with ``tail`` (``tail[0]`` is the
         cell at ``step``, which must be the robot's current step or a later
         one).  ``at``: the mission time the new plan has the robot at
-        ``step`` (default: the current schedule's).  Raises SpliceError."""
+        ``step`` (default: the current schedule's).  ``epoch``: the
+        membership it was planned for; one older than the last splice taken
+        is ignored (returns False: that later splice was planned from this
+        one's path; a newer Members alone says nothing of it, as a hand-over
+        splices only the robots it changes).  Raises SpliceError."""
         tail = [tuple(c) for c in tail]
+        if epoch < self.splice_epoch:
+            return False
         if self.halted:
             raise SpliceError("the executor is halted")
         if not tail:
@@ -163,6 +179,23 @@ class Executor:
         self.path[step:] = tail
         self._watch_from = None          # the robot may only now have its next waypoint
         self.adapter.follow(step, self.waypoints(step))
+        self.splice_epoch = epoch
+        self.epoch = max(self.epoch, epoch)   # (its Members may come after it)
+        return True
+
+    def on_members(self, epoch: int, alive: Sequence[int]) -> Out:
+        """The mission's membership number ``epoch``: a member acknowledges
+        it (every copy: an ack may be lost); a robot left out of it halts for
+        good (it was taken for lost, and its work handed over)."""
+        if epoch < self.epoch or self.left_out:
+            return []
+        self.epoch = epoch
+        self.members = tuple(alive)
+        if self.robot not in self.members:
+            self.left_out = True
+            self.halt()
+            return []
+        return [(COORD, MembersAck(self.robot, epoch))]
 
     def halt(self) -> None:
         """Stop the robot; steps already reached still go out."""

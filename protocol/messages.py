@@ -16,8 +16,9 @@ from dataclasses import dataclass
 from typing import NamedTuple, Union
 
 # (4: a Replan may name "travel-rounds", which an agent of version 3 would plan
-# in the start model)
-PROTOCOL_VERSION = 4
+# in the start model; 5: a mission's membership, Members and MembersAck, and
+# the epoch in a Splice)
+PROTOCOL_VERSION = 5
 
 # Destinations of an outgoing message, besides a robot id (>= 0).
 ALL = -1
@@ -359,15 +360,35 @@ class ProgressAck(NamedTuple):
     step: int
 
 
-@message(45, "robot", "count", "cells", "count", from_coord=True)
+@message(45, "robot", "count", "cells", "count", "count", from_coord=True)
 class Splice(NamedTuple):
     """Coordinator -> one agent, after a re-planning: from step ``step`` on,
     your path is ``path`` (``path[0]`` is the cell of that step), with step
-    ``step`` due at mission time ``at_ms``."""
+    ``step`` due at mission time ``at_ms``; planned for the mission's
+    membership ``epoch`` (a splice of an older one than the agent knows is
+    stale: a later hand-over replaced it)."""
     robot: int
     step: int
     path: tuple[tuple[int, int], ...]
     at_ms: int
+    epoch: int = 0
+
+
+@message(46, "count", "robots", from_coord=True)
+class Members(NamedTuple):
+    """Coordinator -> every robot of the mission, when robots are lost: the
+    mission's membership number ``epoch`` (1, 2, ...: one per hand-over) and
+    the robots still in it.  A member acknowledges it (MembersAck; it is sent
+    again until it does); a robot that is not in it halts for good."""
+    epoch: int
+    alive: tuple[int, ...]
+
+
+@message(47, "robot", "count", speaker="robot")
+class MembersAck(NamedTuple):
+    """Agent -> coordinator: ``robot`` knows membership ``epoch``."""
+    robot: int
+    epoch: int
 
 
 @message(44, "robot", "count", "count", "reason", speaker="robot")

@@ -21,7 +21,7 @@ from coordinator.mission import MissionCore
 from coordinator.replan import plan_in_memory
 from execution.executor import ExecConfig, Executor, SpliceError
 from execution.robot import SimulatedRobot
-from protocol.messages import COORD, Execute, ProgressAck, Splice
+from protocol.messages import COORD, Execute, Members, ProgressAck, Splice
 from stc.speeds import mission_clock
 
 Cell = tuple[int, int]
@@ -135,9 +135,12 @@ def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list
                 ex = execs[dest]
                 if isinstance(msg, ProgressAck):
                     ex.on_ack(msg.step)
+                elif isinstance(msg, Members):
+                    for d2, m2 in ex.on_members(msg.epoch, msg.alive):
+                        send(dest, d2, m2, t)
                 elif isinstance(msg, Splice) and not ex.halted:
                     try:
-                        ex.splice(msg.step, msg.path, msg.at_ms / 1000)
+                        ex.splice(msg.step, msg.path, msg.at_ms / 1000, msg.epoch)
                     except SpliceError:
                         # as the agent: it stops, and says so (its work is handed over)
                         refused.append((t, dest))
@@ -163,8 +166,11 @@ def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list
             else:
                 seen, out = rp.seen_at, core.on_replanned(rp, got, t)
             for dest, msg in out:
-                # (a splice is sent reliably: a lost one would be sent again)
-                wire.append((t, COORD, dest, msg))
+                if isinstance(msg, Members):
+                    send(COORD, dest, msg, t)   # (lossy: sent again until acknowledged)
+                else:
+                    # (a splice is sent reliably: a lost one would be sent again)
+                    wire.append((t, COORD, dest, msg))
             latencies.append(t - seen)
         rows.extend(core.take_rows())
         if check is not None:

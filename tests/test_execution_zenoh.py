@@ -103,6 +103,11 @@ def test_a_robot_killed_while_it_covers_is_replaced(tmp_path, map_args, n):
     assert ex["alive"] == [r != victim for r in range(n)]
     assert len(ex["replan_latency_s"]) == 1
     assert (out / "rosbag2" / "metadata.yaml").exists()
+    # the survivors agreed on who is left: one membership, every survivor
+    # acknowledged it
+    [m] = ex["membership"]
+    assert m["epoch"] == 1 and m["alive"] == [r for r in range(n) if r != victim]
+    assert m["agreed_s"] is not None and m["agreed_s"] >= 0
 
 
 def test_a_mixed_fleet_drives_at_its_speeds_and_a_killed_robot_is_replaced(tmp_path):
@@ -156,6 +161,12 @@ def test_three_robots_killed_one_after_another(tmp_path):
     ex = plan["execution"]
     assert sorted(f["robot"] for f in ex["failures"]) == sorted(victims)
     assert ex["alive"] == [r not in victims for r in range(n)]
+    # one membership per hand-over, each without the robots lost so far; the
+    # last agreed by every survivor
+    ms = ex["membership"]
+    assert [m["epoch"] for m in ms] == list(range(1, len(ms) + 1)) and ms
+    assert ms[-1]["alive"] == [r for r in range(n) if r not in victims]
+    assert ms[-1]["agreed_s"] is not None
     assert ex["covered"] + ex["cut_off"] == ex["reachable"]
 
 
