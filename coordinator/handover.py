@@ -25,6 +25,7 @@ through them.  Steps are one cell each (every robot at the same speed).
 from __future__ import annotations
 
 import heapq
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -120,14 +121,13 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     ``pace``: a mixed fleet's ticks per cell, per robot (stc.speeds; none:
     1 each).  Then ``paths`` and every step here are in ticks, each path a
     *tick path* (its cells held ``pace`` ticks each, ``stc.speeds.tick_path``):
-    a stretch of k cells costs its taker k times its pace, it leaves its
-    path only where it would move on, and no relay is tried."""
+    a stretch of k cells costs its taker k times its pace, and it leaves its
+    path only where it would move on."""
     obstacles = dead_obstacles(paths, dead, blocked)
     walks = orphaned_walks(paths, now, dead, covered, obstacles, relayed)
     paced = bool(pace) and max(pace.values()) > 1
     if paced:
         walks = [_cells(w) for w in walks]   # (a tick path holds each cell for ticks)
-        relays = 0
     q_of = (lambda r: pace.get(r, 1)) if paced else (lambda r: 1)
     alive = [r for r in paths if r not in dead]
     # A survivor whose path runs into a dead robot (planned when that one was
@@ -313,14 +313,15 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
         fin = {r: end[r] for r in alive}
         fin.update({r: f for r, (_, _, f, _) in used.items()})
         finish = _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, reroute | late,
-                        obstacles, cg, dist_from, detour, back_to, relays)
+                        obstacles, cg, dist_from, detour, back_to, relays,
+                        q_of if paced else None)
     for r in reroute - set(pieces):
         pieces[r], starts[r] = [], last_ok[r]
     return Handover(pieces, starts, obstacles, finish, cut, tails)
 
 
 def _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, fixed, obstacles, cg,
-           dist_from, detour, back_to, relays: int) -> int:
+           dist_from, detour, back_to, relays: int, q_of=None) -> int:
     """After the bisection: the survivor that would finish last hands the
     end of its work (L cells) to a survivor that takes nothing yet, as a
     detour of that one's path, when both then finish before the giver did:
@@ -333,17 +334,22 @@ def _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, fixed, obs
     most once; ``fixed`` (re-routed or late survivors) neither gives nor
     takes.  A survivor that already takes pieces may take the end too, as
     one more piece after its last (``backs``: each taker's way back from its
-    last piece to its path).  Returns the latest finish."""
+    last piece to its path).  ``q_of``: a mixed fleet's pace per robot (its
+    paths are tick paths, ``hand_over``): what the giver saves is in its
+    ticks, what the taker pays in its own.  Returns the latest finish."""
     for _ in range(relays):
         g = max(fin, key=lambda r: (fin[r], -r))
         if g in fixed:
             break
+        qg = q_of(g) if q_of else 1
         if pieces.get(g) and starts[g] >= len(paths[g]) - 1:
             own = False   # its pieces end its path (its detour leaves after its end)
             w = pieces[g][-1]
             e, lo = len(w) - 1, 0
+            saves = qg    # (ticks per cell of a piece it gives)
         else:
             own = True
+            saves = 1     # (a tick per entry of its own timed path)
             w, e = paths[g], cut.get(g, end[g])
             lo = max(first[g], starts[g] + 1 if g in pieces else first[g])
             i = e
@@ -353,57 +359,71 @@ def _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, fixed, obs
         if e - lo < 2:
             break
         db = dist_from(w[e])
+
+        def given(L: int) -> list[Cell]:
+            """The last L entries of w, as the cells a taker walks."""
+            got = list(w[e - L + 1:e + 1])
+            return _cells(got) if q_of and own else got
+
         best = None
         for s in fin:
             if s == g or s in fixed:
                 continue
+            qs = q_of(s) if q_of else 1
+            # what the taker pays per entry given: its pace per cell (an
+            # entry of the giver's own tick path is 1/qg of a cell)
+            per = qs / qg if own else qs
             if s in pieces:
                 if pieces[s]:
                     got = _after_pieces(s, g, w, e, lo, fin, pieces, starts, backs, cg,
-                                        dist_from, back_to)
+                                        dist_from, back_to, qs, saves, per, given)
                     if got is not None and (best is None or (got[0], s) < best[0]):
                         best = ((got[0], s), s, got[1], None, got[2], got[3])
                 continue
             near = _nearest(db, cg, paths[s][first[s]:])
             if near == UNREACHED:
                 continue
-            want = (fin[g] - fin[s] - 2 * near) // 2
+            want = math.floor((fin[g] - fin[s] - 2 * near * qs) / (saves + per))
             if want < 2:
                 continue
             L = min(want, e - lo)   # (the giver keeps one cell of a piece at least)
-            dt = detour(s, w[e - L + 1], w[e])
+            piece = given(L)
+            dt = detour(s, piece[0], piece[-1])
             if dt is None:
                 continue
-            new_s = fin[s] + dt[0] + L
-            m = max(fin[g] - L, new_s)
+            new_s = fin[s] + dt[0] + len(piece) * qs
+            m = max(fin[g] - L * saves, new_s)
             if m < fin[g] and (best is None or (m, s) < best[0]):
                 best = ((m, s), s, L, dt, new_s, dt[2])
         if best is None:
             break
         _, s, L, dt, new_s, backs[s] = best
+        piece = given(L)
         if dt is None:   # one more piece after the taker's last
-            pieces[s].append(list(w[e - L + 1:e + 1]))
+            pieces[s].append(piece)
         else:
-            pieces[s], starts[s] = [list(w[e - L + 1:e + 1])], dt[1]
+            pieces[s], starts[s] = [piece], dt[1]
         if own:
-            tails.append(list(w[e - L + 1:e + 1]))
+            tails.append(list(piece))
             cut[g] = e - L
             if g not in pieces:   # (it takes nothing: its path ends at its cut)
                 pieces[g], starts[g] = [], e - L
         else:   # (a dead robot's cells: handed over again should s die)
             pieces[g][-1] = w[:e - L + 1]
-        fin[g] -= L
+        fin[g] -= L * saves
         fin[s] = new_s
     return max(fin.values())
 
 
-def _after_pieces(s, g, w, e, lo, fin, pieces, starts, backs, cg, dist_from, back_to):
+def _after_pieces(s, g, w, e, lo, fin, pieces, starts, backs, cg, dist_from, back_to,
+                  qs=1, saves=1, per=1, given=None):
     """Survivor s, which takes pieces, takes the end w[e - L + 1..e] of g's
     work too, walked after its last piece, then back to its path: (the two
     finishes' latest, L, s's new finish, its way back) for the best L, or
     None if no L lets both finish before g did.  The finish is exact for each L tried:
     the L that meets the two finishes by the distance to w[e], and a few
-    round it (the distance to the stretch's first cell differs)."""
+    round it (the distance to the stretch's first cell differs).  ``qs``,
+    ``saves``, ``per``, ``given``: a mixed fleet's paces (``_relay``)."""
     d_last = dist_from(pieces[s][-1][-1])
     base = fin[s] - backs[s]
     k = int(d_last[cg.of(w[e])])
@@ -411,16 +431,17 @@ def _after_pieces(s, g, w, e, lo, fin, pieces, starts, backs, cg, dist_from, bac
     if k < 0 or back is None:
         return None
     best = None
-    want = (fin[g] - base - k) // 2
+    want = math.floor((fin[g] - base - k * qs) / (saves + per))
     for L in sorted({want - 2, want, want + 2}):
         L = min(L, e - lo)
         if L < 2:
             continue
-        k0 = int(d_last[cg.of(w[e - L + 1])])
+        piece = given(L) if given else w[e - L + 1:e + 1]
+        k0 = int(d_last[cg.of(piece[0])])
         if k0 < 0:
             continue
-        new_s = base + k0 + L + back
-        m = max(fin[g] - L, new_s)
+        new_s = base + (k0 + len(piece)) * qs + back
+        m = max(fin[g] - L * saves, new_s)
         if m < fin[g] and (best is None or m < best[0]):
             best = (m, L, new_s, back)
     return best

@@ -169,3 +169,31 @@ def test_the_files_check_takes_the_speeds_the_mission_ran_at():
     assert mission_speeds(robots, {"speed": None, "ticks_per_s": 2.0}) == {0: 1.0, 1: 2.0}
     # a plan alone does not say how fast a timeline from elsewhere was driven
     assert mission_speeds(robots, None) is None
+
+
+def test_relays_in_a_mixed_fleet_are_priced_in_ticks_and_keep_every_pace(fleet):
+    """The relay (the survivor finishing last hands the end of its work on)
+    in ticks: never a later finish than without it, earlier on some
+    failures; every new path holds each cell its robot's pace, and no two
+    paths meet."""
+    gm, starts, paths, speeds, _ = fleet
+    tp, pace, _ = mission_clock(paths, speeds)
+    L = max(len(p) for p in tp.values())
+    better = 0
+    for victim in sorted(tp):
+        for frac in (0.25, 0.5):
+            now = int(frac * L)
+            covered = {x for p in tp.values() for x in p[:now + 1]}
+            got = {k: handover.hand_over(gm.free, tp, now, {victim: now}, covered, margin=4,
+                                         relays=k, pace=pace) for k in (0, 12)}
+            if got[0] is None:
+                continue
+            assert got[12].finish <= got[0].finish
+            better += got[12].finish < got[0].finish
+            new = handover.timed_paths(got[12], gm.free, tp, {victim: now}, pace)
+            for r, p in new.items():
+                assert min(_runs(p[got[12].starts[r] + 1:])) >= pace[r], (victim, frac, r)
+            ids = sorted(tp)
+            every = [new.get(r, tp[r] if r != victim else tp[r][:now + 1]) for r in ids]
+            assert timed_conflicts(ids, every, [1] * len(ids)) == [], (victim, frac)
+    assert better > 0
