@@ -31,6 +31,7 @@ from protocol.runspec import RunSpec, decode_spec
 from protocol.zenoh_bus import ZenohBus, use_one_thread_runtime, zenoh_config
 from stc.graph import build_graph
 from stc.roots import Root, assign_roots
+from stc.speeds import uniform
 from stc.tree import GraphTables
 
 from .agent import Agent, AgentConfig
@@ -88,11 +89,13 @@ def _fetch_spec(session: zenoh.Session, keys: Keys, deadline: float,
     raise AgentExit(f"no run config at {keys.config} ({last})")
 
 
-def _simulated_robot(robot: int, speed: float) -> SimulatedRobot:
+def _simulated_robot(robot: int, speed: float, cell_speed: float | None = None
+                     ) -> SimulatedRobot:
     """The simulated robot, with the faults ``ASTC_ROBOT_FAULTS`` gives this
     one (fault injection: ``stuck=ROBOT@T`` sticks robot ROBOT at mission
-    time T s; items separated by commas)."""
-    sim = SimulatedRobot(speed, watchdog=0.5)
+    time T s; items separated by commas).  ``cell_speed``: a mixed fleet's
+    robot's own speed (its waypoints come on the mission's ticks)."""
+    sim = SimulatedRobot(speed, watchdog=0.5, cell_speed=cell_speed)
     for item in filter(None, (x.strip() for x in os.environ.get("ASTC_ROBOT_FAULTS", "").split(","))):
         kind, _, what = item.partition("=")
         who, _, at = what.partition("@")
@@ -331,7 +334,9 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                  if spec.resolution_m is not None and spec.origin_m is not None else None)
         driver = MissionDriver(robot, spec.speed, frame=frame,
                                lease=(lease_ms or 10_000) / 1000,
-                               adapter=_simulated_robot(robot, spec.speed),
+                               adapter=_simulated_robot(
+                                   robot, spec.speed,
+                                   spec.speeds[robot] if not uniform(spec.speeds) else None),
                                cfg=ExecConfig(stuck_after=spec.stuck_after))
         mission_msgs = (Execute, Members, ProgressAck, Splice)
 

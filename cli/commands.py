@@ -136,6 +136,9 @@ def _in_process_faults() -> None:
               file=sys.stderr)
 
 
+MAX_MISSION_SPEED = 500.0   # cells/s: 2 ms a cell, the timeline's milliseconds can tell
+
+
 def _run_speeds(args, n: int) -> tuple[float, ...] | None:
     """--speeds (one per robot) or --speed (all), checked; None: every robot at 1 cell/s.
     A mission (--execute) of a mixed fleet runs on a clock of ticks: its speeds
@@ -143,11 +146,16 @@ def _run_speeds(args, n: int) -> tuple[float, ...] | None:
     from stc.speeds import check_speeds, mission_paces, uniform
 
     if args.speed is not None:
-        return check_speeds((args.speed,) * n, n)
-    speeds = check_speeds(args.speeds, n)
+        speeds = check_speeds((args.speed,) * n, n)
+    else:
+        speeds = check_speeds(args.speeds, n)
     if args.return_home and speeds is not None and not uniform(speeds):
         raise InputError("--return: the walks home are timed at one speed; give --speed V "
                          "or no speeds with --return")
+    if args.execute and speeds is not None and max(speeds) > MAX_MISSION_SPEED:
+        raise InputError(f"--execute: {max(speeds):g} cells/s is more than a mission can "
+                         f"time ({MAX_MISSION_SPEED:g} at most: its timeline is in whole "
+                         "milliseconds)")
     if args.execute and not uniform(speeds):
         mission_paces(speeds)
     return speeds

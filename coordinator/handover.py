@@ -20,7 +20,8 @@ remaining path), the baseline the bench compares with.
 
 Cells a dead robot stopped in, or may have driven into unheard before it
 stopped (``blocked``), are obstacles for good: no piece and no walk goes
-through them.  Steps are one cell each (every robot at the same speed).
+through them.  Steps are one cell each (every robot at the same speed), or,
+for a mixed fleet, ticks (``pace``: each robot holds a cell for its pace).
 """
 from __future__ import annotations
 
@@ -107,7 +108,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
               covered: set[Cell], *, margin: int = 2, candidates: int = 24,
               whole: bool = False, blocked: dict[Cell, int] | None = None,
               relays: int = RELAYS, relayed: list[list[Cell]] = (),
-              pace: dict[int, int] | None = None) -> Handover | None:
+              pace: dict[int, int] | None = None, reverse: bool = True) -> Handover | None:
     """The pieces of the work left and who takes them, each walked as a
     detour from the step of its taker's path that makes the detour shortest;
     a survivor may take several, one after another.  ``whole``: the
@@ -117,6 +118,8 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     ``relays``: how many times the survivor that would finish last may hand
     the end of its work on (``_relay``); ``relayed``: tails handed on by
     earlier hand-overs (walked again where their taker did not).
+    ``reverse``: a taker may walk its stretch backwards (False: each as the
+    dead robot would have).
 
     ``pace``: a mixed fleet's ticks per cell, per robot (stc.speeds; none:
     1 each).  Then ``paths`` and every step here are in ticks, each path a
@@ -251,7 +254,8 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                     # either way along the stretch: in at its first cell
                     # and out at its last, or in at its last (``rev``)
                     ways = []
-                    for rev in ((False, True) if not whole and j - i > 1 else (False,)):
+                    for rev in ((False, True) if reverse and not whole and j - i > 1
+                                else (False,)):
                         a, b = (w[j - 1], w[i]) if rev else (w[i], w[j - 1])
                         if u is None:
                             dt = detour(r, a, b)

@@ -259,20 +259,27 @@ class MissionCore:
             paths = {r: (p if r in self.dead else
                          p + [p[-1]] * max(0, now_step + margin - (len(p) - 1)))
                      for r, p in self.paths.items()}
-            for relays in (handover.RELAYS, 0):
+            takeover = self.strategy == "takeover"
+            tries = [(handover.RELAYS, True, takeover), (0, True, takeover),
+                     (handover.RELAYS, False, takeover), (0, False, takeover), (0, False, True)]
+            for k, (relays, reverse, whole) in enumerate(tries):
                 ho = handover.hand_over(self.free, paths, now_step, self.dead, covered,
-                                        margin=margin, whole=self.strategy == "takeover",
+                                        margin=margin, whole=whole,
                                         blocked=self.blocked, relayed=self.relayed,
-                                        relays=relays, pace=self.paces)
+                                        relays=relays, pace=self.paces, reverse=reverse)
                 if ho is None:
                     return out
                 try:
                     new = handover.timed_paths(ho, self.free, paths, self.dead, self.paces)
                     break
                 except RuntimeError:
-                    # (a relay's giver parked in a door its taker must pass:
-                    # the hand-over without relays)
-                    if relays == 0:
+                    # (the timed search found no way: a relay's giver, or a
+                    # taker at the end of a reversed stretch, parked in a door
+                    # another must pass, or a slow robot met a faster one in
+                    # a dead end: the hand-over without relays, then with each
+                    # stretch walked as the dead robot would have, at last
+                    # the takeover's, other movers)
+                    if k == len(tries) - 1:
                         raise
             steps = {r: min(at, len(self.paths[r]) - 1) for r, at in ho.starts.items()}
             if clock is None:

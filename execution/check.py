@@ -30,6 +30,7 @@ from stc.metrics import reachable_cells
 from .timeline import Entry, Failure, TimelineError, read_failures, read_timeline
 
 Cell = tuple[int, int]
+SPEED_SLACK = 0.0015   # s: a timeline's times are whole milliseconds
 
 
 def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int, Cell],
@@ -95,7 +96,9 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
                     fail(f"robot {r}: jump from {[prev.row, prev.col]} to {list(cell)} "
                          f"at t={e.t:g}")
                 v = (speeds or {}).get(r)
-                if v and cell != (prev.row, prev.col) and e.t - prev.t < 1 / v - tolerance:
+                # (times of whole milliseconds, and sums of floats: 1.5 ms slack)
+                if v and cell != (prev.row, prev.col) and \
+                        e.t - prev.t < 1 / v - max(tolerance, SPEED_SLACK):
                     fail(f"robot {r}: enters {list(cell)} at t={e.t:g}, {e.t - prev.t:.3f} s "
                          f"after {[prev.row, prev.col]}: faster than its {v:g} cells/s")
             if r in died and e.t > died[r] + tolerance:

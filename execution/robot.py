@@ -131,6 +131,13 @@ class SimulatedRobot(RobotAdapter):
     not depend on how often ``update`` is called: a step reached at ``t``
     is reported by the first update with ``now >= t``.
 
+    ``cell_speed`` (cells/s, optional): how fast the robot itself goes, when
+    its waypoints come on a finer clock than its cells (a mixed fleet's tick
+    paths: a slow robot's waypoints repeat each cell for its pace): it
+    enters a new cell 1/cell_speed of motion at least after it entered the
+    one before, even when it runs late and its repeated waypoints are due
+    at once (else a late slow robot would catch up at the clock's rate).
+
     ``watchdog`` (s, optional): like a robot base that stops when its
     controller goes quiet, it moves for at most this long after the last
     update; a longer gap (the agent's process stopped: SIGSTOP) is a pause
@@ -138,9 +145,13 @@ class SimulatedRobot(RobotAdapter):
     find, on waking, its robot far along the path.
     """
 
-    def __init__(self, speed: float, watchdog: float | None = None):
+    def __init__(self, speed: float, watchdog: float | None = None,
+                 cell_speed: float | None = None):
         if not speed > 0:
             raise ValueError(f"speed must be positive, not {speed!r}")
+        if cell_speed is not None and not cell_speed > 0:
+            raise ValueError(f"cell_speed must be positive, not {cell_speed!r}")
+        self.cell_time = 1.0 / cell_speed if cell_speed else 0.0
         if watchdog is not None and not watchdog > 0:
             raise ValueError(f"watchdog must be positive, not {watchdog!r}")
         self.speed = speed
@@ -155,6 +166,7 @@ class SimulatedRobot(RobotAdapter):
         self._next: float | None = None   # when it reaches step + 1 (cached)
         self._now = 0.0           # the latest update's time
         self._go_from = 0.0       # when it set off towards step + 1
+        self._cell_from = 0.0     # when it entered its cell (or set off from it)
 
     # -- the adapter --------------------------------------------------------
     def bind(self, listener: RobotListener) -> None:
@@ -177,6 +189,7 @@ class SimulatedRobot(RobotAdapter):
         if after is not None and after != before:
             # A new next cell: it sets off for it only now.
             self._go_from = max(self._go_from, self._now)
+            self._cell_from = max(self._cell_from, self._now)
         self._next = None
 
     def update(self, now: float) -> None:
@@ -189,6 +202,8 @@ class SimulatedRobot(RobotAdapter):
             t = self._next_time()
             if t > now or t >= self.killed_at:
                 break
+            if self.waypoints[self.step + 1].cell != self.waypoints[self.step].cell:
+                self._cell_from = t
             self.step += 1
             self.t_step = self._go_from = t
             self._next = None
@@ -241,6 +256,8 @@ class SimulatedRobot(RobotAdapter):
                 t = self._out_of_windows(self._go_from)
             else:
                 t = self._after_motion(self._go_from, 1.0 / self.speed)
+                if self.cell_time:   # (into a new cell: its own speed at most)
+                    t = max(t, self._after_motion(self._cell_from, self.cell_time))
             if at is not None and at > t:
                 t = self._out_of_windows(at)
             # Rounded to a nanosecond: sums of 1/speed would drift past the

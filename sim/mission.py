@@ -74,7 +74,8 @@ def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list
     execs: dict[int, Executor] = {}
     for dest, msg in core.start():
         assert isinstance(msg, Execute)
-        robots[dest] = SimulatedRobot(speed)
+        # (a mixed fleet's robot at its own speed, its waypoints on the ticks)
+        robots[dest] = SimulatedRobot(speed, cell_speed=speeds[dest] if pace else None)
         execs[dest] = Executor(dest, msg.path, robots[dest], speed, cfg)
     for t, r in faults.kills:
         if r in robots:

@@ -6,13 +6,14 @@ improvement phase's path lengths) is an integer, so each robot's cost is its
 time in integer *ticks*: its cells times its *pace*, the ticks it takes per
 cell::
 
-    pace_i = round(K / speed_i) / g      K = 720720 = lcm(1, ..., 16)
+    pace_i = round(K / (speed_i / slowest)) / g      K = 720720 = lcm(1, ..., 16)
 
-where g is the greatest common divisor of the rounded values.  720720 / v is
-an integer for every speed v = p/q with p in 1..16 (and whatever q divides it
-by), so simple ratios are exact: speeds 1 and 2 give paces 2 and 1, 1 and 1.5
-give 3 and 2, 0.5 and 1 give 2 and 1.  Other speeds are rounded to 1 part in
-about 10^6 of K / v.  Dividing by g keeps the numbers small and makes a fleet
+where g is the greatest common divisor of the rounded values.  Only the
+ratios count (80 and 160 cells/s are 1 and 2).  720720 / r is an integer for
+every ratio r = p/q with p in 1..16 (and whatever q divides it by), so simple
+ratios are exact: speeds 1 and 2 give paces 2 and 1, 1 and 1.5 give 3 and 2,
+0.5 and 1 give 2 and 1.  Other ratios are rounded to 1 part in about 10^6 of
+K / r.  Dividing by g keeps the numbers small and makes a fleet
 of equal speeds (whatever the speed) pace 1 everywhere: its plans are the
 very same as before speeds existed.  A tick is g / K seconds (exactly, for
 exact paces): ``ticks_per_second``.
@@ -52,9 +53,15 @@ def paces(speeds, n: int | None = None) -> tuple[int, ...]:
     """Each robot's ticks per cell (see the module's docstring); all 1 without speeds."""
     if not speeds:
         return (1,) * (n or 0)
-    raw = [max(1, round(K / v)) for v in speeds]
+    raw = _raw(speeds)
     g = gcd(*raw)
     return tuple(p // g for p in raw)
+
+
+def _raw(speeds) -> list[int]:
+    """K over each speed's ratio to the slowest, rounded."""
+    slow = min(speeds)
+    return [max(1, round(K * slow / v)) for v in speeds]
 
 
 def ticks_per_second(speeds) -> float:
@@ -62,8 +69,7 @@ def ticks_per_second(speeds) -> float:
     a robot at speed 1).  Exact when the paces are."""
     if not speeds:
         return 1.0
-    raw = [max(1, round(K / v)) for v in speeds]
-    return K / gcd(*raw)
+    return K * min(speeds) / gcd(*_raw(speeds))
 
 
 def uniform(speeds) -> bool:

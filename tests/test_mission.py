@@ -511,3 +511,30 @@ def test_a_robot_lost_before_a_splice_reached_it_is_an_obstacle_where_it_drove()
     assert core.paths[0] == old
     assert (0, 5) in dead_obstacles(core.paths, core.dead)
     assert (0, 3) not in core.blocked and (0, 3) not in dead_obstacles(core.paths, core.dead)
+
+
+def test_a_hand_over_whose_paths_cannot_be_timed_falls_back_down_to_the_takeover(
+        random_map, monkeypatch):
+    """Should the timed search find no way (a taker parked in a door another
+    must pass; a slow robot met in a dead end), the core tries the hand-over
+    without relays, then with every stretch walked the dead robot's way, at
+    last the takeover's; every cell is still covered (review: a mixed fleet
+    had no fallback, and the whole hand-over was dropped).  (The failures are
+    injected: the first four tries are refused.)"""
+    from coordinator import handover
+
+    real = handover.timed_paths
+    calls = []
+
+    def refuse_four(ho, *a, **k):
+        calls.append(ho)
+        if len(calls) <= 4:
+            raise RuntimeError("injected: no way")
+        return real(ho, *a, **k)
+
+    monkeypatch.setattr(handover, "timed_paths", refuse_four)
+    T = _mission_time(random_map[2])
+    m, chk = _run(random_map, MissionFaults(kills=[(0.4 * T, 3)]))
+    assert chk.ok, chk.problems
+    assert len(calls) == 5
+    assert sum(1 for ps in calls[-1].pieces.values() if ps) == 1   # (the takeover's one taker)

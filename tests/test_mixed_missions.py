@@ -13,6 +13,7 @@ from coordinator import handover
 from coordinator.plan import RunConfig
 from coordinator.planner import plan_in_process
 from execution.check import check_timeline, mission_speeds
+from execution.robot import SimulatedRobot
 from execution.timeline import Entry
 from sim.mission import MissionFaults, simulate_mission
 from stc.errors import InputError
@@ -63,12 +64,39 @@ def test_a_slow_taker_holds_every_cell_its_pace_and_its_finish_is_priced_in_tick
     assert min(_runs(new)) >= 2                         # never faster than its pace
     # its own 20 cells, then the 19 left, 2 ticks each
     assert len(new) == 2 * (20 + 19)
-    # the hand-over's finish is the new path's, in ticks, within the one cell
-    # it counts twice (the step into a stretch, and the stretch's first
-    # cell, as without paces); priced in cells it would be about 60
-    assert len(new) - 1 <= ho.finish <= len(new) - 1 + 2
+    # the hand-over's finish is the new path's, in ticks, but for the one
+    # cell it counts twice (the step into a stretch, and the stretch's first
+    # cell, as without paces): at pace 2, 2 ticks more; priced in cells (or
+    # its walk there) it would be less
+    assert ho.finish == len(new) - 1 + 2
     # and the paths meet nowhere, timed as the plan's are (ticks, pace 1 each)
     assert timed_conflicts([0, 1], [paths[0][:1], new], [1, 1]) == []
+
+
+def test_a_slow_dead_robot_s_walk_is_handed_over_as_cells_not_ticks():
+    # robot 0 of pace 2 dies: its remaining tick path repeats each cell; the
+    # taker (pace 1) walks each cell once and is priced so
+    free = np.ones((2, 20), dtype=bool)
+    paths = {0: tick_path([(0, c) for c in range(20)], 2), 1: [(1, c) for c in range(20)]}
+    ho = handover.hand_over(free, paths, 0, {0: 0}, {(0, 0), (1, 0)}, margin=2,
+                            pace={0: 2, 1: 1})
+    assert [len(p) for p in ho.pieces[1]] == [19]
+    new = handover.timed_paths(ho, free, paths, {0: 0}, {0: 2, 1: 1})[1]
+    assert ho.finish == len(new) - 1 + 1
+
+
+def test_a_slow_robot_moves_only_into_a_cell_free_for_its_whole_pace():
+    from stc.entries import CellGraph
+    from stc.timing import Reservations
+
+    res = Reservations()
+    res.add(7, [(0, 2)] * 3 + [(0, 1), (0, 0)])    # robot 7 comes into (0, 1) at step 3
+    assert handover._clear(res, 1, (0, 1), 1)        # (a fast robot: in and gone by then)
+    assert not handover._clear(res, 1, (0, 1), 2)    # a slow one would still be there
+    cg = CellGraph(np.ones((2, 3), dtype=bool))
+    way = handover._walk_seq(cg, res, (1, 1), 1, [(0, 1)], 0, q=2)
+    held = [1 + k + 1 for k, x in enumerate(way) if x == (0, 1)]
+    assert held and all(not res.busy(t, (0, 1)) for t in held)
 
 
 def test_a_slow_taker_leaves_its_path_only_once_it_has_held_its_cell_its_pace():
@@ -197,3 +225,65 @@ def test_relays_in_a_mixed_fleet_are_priced_in_ticks_and_keep_every_pace(fleet):
             every = [new.get(r, tp[r] if r != victim else tp[r][:now + 1]) for r in ids]
             assert timed_conflicts(ids, every, [1] * len(ids)) == [], (victim, frac)
     assert better > 0
+
+
+def test_a_slow_robot_that_falls_behind_does_not_catch_up_faster_than_its_speed(fleet):
+    """Paused under its lease (no failure), a slow robot runs late: its
+    repeated waypoints (its pace) come due at once, yet it enters each cell
+    1/speed after the one before (review: it caught up at the clock's rate,
+    a cell a tick)."""
+    m, chk = _run(fleet, MissionFaults(pauses=[(0.9, 0.15, 0)], lease=1.5))
+    assert m.failures == []
+    assert chk.ok, chk.problems
+
+
+def test_the_simulated_robot_keeps_its_own_speed_on_a_finer_clock():
+    from execution.robot import Waypoint
+
+    class Log:
+        def __init__(self):
+            self.got = []
+
+        def on_reached(self, step, cell, t):
+            self.got.append((t, cell))
+
+        def on_pose(self, *a):
+            pass
+
+    cells = [(0, c) for c in range(4) for _ in range(2)]       # pace 2 on a 2-tick/s clock
+    for cell_speed, gap in ((None, 0.5), (1.0, 1.0)):
+        bot, log = SimulatedRobot(2.0, cell_speed=cell_speed), Log()
+        bot.bind(log)
+        bot.follow(0, [Waypoint(k, x, k / 2.0, None) for k, x in enumerate(cells)])
+        bot.pause(0.2, 2.0)                                      # late: every waypoint due
+        for k in range(1, 200):
+            bot.update(k * 0.05)
+        enters = [t for (t, x), (_, y) in zip(log.got, [(0.0, cells[0])] + log.got) if x != y]
+        assert min(b - a for a, b in zip(enters, enters[1:])) == pytest.approx(gap)
+
+
+def test_the_speed_check_allows_for_whole_milliseconds():
+    free = np.ones((1, 3), dtype=bool)
+    rows = [Entry(0.0, 0, 0, 0), Entry(2.3, 0, 0, 1), Entry(2.35, 0, 0, 2)]   # (0.0499999...)
+    assert check_timeline(rows, free, {0: (0, 0)}, speeds={0: 20.0}).ok
+
+
+def test_the_bisection_keeps_its_best_plan_never_later_than_the_takeover(fleet):
+    """The bisection's plan may have each stretch where the takeover has it,
+    so it never plans a later finish (review: it kept its last plan, which a
+    stretch's way back could end past the limit tried: later than the
+    takeover on a mixed fleet)."""
+    gm, starts, paths, speeds, _ = fleet
+    for pace_on in (False, True):
+        tp, pace, _ = mission_clock(paths, speeds) if pace_on else (paths, None, 0)
+        L = max(len(p) for p in tp.values())
+        for victim in sorted(tp):
+            for frac in (0.25, 0.5, 0.75):
+                now = int(frac * L)
+                covered = {x for p in tp.values() for x in p[:now + 1]}
+                kw = dict(margin=20, pace=pace, relays=0)
+                ours = handover.hand_over(gm.free, tp, now, {victim: now}, covered, **kw)
+                take = handover.hand_over(gm.free, tp, now, {victim: now}, covered, whole=True,
+                                          **kw)
+                if ours is not None and take is not None and take.pieces:
+                    assert ours.finish <= take.finish, (pace_on, victim, frac)

@@ -514,3 +514,23 @@ async def test_zenoh_plan_with_speeds_equals_in_process(case):
     assert_same_plan(res.plan, ref)
     assert [r["speed"] for r in res.plan["robots"]] == list(cfg.speeds)
     assert check_plan(res.plan).ok
+
+
+def test_paces_go_by_the_speeds_ratios_not_their_size():
+    """(A new user's trial: 80 and 160 cells/s gave paces 9009 and 4504, and a
+    mission refused them as awkward.)"""
+    from stc.speeds import mission_paces, paces, ticks_per_second
+
+    for slow in (1.0, 40.0, 80.0, 25.0, 0.5):
+        assert paces((slow, 2 * slow)) == (2, 1)
+        assert mission_paces((slow, 2 * slow, slow)) == (2, 1, 2)
+        assert ticks_per_second((slow, 2 * slow)) == pytest.approx(2 * slow)
+    assert paces((3.0, 3.0)) == (1, 1) and ticks_per_second((3.0, 3.0)) == pytest.approx(3.0)
+
+
+def test_cli_refuses_a_mission_faster_than_its_timeline_can_tell(tmp_path):
+    p = cli("run", "--map", "office", "--execute", "--out", str(tmp_path / "o"),
+            "--speed", "1e9")
+    assert p.returncode == 2, p.stderr
+    assert "whole milliseconds" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
