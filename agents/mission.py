@@ -85,7 +85,10 @@ class MissionDriver:
                 self.executor.on_ack(msg.step)
             elif isinstance(msg, Members):
                 return self.executor.on_members(msg.epoch, msg.alive)
-            elif isinstance(msg, Splice) and msg.robot == self.robot:
+            elif isinstance(msg, Splice) and msg.robot == self.robot and \
+                    not self.executor.halted:
+                # (a halted robot, left out or cut off, follows nothing: it
+                # does not refuse, which would hand its work over again)
                 try:
                     self.executor.splice(msg.step, msg.path, msg.at_ms / 1000, msg.epoch)
                 except SpliceError:

@@ -136,7 +136,9 @@ def _in_process_faults() -> None:
               file=sys.stderr)
 
 
-MAX_MISSION_SPEED = 500.0   # cells/s: 2 ms a cell, the timeline's milliseconds can tell
+# cells/s: 5 ms a cell, so the speed check (execution.check, 1.5 ms slack for
+# the timeline's whole milliseconds) still fails a robot 1.5 times too fast
+MAX_MISSION_SPEED = 200.0
 
 
 def _run_speeds(args, n: int) -> tuple[float, ...] | None:

@@ -17,7 +17,8 @@ Every hand-over starts a new *membership* (``Members``: its number, the
 epoch, and the robots still in it), sent to every robot of the mission
 before the splices, which carry its number: a member acknowledges it
 (``MembersAck``; sent again until it does), a robot left out of it halts for
-good, and a splice of an older membership than the agent knows is stale.
+good, and a splice of an older membership than the last splice the agent
+took is stale (that later one was planned from it).
 The membership is agreed when every member has acknowledged it
 (``memberships``: when each began and was agreed).
 
@@ -27,6 +28,7 @@ caller's mission clock, in seconds); each returns the messages to send.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -138,7 +140,7 @@ class MissionCore:
                 m.acked.add(msg.robot)
                 self._agreed(now)
         elif isinstance(msg, Fault):
-            if sender == msg.robot and msg.robot in self.paths:
+            if sender == msg.robot and msg.robot in self.paths and msg.robot not in self.dead:
                 if msg.kind == "refused" and msg.robot in self._given:
                     # it could not follow a splice: it drove a path from
                     # before it, and stopped there (it sent its last steps
@@ -246,10 +248,9 @@ class MissionCore:
         self.pending = []
         rp = Replanning(seen, robots)
         self.replanning.append(rp)
-        rp.done_at = now
-        out = self._new_membership(now)   # (first: the splices carry its number)
+        rp.done_at = t0 = now
         if self.strategy == "none":
-            return out
+            return self._new_membership(t0)
         covered = {tuple(int(v) for v in x) for x in np.argwhere(self.tracker.covered)}
         margin = max(2, math.ceil(self.margin_s * self.speed))
         for _attempt in range(4):
@@ -259,16 +260,21 @@ class MissionCore:
             paths = {r: (p if r in self.dead else
                          p + [p[-1]] * max(0, now_step + margin - (len(p) - 1)))
                      for r, p in self.paths.items()}
-            takeover = self.strategy == "takeover"
-            tries = [(handover.RELAYS, True, takeover), (0, True, takeover),
-                     (handover.RELAYS, False, takeover), (0, False, takeover), (0, False, True)]
+            tries = ([(0, False, True)] if self.strategy == "takeover" else
+                     [(handover.RELAYS, True, False), (0, True, False),
+                      (handover.RELAYS, False, False), (0, False, False), (0, False, True)])
+            failed = None
             for k, (relays, reverse, whole) in enumerate(tries):
                 ho = handover.hand_over(self.free, paths, now_step, self.dead, covered,
                                         margin=margin, whole=whole,
                                         blocked=self.blocked, relayed=self.relayed,
                                         relays=relays, pace=self.paces, reverse=reverse)
                 if ho is None:
-                    return out
+                    if failed is not None:
+                        # (the takeover, tried last, has nothing, not even the
+                        # re-routes the others had: as if none could be timed)
+                        raise failed
+                    return self._new_membership(t0)
                 try:
                     new = handover.timed_paths(ho, self.free, paths, self.dead, self.paces)
                     break
@@ -281,6 +287,7 @@ class MissionCore:
                     # the takeover's, other movers)
                     if k == len(tries) - 1:
                         raise
+                    failed = sys.exc_info()[1]
             steps = {r: min(at, len(self.paths[r]) - 1) for r, at in ho.starts.items()}
             if clock is None:
                 break
@@ -291,6 +298,9 @@ class MissionCore:
             margin *= 2
         self.margin_used_s = max(self.margin_used_s, margin / self.speed)
         self.relayed += ho.relayed
+        # the new membership once the hand-over is made (a hand-over that
+        # fails makes none), its Members first: the splices carry its number
+        out = self._new_membership(t0)
         return out + self._splice(new, steps)
 
     def _splice(self, new: dict[int, list[Cell]], steps: dict[int, int]) -> Out:

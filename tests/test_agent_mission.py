@@ -8,7 +8,7 @@ from __future__ import annotations
 import pytest
 
 from agents.mission import MissionDriver
-from protocol.messages import COORD, Execute, Fault, Progress, ProgressAck, Splice
+from protocol.messages import COORD, Execute, Fault, Members, Progress, ProgressAck, Splice
 
 ROW = tuple((0, c) for c in range(8))
 
@@ -107,3 +107,18 @@ def test_a_robot_at_its_end_never_halts():
         t += 0.02
         assert not any(isinstance(m, Fault) for _, m in d.tick(t))
     assert not d.link_lost
+
+
+def test_a_halted_robot_takes_no_splice_and_refuses_none():
+    """A robot halted for good (left out of the membership, or its link lost)
+    follows no splice, and does not answer one with a "refused" Fault, which
+    would hand its work over again (review)."""
+    d = MissionDriver(0, 10.0)
+    d.on_message(Execute(0, 0, tuple((0, c) for c in range(10))), 100.0)
+    d.tick(100.3)
+    assert d.on_message(Members(1, (1, 2)), 100.3) == []      # left out: halts
+    assert not d.running
+    before = list(d.executor.path)
+    out = d.on_message(Splice(0, 6, ((0, 6), (1, 6)), 600, 1), 100.35)
+    assert not any(isinstance(m, Fault) for _, m in out)
+    assert d.executor.path == before

@@ -117,7 +117,31 @@ def test_the_survivors_agree_on_each_membership_over_a_lossy_wire(case, seed):
     assert chk.ok, chk.problems
     ms = m.core.memberships
     assert [x.epoch for x in ms] == list(range(1, len(ms) + 1)) and len(ms) >= 3
-    for x, nxt in zip(ms, ms[1:] + [None]):
-        assert x.agreed_at is not None or nxt is not None
+    # each membership agreed, or superseded before all had acknowledged it
+    # (a member lost first); the last one agreed by every survivor
     assert ms[-1].agreed_at is not None
+    assert all(set(x.acked) >= set(x.alive) - set(m.core.dead) for x in ms if x.agreed_at)
     assert set(ms[-1].alive) == set(paths) - {1, 2, 4, 6}
+
+
+def test_a_hand_over_that_cannot_be_timed_makes_no_membership(monkeypatch):
+    """Every try refused: the core raises (the swarm keeps the survivors'
+    paths) and records no membership, whose Members would never go out; the
+    takeover strategy tries once, not five times the same (review)."""
+    from coordinator import handover
+
+    calls = []
+
+    def refuse(ho, *a, **k):
+        calls.append(ho)
+        raise RuntimeError("injected: no way")
+
+    monkeypatch.setattr(handover, "timed_paths", refuse)
+    for strategy, tries in (("handover", 5), ("takeover", 1)):
+        calls.clear()
+        core = _core()
+        core.strategy = strategy
+        core.on_failure(1, "token gone", 0.1)
+        with pytest.raises(RuntimeError):
+            core.replan(0.1)
+        assert len(calls) == tries and core.memberships == []
