@@ -142,7 +142,10 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     late = {r for r in alive if last_ok[r] < min(now + margin, len(paths[r]) - 1)}
     reroute = {r for r in alive if last_ok[r] < len(paths[r]) - 1} - late
     # ... but past that, it can be: if its path comes back into the dead's
-    # cells later (it crosses where one may stand twice), re-route it there
+    # cells later (it crosses where one may stand twice), re-route it there;
+    # and it may take work from there (else a last survivor that is late
+    # leaves all the dead's work undone: found by fuzzing 3 kills)
+    passed: dict[int, int] = {}   # late survivor -> the step it is past the dead from
     for r in late:
         p = paths[r]
         k = min(now + margin, len(p) - 1)
@@ -152,7 +155,10 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
         if again < len(p) - 1:
             last_ok[r] = again
             reroute.add(r)
-    alive = [r for r in alive if r not in late]
+        if p[k] not in obstacles:
+            last_ok[r] = again
+            passed[r] = k
+    alive = [r for r in alive if r not in late or r in passed]
     if not alive:
         return None
     end = {r: max(len(paths[r]) - 1, now) for r in alive}
@@ -166,7 +172,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
 
     if not walks:
         return reroutes_only()
-    first = {r: min(now + margin, len(paths[r]) - 1) for r in alive}
+    first = {r: max(min(now + margin, len(paths[r]) - 1), passed.get(r, 0)) for r in alive}
     cg = CellGraph(walkable(free, obstacles))
     # cells a dead robot cuts off (behind it in a door) nobody can cover:
     # the walks go on without them

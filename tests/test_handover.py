@@ -34,3 +34,22 @@ def test_the_takeover_baseline_walks_the_dead_path_as_it_was():
     free, paths, covered = _corridor_case()
     ho = handover.hand_over(free, paths, 0, {0: 0}, covered, margin=2, whole=True)
     assert ho.pieces[1] == [[(0, c) for c in range(1, 20)]]
+
+
+def test_a_survivor_too_close_to_a_dead_robot_to_be_turned_still_takes_its_work():
+    """The last survivor's path runs through the dead robot's cell within the
+    margin (it cannot be told in time: it bumps into it), then on: it takes
+    the dead robot's work from there (found by fuzzing 3 kills: before, a
+    late survivor took nothing, and the work was left undone)."""
+    free = np.ones((2, 10), dtype=bool)
+    dead_path = [(0, c) for c in range(5, 10)]
+    late = [(0, 4), (0, 5), (1, 5), (1, 4), (1, 3)]
+    paths = {0: dead_path, 1: late}
+    ho = handover.hand_over(free, paths, 0, {0: 0}, {(0, 5), (0, 4)}, margin=2)
+    assert ho is not None and ho.starts[1] >= 2
+    assert {x for w in ho.pieces[1] for x in w} == {(0, c) for c in range(6, 10)}
+    new = handover.timed_paths(ho, free, paths, {0: 0})[1]
+    assert new[:3] == late[:3]                            # as it was, within the margin
+    assert {(0, c) for c in range(6, 10)} <= set(new[3:])
+    assert (0, 5) not in new[3:]                          # and never again where it lies
+    assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) <= 1 for a, b in zip(new, new[1:]))
