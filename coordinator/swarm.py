@@ -33,7 +33,7 @@ from stc.graph import build_graph
 from stc.grid import GridMap
 from stc.metrics import reachable_cells
 from stc.roots import assign_roots
-from stc.speeds import mission_clock, uniform
+from stc.speeds import mission_clock
 
 from stc.errors import InputError
 
@@ -400,7 +400,7 @@ def run_spec(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptions, run: str, 
                    resolution_m=gm.resolution_m, origin_m=gm.origin_m, improve=cfg.improve,
                    concurrent=in_rounds(cfg, "start", n),
                    concurrent_travel=in_rounds(cfg, "travel", n), model=model,
-                   speed=_mission_clock(opts, {})[2],
+                   speed=mission_clock({}, opts.speeds or (opts.speed,))[2],
                    stuck_after=opts.stuck_after,
                    travel_roots=tuple((r.vertex, *r.entry) for r in e.roots) if e else (),
                    travel_offsets=tuple(e.travel) if e else (),
@@ -607,14 +607,6 @@ async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptio
         session.close()
 
 
-def _mission_clock(opts: SwarmOptions, paths: dict) -> tuple[dict, dict | None, float]:
-    """The mission's paths, paces and steps per second (every executor's
-    speed): a mixed fleet drives tick paths on one clock of ticks."""
-    if opts.speeds and not uniform(opts.speeds):
-        return mission_clock(paths, opts.speeds)
-    return paths, None, opts.speed
-
-
 async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions,
                        mission: dict, emit, wake: asyncio.Event, procs, exited: set,
                        interrupted: list, dismiss) -> dict:
@@ -629,7 +621,8 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
 
     paths = {r["id"]: [tuple(x) for x in r["path"]] for r in best.plan["robots"]
              if r["alive"] and r["path"]}
-    paths, pace, steps_per_s = _mission_clock(opts, paths)
+    # (a mixed fleet drives tick paths on one clock of ticks)
+    paths, pace, steps_per_s = mission_clock(paths, opts.speeds or (opts.speed,))
     core = MissionCore(gm.free, list(starts), paths, speed=steps_per_s, paces=pace,
                        delay_ms=opts.mission_delay_ms)
     out = Path(opts.out) if opts.out is not None else None

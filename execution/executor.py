@@ -112,7 +112,6 @@ class Executor:
         self._acked_seen = self.acked
         # the mission's membership (issue 16): its number, and who is in it
         self.epoch = 0
-        self.members: tuple[int, ...] | None = None
         self.splice_epoch = 0             # the membership of the last splice taken
         self.left_out = False             # a membership without it came: halted for good
         adapter.bind(self)
@@ -190,8 +189,7 @@ class Executor:
         if epoch < self.epoch or self.left_out:
             return []
         self.epoch = epoch
-        self.members = tuple(alive)
-        if self.robot not in self.members:
+        if self.robot not in alive:
             self.left_out = True
             self.halt()
             return []
