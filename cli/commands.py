@@ -6,7 +6,7 @@ from pathlib import Path
 
 from stc.errors import InputError
 
-from .parser import EXIT_BAD_INPUT, build_parser
+from .parser import EXIT_BAD_INPUT, EXIT_INTERRUPTED, build_parser
 
 
 def _resolve(args):
@@ -110,6 +110,8 @@ def cmd_run(args) -> int:
             raise InputError(f"zenoh: cannot open a session ({where}): {zenoh_reason(e)}")
     if args.execute and "execution" in res.stats:
         code = _finish_mission(args, gm, starts, res)
+        if res.stats["execution"].get("interrupted_s") is not None:
+            return EXIT_INTERRUPTED   # (Ctrl-C mid-mission: what it did is written)
         return done[0] or code
     return done[0]
 
@@ -172,6 +174,7 @@ def _finish_mission(args, gm, starts, res) -> int:
     from outputs.files import write_plan
 
     ex = res.stats["execution"]
+    stopped = ex.get("interrupted_s")   # Ctrl-C: the robots stopped where they were
     out = args.out
     entries = read_timeline(out / "timeline.csv")
     fails = read_failures(out / "failures.csv")
@@ -181,7 +184,8 @@ def _finish_mission(args, gm, starts, res) -> int:
     chk = check_timeline(entries, gm.free, {r: tuple(starts[r]) for r in alive}, fails,
                          tolerance=0.002, grace=float(ex.get("margin_s", 1.0))
                          + max(ex.get("replan_latency_s") or [0.0]),
-                         speeds=mission_speeds(res.plan["robots"], ex))
+                         speeds=mission_speeds(res.plan["robots"], ex),
+                         complete=stopped is None)
     ex["check"] = "ok" if chk.ok else chk.problems[:5]
     ex["bumps"] = chk.metrics.get("bumps", 0)
     ex["cut_off"] = chk.metrics.get("cut_off", 0)
@@ -205,7 +209,11 @@ def _finish_mission(args, gm, starts, res) -> int:
         write_mission_gif(entries, gm.free, len(starts), fails, out / "mission.gif",
                           name=gm.name)
         written.append(out / "mission.gif")
-    if not args.quiet:
+    if stopped is not None:   # (whatever --quiet says: the run did not do what was asked)
+        print(f"astc-swarm: interrupted: the mission stopped at {stopped:.2f} s, "
+              f"{ex['covered']}/{ex['reachable']} cells covered; wrote "
+              + ", ".join(str(p) for p in [out / "plan.json", *written]), file=sys.stderr)
+    elif not args.quiet:
         cut = (f" ({ex['cut_off']} cut off: where a lost robot may stand, or only behind one)"
                if ex.get("cut_off") else "")
         print(f"mission: {ex['covered']}/{ex['reachable']} cells covered{cut}, "
@@ -415,4 +423,4 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("astc-swarm: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130   # (128 + SIGINT, as a shell reports it)
 
 
 class _Parser(argparse.ArgumentParser):

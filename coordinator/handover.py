@@ -104,6 +104,49 @@ def orphaned_walks(paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
     return [w for w in out if any(x not in covered and x not in later for x in w)]
 
 
+def stranded_walks(cg: CellGraph, survivors: dict[int, list[Cell]], now: int,
+                   since: dict[int, int], covered: set[Cell], claimed: set[Cell] = frozenset(),
+                   pace: dict[int, int] | None = None) -> list[list[Cell]]:
+    """The stretches of survivors' remaining paths that they can no longer
+    reach on ``cg`` (the map less the dead robots' cells) and no survivor
+    that can reach them has on its own path: each a run of its path on the
+    far side, from its first cell nobody has covered to its last.  A
+    survivor keeps its path up to step ``since[r]`` (the margin, or past a
+    dead robot it bumps into): it goes its own way from there.  ``pace``:
+    the paths are tick paths (the stretches without their waits)."""
+    comp = np.full(len(cg), -1, dtype=np.int64)   # connected part of cg, by survivor
+
+    def part(x: Cell) -> int:
+        v = cg.of(x)
+        if v < 0:
+            return -1
+        if comp[v] < 0:
+            comp[bfs_from(cg.nbr, [v], [0]) >= 0] = v
+        return int(comp[v])
+
+    own = {r: part(p[since[r]]) for r, p in survivors.items()}
+    kept = {x for r, p in survivors.items() for x in p[now + 1:since[r] + 1]}
+    kept.update(x for r, p in survivors.items() for x in p[since[r] + 1:]
+                if part(x) == own[r] >= 0)
+    out = []
+    for r, p in survivors.items():
+        if own[r] < 0:
+            continue   # (it stands where a dead robot may: it takes nothing)
+        run: list[Cell] = []
+        for x in p[since[r] + 1:] + [None]:
+            if x is not None and part(x) != own[r] and cg.of(x) >= 0:
+                run.append(x)
+                continue
+            need = [i for i, y in enumerate(run) if y not in covered and y not in kept
+                    and y not in claimed]
+            if need:
+                claimed.update(run[i] for i in need)
+                w = run[need[0]:need[-1] + 1]
+                out.append(_cells(w) if pace else w)
+            run = []
+    return out
+
+
 def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
               covered: set[Cell], *, margin: int = 2, candidates: int = 24,
               whole: bool = False, blocked: dict[Cell, int] | None = None,
@@ -170,13 +213,20 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
         return Handover({r: [] for r in reroute}, {r: last_ok[r] for r in reroute}, obstacles,
                         max(end.values()))
 
+    cg = CellGraph(walkable(free, obstacles))
+    # a survivor's own cells a dead robot cuts off from it (it stands in the
+    # door between) are orphaned too, for one on their side to cover (found
+    # by fuzzing: 81 cells left so, another survivor beside them)
+    first = {r: max(min(now + margin, len(paths[r]) - 1), passed.get(r, 0)) for r in alive}
+    claimed = {x for w in walks for x in w}
+    walks += stranded_walks(cg, {r: paths[r] for r in alive}, now, first, covered, claimed,
+                            pace=pace if paced else None)
     if not walks:
         return reroutes_only()
-    first = {r: max(min(now + margin, len(paths[r]) - 1), passed.get(r, 0)) for r in alive}
-    cg = CellGraph(walkable(free, obstacles))
     # cells a dead robot cuts off (behind it in a door) nobody can cover:
-    # the walks go on without them
-    here = [paths[r][min(now, len(paths[r]) - 1)] for r in paths if r not in dead]
+    # the walks go on without them (from where each survivor can leave its
+    # path: one past a dead robot it bumps into covers the far side)
+    here = [paths[r][first[r]] for r in alive if cg.of(paths[r][first[r]]) >= 0]
     reach = bfs_from(cg.nbr, [cg.of(x) for x in here], [0] * len(here))
     walks = [w for w in _split(walks, lambda x: reach[cg.of(x)] >= 0) if w]
     if not walks:

@@ -470,7 +470,7 @@ async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptio
             def seen() -> None:
                 m = mission.get("core")
                 if m is not None:
-                    if not up:
+                    if not up and not interrupted:   # (after Ctrl-C: the agents leave on it)
                         emit(m.on_failure(r, "token gone", mission_now()))
                 else:
                     emit(now_core["core"].on_alive(r, up, time.monotonic()))
@@ -493,7 +493,7 @@ async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptio
         def on_coord(sender: int, msg: object, epoch: int) -> None:
             m = mission.get("core")
             if isinstance(msg, MISSION_REPORTS):
-                if m is not None:
+                if m is not None and not interrupted:   # (after Ctrl-C: kept as it was)
                     if sender in m.dead:   # taken for lost: it must stop and leave
                         bus.send(COORD, sender, Exit("you were taken for lost"),
                                  now_core["core"].epoch)
@@ -596,7 +596,7 @@ async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptio
             finally:
                 loop.remove_signal_handler(signal.SIGINT)
                 bus.send(COORD, ALL, Exit("the mission is over"), now_core["core"].epoch)
-        if opts.ros2_domain is not None:
+        if opts.ros2_domain is not None and not interrupted:
             await _publish_on_ros2(session, best.plan, opts, loop)
         return best
     finally:
@@ -637,13 +637,15 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
             dismiss(r)
     latencies = []
     written = 0   # failures written so far
+    stopped_at = None   # Ctrl-C: the mission time it came (what was done is kept)
     try:
         while not core.finished and core.tracker.alive:
             wake.clear()
             await _woken(wake, 0.05)
-            if interrupted:
-                raise KeyboardInterrupt
             now = time.monotonic() - mission["t0"]
+            if interrupted:
+                stopped_at = now
+                break
             if procs is not None:
                 for r, code in list(procs.exits.items()):
                     if r not in exited:
@@ -678,6 +680,8 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
             failures.write(core.tracker.failures[written:], time.monotonic())
             failures.close()
     tr = core.tracker
+    stop = ({"interrupted_s": round(stopped_at, 3), "completion_s": None}
+            if stopped_at is not None else {})
     return {"timeline": "timeline.csv" if out else None,
             # (a mixed fleet: no one speed; robots[].speed has each, and
             # ``ticks_per_s`` the clock their paths were driven on)
@@ -701,7 +705,10 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
             # each robot at the mission's end (robots[].alive keeps the plan's
             # meaning: false there means no path, and the plan is kept whole)
             "alive": [r in tr.robots and tr.robots[r].alive for r in range(len(starts))],
-            "steps": [tr.robots[r].step if r in tr.robots else 0 for r in range(len(starts))]}
+            "steps": [tr.robots[r].step if r in tr.robots else 0 for r in range(len(starts))],
+            # interrupted (Ctrl-C): when, and no completion (the robots stopped
+            # where they were; what they covered is in the timeline)
+            **stop}
 
 
 async def _publish_on_ros2(session: zenoh.Session, plan: dict, opts: SwarmOptions,

@@ -36,7 +36,8 @@ SPEED_SLACK = 0.0015   # s: a timeline's times are whole milliseconds
 def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int, Cell],
                    failures: Sequence[Failure] = (), *, tolerance: float = 0.0,
                    grace: float = 0.0, max_problems: int = 20,
-                   speeds: dict[int, float] | None = None) -> CheckResult:
+                   speeds: dict[int, float] | None = None,
+                   complete: bool = True) -> CheckResult:
     """``starts``: robot id -> start cell, for the robots that executed.
     ``tolerance`` (s): entries this close in time count as one instant (for
     clocks of whole milliseconds).  ``grace`` (s): a robot that enters the
@@ -46,7 +47,9 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
     reach it (a robot close behind another that dies): such entries are
     counted (``metrics["bumps"]``), not problems.  Any other is a problem,
     as is every meeting of two live robots.  ``speeds``: robot id -> cells/s
-    (the plan's ``robots[].speed``), the fastest each may go."""
+    (the plan's ``robots[].speed``), the fastest each may go.  ``complete``
+    False: a mission stopped before its end (Ctrl-C): cells never entered
+    are no problem (everything else still is)."""
     res = CheckResult()
     bad = res.problems
 
@@ -131,7 +134,7 @@ def check_timeline(entries: Sequence[Entry], free: np.ndarray, starts: dict[int,
                 if es and r not in died and open_[es[-1].row, es[-1].col]]
         lost = reach & ~covered & ~reachable_cells(open_, ends) if ends else reach & ~covered
     missed = np.argwhere(reach & ~covered & ~lost)
-    if len(missed):
+    if len(missed) and complete:
         fail(f"{len(missed)} reachable free cells never entered, e.g. {missed[0].tolist()}")
 
     _check_occupancy(by_robot, tolerance, fail, died, grace, bumps)
@@ -239,6 +242,8 @@ def check_files(timeline_csv: str | Path, plan_json: str | Path,
         starts = {int(r["id"]): (int(r["start"][0]), int(r["start"][1]))
                   for r in plan["robots"] if r.get("path") or int(r["id"]) in in_timeline}
         kw.setdefault("speeds", mission_speeds(plan["robots"], plan.get("execution")))
+        # (a mission stopped by Ctrl-C did not cover everything, by design)
+        kw.setdefault("complete", (plan.get("execution") or {}).get("interrupted_s") is None)
     except TimelineError as e:
         return CheckResult(problems=[str(e)])
     except (OSError, KeyError, IndexError, TypeError, ValueError) as e:

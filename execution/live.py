@@ -56,13 +56,38 @@ def mission_view(tracker: MissionTracker, now: float, name: str = "") -> Group:
     return Group(*parts)
 
 
-class LiveView:
-    """The display on a terminal, refreshed by ``update``; a no-op when disabled."""
+def progress_line(tracker: MissionTracker, now: float, name: str = "") -> str:
+    """The display as one plain line (a log without a terminal)."""
+    eta = tracker.eta(now)
+    line = (f"mission {name}: t = {_clock(now)}, {100 * tracker.covered_fraction:.1f} % covered "
+            f"({tracker.covered_count}/{tracker.reachable} cells), robots alive "
+            f"{len(tracker.alive)}/{len(tracker.robots)}, ETA "
+            + (f"{_clock(max(0.0, eta - now))} left" if eta is not None else "unknown yet"))
+    if tracker.failures:
+        f = tracker.failures[-1]
+        line += f"; failures: {len(tracker.failures)}, last: robot {f.robot} {f.kind} at t = {f.t:.1f} s"
+    return line
 
-    def __init__(self, enabled: bool, name: str = "", console: Console | None = None):
+
+class LiveView:
+    """The display on a terminal, refreshed by ``update``; a no-op when
+    disabled.  Without a terminal (a log, a pipe) it prints a plain line
+    instead, every ``every`` seconds of mission time, at each failure and at
+    the end, to ``lines`` (standard error by default)."""
+
+    def __init__(self, enabled: bool, name: str = "", console: Console | None = None,
+                 every: float = 5.0, lines=None):
         self.name = name
         self.live = None
+        self.lines = None
         if not enabled:
+            return
+        console = console or Console()
+        if not console.is_terminal:
+            import sys
+
+            self.lines = lines or sys.stderr
+            self.every, self._last, self._failures, self._line = every, None, 0, None
             return
         from rich.live import Live
 
@@ -72,8 +97,22 @@ class LiveView:
     def update(self, tracker: MissionTracker, now: float) -> None:
         if self.live is not None:
             self.live.update(mission_view(tracker, now, self.name), refresh=True)
+        elif self.lines is not None:
+            self._line = (tracker, now)
+            if self._last is None or now - self._last >= self.every or \
+                    len(tracker.failures) > self._failures:
+                self._say()
+
+    def _say(self) -> None:
+        tracker, now = self._line
+        self._last, self._failures = now, len(tracker.failures)
+        print(progress_line(tracker, now, self.name), file=self.lines, flush=True)
 
     def close(self) -> None:
         if self.live is not None:
             self.live.stop()
             self.live = None
+        elif self.lines is not None:
+            if self._line is not None and self._line[1] != self._last:
+                self._say()   # (the last state, once)
+            self.lines = None

@@ -266,3 +266,13 @@ def test_tolerance_makes_near_instants_one(tol, meetings):
     out = problems(rows, starts={0: (0, 1), 1: (0, 0)}, tolerance=tol)
     assert len([p for p in out if "both" in p]) == meetings
     assert len(out) == meetings
+
+
+def test_a_stopped_mission_need_not_have_entered_every_cell_but_is_checked_otherwise():
+    """A mission stopped by Ctrl-C (plan.json's ``execution.interrupted_s``):
+    the cells it never reached are no problem; a jump still is."""
+    part = ok_rows()[:4]
+    assert any("never entered" in p for p in problems(part))
+    assert problems(part, complete=False) == []
+    jump = part + [Entry(2.0, 0, 0, 3)]
+    assert any("jump" in p for p in problems(jump, complete=False))

@@ -261,3 +261,28 @@ def test_the_live_view_draws_on_its_console_and_not_when_disabled():
     off.update(tracker(), 0.0)
     off.close()
     assert off.live is None
+
+
+def test_without_a_terminal_the_live_view_prints_a_line_now_and_then_and_at_each_failure():
+    """In a log or a pipe: plain lines, every ``every`` s of mission time, at
+    a failure at once, and the last state at the end; nothing on the console."""
+    screen, log = io.StringIO(), io.StringIO()
+    c = Console(file=screen, width=100, force_terminal=False, color_system=None)
+    v = LiveView(True, "m", console=c, every=1.0, lines=log)
+    tr = tracker()
+    for k in range(5):                       # 0.0 .. 0.8 s: one line, the first
+        v.update(tr, 0.2 * k)
+    assert len(log.getvalue().splitlines()) == 1
+    tr.on_message(0, prog(0, (1, 0, 1, 500), (2, 0, 2, 1000)))
+    v.update(tr, 1.0)                        # a second later: a line
+    tr.on_failure(1.2, 1, "stuck")
+    v.update(tr, 1.2)                        # a failure: at once
+    v.update(tr, 1.3)
+    v.close()                                # the last state
+    lines = log.getvalue().splitlines()
+    assert len(lines) == 4, lines
+    assert lines[0].startswith("mission m: t = 0:00.0, ")
+    assert f"{100 * 4 / 12:.1f} % covered (4/12 cells)" in lines[1]
+    assert "robots alive 1/2" in lines[2] and "last: robot 1 stuck at t = 1.2 s" in lines[2]
+    assert lines[3].startswith("mission m: t = 0:01.3")
+    assert screen.getvalue() == ""

@@ -206,3 +206,42 @@ def test_a_stuck_robot_is_found_and_replaced(tmp_path):
     assert [(f["robot"], f["kind"]) for f in ex["failures"]] == [(3, "stuck")]
     assert ex["covered"] + ex["cut_off"] == ex["reachable"]
     assert ex["alive"] == [r != 3 for r in range(n)]
+
+
+def test_ctrl_c_mid_mission_keeps_what_the_mission_did(tmp_path):
+    """Ctrl-C (SIGINT to the whole process group, as a terminal sends it)
+    while the robots cover: the run exits 130 and leaves no process, and
+    plan.json's ``execution`` says when it stopped and what was covered,
+    beside the timeline, which the checker passes for a stopped mission (no
+    robot lost to the interrupt, none entering cells after it)."""
+    proc, out = start_mission(tmp_path, CASES[0][0], speed=["--speed", "20"])
+    n = CASES[0][1]
+    try:
+        wait_agents(proc, n, 60)
+        wait_rows(out, proc, n + 20 * n)     # well into the mission, far from its end
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            rc = proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"the run did not end on Ctrl-C; "
+                        f"stderr: {(tmp_path / 'stderr').read_text()[-2000:]}")
+        text = (tmp_path / "stderr").read_text()
+        assert rc == 130, f"exit {rc}: {text[-3000:]}"
+        assert "Traceback" not in text, text
+        assert "astc-swarm: interrupted: the mission stopped at" in text, text
+        assert wait_group_gone(proc.pid, 15.0), f"left behind: {describe_group(proc.pid)}"
+    finally:
+        kill_group(proc.pid)
+    plan = json.loads((out / "plan.json").read_text())
+    ex = plan["execution"]
+    assert ex["interrupted_s"] > 0 and ex["completion_s"] is None
+    assert ex["failures"] == [] and all(ex["alive"])         # nobody taken for lost
+    rows = (out / "timeline.csv").read_text().splitlines()[1:]
+    assert n + 20 * n < len(rows)
+    assert 0 < ex["covered"] < ex["reachable"]
+    assert ex["check"] == "ok"
+    chk = check_files(out / "timeline.csv", out / "plan.json", out / "failures.csv",
+                      tolerance=0.002)
+    assert chk.ok, chk.problems
+    assert chk.metrics["covered"] == ex["covered"]
+    assert (out / "coverage.png").exists() and (out / "rosbag2" / "metadata.yaml").exists()

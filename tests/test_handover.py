@@ -53,3 +53,50 @@ def test_a_survivor_too_close_to_a_dead_robot_to_be_turned_still_takes_its_work(
     assert {(0, c) for c in range(6, 10)} <= set(new[3:])
     assert (0, 5) not in new[3:]                          # and never again where it lies
     assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) <= 1 for a, b in zip(new, new[1:]))
+
+
+def test_a_survivors_own_cells_cut_off_from_it_by_a_dead_robot_go_to_one_beside_them():
+    """Two rooms and a one-cell door, where robot 0 dies.  Robot 1's path
+    was to go through the door and cover the right room: it cannot now, and
+    robot 2, in the right room, takes those cells (found by fuzzing: 81
+    cells of the office were left so, though reachable)."""
+    free = np.ones((3, 11), dtype=bool)
+    free[:, 5] = False
+    free[1, 5] = True                                           # the door
+    right = [(r, c) for r in range(3) for c in range(6, 11)]
+    tour = [(1, 6), (0, 6), (0, 7), (0, 8), (1, 8), (1, 7), (2, 7), (2, 6)]
+    paths = {0: [(1, 5), (1, 6)],                                # dies in the door
+             1: [(1, c) for c in range(5)] + [(1, 5)] + tour,
+             2: [(2, 10), (1, 10), (0, 10), (0, 9), (1, 9), (2, 9), (2, 8)]}
+    covered = {(r, c) for r in range(3) for c in range(5)} | {(1, 5), (2, 10)}
+    ho = handover.hand_over(free, paths, 0, {0: 0}, covered, margin=2)
+    assert ho is not None
+    taken = {x for w in ho.pieces.get(2, []) for x in w}
+    assert set(tour) <= taken                                    # robot 1's far cells
+    assert not {x for w in ho.pieces.get(1, []) for x in w} & set(tour)
+    new = handover.timed_paths(ho, free, paths, {0: 0})
+    assert set(right) <= set(new[2]) | set(paths[2][:1])
+    assert (1, 5) not in new[1][1:] and (1, 5) not in new[2]     # nobody into the door
+    for p in new.values():
+        assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) <= 1 for a, b in zip(p, p[1:]))
+
+
+def test_cells_cut_off_from_all_but_a_survivor_that_bumps_past_the_dead_robot_go_to_it():
+    """Robot 0 dies in the door; robot 1, a step behind it, cannot be turned
+    in time and goes through (it bumps into it): it is then the one robot on
+    the far side, and takes robot 2's cells there, which robot 2 cannot
+    reach any more (fuzzed: 224 office cells were left so)."""
+    free = np.ones((3, 11), dtype=bool)
+    free[:, 5] = False
+    free[1, 5] = True                                           # the door
+    tour = [(0, 6), (0, 7), (0, 8), (1, 8), (2, 8), (2, 7), (2, 6)]
+    paths = {0: [(1, 5), (1, 6)],                                # dies in the door
+             1: [(1, 4), (1, 5), (1, 6), (1, 7)],                # within the margin of it
+             2: [(2, c) for c in range(5)] + [(1, 4), (1, 5), (1, 6)] + tour}
+    covered = {(r, c) for r in range(3) for c in range(5)} | {(1, 5)}
+    ho = handover.hand_over(free, paths, 0, {0: 0}, covered, margin=2)
+    assert ho is not None
+    assert set(tour) <= {x for w in ho.pieces.get(1, []) for x in w}
+    new = handover.timed_paths(ho, free, paths, {0: 0})
+    assert set(tour) <= set(new[1])
+    assert (1, 5) not in new[2][1:]                              # nobody else into the door
