@@ -36,6 +36,10 @@ from stc.timing import Reservations, moves
 
 Cell = tuple[int, int]
 RELAYS = 12   # at most this many relays per hand-over (_relay)
+SET_TAKERS = 8   # assign_sets: subsets of this many nearest survivors (2^8 of them)
+# the other ways to share the walks out (hand_over's ``variants``), after the
+# greedy from their starts: (from their ends, by subsets of takers)
+SHARES = ((True, False), (False, True), (True, True))
 
 
 @dataclass
@@ -151,7 +155,8 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
               covered: set[Cell], *, margin: int = 2, candidates: int = 24,
               whole: bool = False, blocked: dict[Cell, int] | None = None,
               relays: int = RELAYS, relayed: list[list[Cell]] = (),
-              pace: dict[int, int] | None = None, reverse: bool = True) -> Handover | None:
+              pace: dict[int, int] | None = None, reverse: bool = True,
+              variants: bool = True) -> Handover | None:
     """The pieces of the work left and who takes them, each walked as a
     detour from the step of its taker's path that makes the detour shortest;
     a survivor may take several, one after another.  ``whole``: the
@@ -162,7 +167,9 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     the end of its work on (``_relay``); ``relayed``: tails handed on by
     earlier hand-overs (walked again where their taker did not).
     ``reverse``: a taker may walk its stretch backwards (False: each as the
-    dead robot would have).
+    dead robot would have).  ``variants``: the walks are also shared out
+    from their ends, and by subsets of the nearest takers, and the soonest
+    kept (False: greedily, from their starts).
 
     ``pace``: a mixed fleet's ticks per cell, per robot (stc.speeds; none:
     1 each).  Then ``paths`` and every step here are in ticks, each path a
@@ -237,6 +244,14 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     near = sorted(alive, key=lambda r: (_nearest(d, cg, paths[r][first[r]:]) * q_of(r), r))
     near = near[:max(1, candidates)]
     bfs: dict[Cell, np.ndarray] = {}
+    indices: dict[int, np.ndarray] = {}
+
+    def path_index(r: int) -> np.ndarray:
+        """r's path as cell indices of cg (-1: a dead robot's cell)."""
+        got = indices.get(r)
+        if got is None:
+            got = indices[r] = np.array([cg.of(x) for x in paths[r]], dtype=np.int64)
+        return got
 
     def dist_from(x: Cell) -> np.ndarray:
         got = bfs.get(x)
@@ -263,21 +278,29 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
             i = last_ok[r]
             ka = int(da[cg.of(p[i])])
             return (ka * q, i, 0) if ka >= 0 else None
-        best = None
-        for i in range(first[r], last_ok[r] + 1):
-            if q > 1 and i + 1 < len(p) and p[i + 1] == p[i]:
-                continue   # (a slow robot leaves a cell only once it has held it its pace)
-            ka = int(da[cg.of(p[i])])
-            if ka < 0:
-                continue
-            back = back_to(r, i, b)
-            if back is None:
-                continue
-            if best is None or ka * q + back < best[0]:
-                best = (ka * q + back, i, back)
-        return best
+        # every step it may leave its path after at once (numpy): in to a
+        # from p[i], back from b to p[i + 1] (none after its path's end)
+        lo, hi = first[r], last_ok[r]
+        if hi < lo:
+            return None
+        at = path_index(r)
+        here, nxt = at[lo:hi + 1], at[lo + 1:hi + 2]
+        ka = np.where(here >= 0, da[np.maximum(here, 0)], -1)
+        db = dist_from(b)
+        kb = np.where(nxt >= 0, db[np.maximum(nxt, 0)], -1)
+        back = np.zeros(len(here), dtype=np.int64)
+        back[:len(nxt)] = (kb - 1) * q
+        ok = ka >= 0
+        ok[:len(nxt)] &= kb >= 0
+        if q > 1:   # (a slow robot leaves a cell only once it has held it its pace)
+            ok[:len(nxt)] &= nxt != here[:len(nxt)]
+        cost = np.where(ok, ka * q + back, UNREACHED)
+        i = int(np.argmin(cost))   # (the first of the least: the earliest step)
+        if cost[i] >= UNREACHED:
+            return None
+        return int(cost[i]), lo + i, int(back[i])
 
-    def assign(limit: int | None):
+    def assign(limit: int | None, walks: list[list[Cell]]):
         """Stretches of the walks to survivors, from the start of each walk:
         each the longest that keeps its taker's finish under ``limit`` (None:
         the one that finishes earliest).  A survivor may take several, each
@@ -346,16 +369,80 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                 i = j
         return {r: tuple(u) for r, u in used.items()}, finish
 
-    got = assign(None)
-    if got is None:   # (a piece no survivor can reach: the re-routes still go)
-        return None if whole else reroutes_only()
-    used, finish = got
-    if not whole:   # the bisection on the latest finish
+    def assign_sets(limit: int | None, walks: list[list[Cell]], takers: list[int]):
+        """``assign`` by subsets: the furthest the walks can be covered, in
+        order, by each subset of ``takers`` (one stretch each), each
+        stretch the longest under ``limit`` for its taker."""
+        if limit is None:
+            return None
+        flat = [(wi, k) for wi, w in enumerate(walks) for k in range(len(w))]
+        n = len(flat)
+        memo: dict = {}
+
+        def stretch(i: int, r: int):
+            key = (i, r)
+            if key in memo:
+                return memo[key]
+            wi, k = flat[i]
+            w = walks[wi]
+            got = None
+            dt = detour(r, w[k], w[k])
+            q = q_of(r)
+            if dt is not None:
+                base = end[r] + dt[0] - dt[2]
+                j = min(len(w), k + (limit - base) // q)
+                if j > k:
+                    ways = []
+                    for rev in ((False, True) if reverse and j - k > 1 else (False,)):
+                        a, b = (w[j - 1], w[k]) if rev else (w[k], w[j - 1])
+                        d2 = detour(r, a, b)
+                        if d2 is not None:
+                            ways.append((end[r] + d2[0] + (j - k) * q, rev, d2[1], d2[2]))
+                    if ways:
+                        fin, rev, at, back = min(ways)
+                        piece = w[k:j][::-1] if rev else w[k:j]
+                        got = (i + (j - k), (at, [piece], fin, back))
+            memo[key] = got
+            return got
+
+        K = len(takers)
+        best = {0: (0, {})}
+        done = None
+        for mask in range(1, 1 << K):
+            top = None
+            for t in range(K):
+                if not mask >> t & 1:
+                    continue
+                prev = best.get(mask ^ (1 << t))
+                if prev is None:
+                    continue
+                if prev[0] >= n:
+                    if top is None or prev[0] > top[0] or len(prev[1]) < len(top[1]):
+                        top = prev
+                    continue
+                got = stretch(prev[0], takers[t])
+                if got is not None and (top is None or got[0] > top[0]):
+                    top = (got[0], {**prev[1], takers[t]: got[1]})
+            if top is not None:
+                best[mask] = top
+                if top[0] >= n:
+                    fin = max([end[r] for r in end] + [u[2] for u in top[1].values()])
+                    if done is None or fin < done[1]:
+                        done = (top[1], fin)
+        return done
+
+    def bisection(walks: list[list[Cell]], sets: bool = False):
+        """The assignment whose latest finish is least (a bisection on it)."""
+        got = assign(None, walks)
+        if got is None or whole:
+            return got
+        used, finish = got
         lo, hi = max(end[r] for r in near) if near else 0, finish
         lo = min(lo, hi)
+        takers = near[:SET_TAKERS]
         while lo < hi:
             mid = (lo + hi) // 2
-            got = assign(mid)
+            got = assign_sets(mid, walks, takers) if sets else assign(mid, walks)
             if got is not None:
                 # (a stretch's way back may end it past the limit: keep the
                 # best plan seen, not the last)
@@ -364,20 +451,41 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                 hi = min(mid, got[1])
             else:
                 lo = mid + 1
-    pieces = {r: list(ps) for r, (at, ps, _, _) in used.items()}
-    starts = {r: at for r, (at, ps, _, _) in used.items()}
-    backs = {r: back for r, (_, _, _, back) in used.items()}
-    cut: dict[int, int] = {}
-    tails: list[list[Cell]] = []
-    if not whole and relays > 0:
-        fin = {r: end[r] for r in alive}
-        fin.update({r: f for r, (_, _, f, _) in used.items()})
-        finish = _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, reroute | late,
-                        obstacles, cg, dist_from, detour, back_to, relays,
-                        q_of if paced else None)
-    for r in reroute - set(pieces):
-        pieces[r], starts[r] = [], last_ok[r]
-    return Handover(pieces, starts, obstacles, finish, cut, tails)
+        return used, finish
+
+    def relayed_plan(used, finish) -> Handover:
+        pieces = {r: list(ps) for r, (at, ps, _, _) in used.items()}
+        starts = {r: at for r, (at, ps, _, _) in used.items()}
+        backs = {r: back for r, (_, _, _, back) in used.items()}
+        cut: dict[int, int] = {}
+        tails: list[list[Cell]] = []
+        if not whole and relays > 0:
+            fin = {r: end[r] for r in alive}
+            fin.update({r: f for r, (_, _, f, _) in used.items()})
+            finish = _relay(paths, fin, pieces, starts, backs, cut, tails, first, end,
+                            reroute | late, obstacles, cg, dist_from, detour, back_to, relays,
+                            q_of if paced else None)
+        for r in reroute - set(pieces):
+            pieces[r], starts[r] = [], last_ok[r]
+        return Handover(pieces, starts, obstacles, finish, cut, tails)
+
+    got = bisection(walks)
+    if got is None:   # (a piece no survivor can reach: the re-routes still go)
+        return None if whole else reroutes_only()
+    best = relayed_plan(*got)
+    if not whole and variants:
+        # the greedy shares the walks out from their starts; from their ends
+        # it cuts them elsewhere, and by subsets of takers (``assign_sets``)
+        # it finds shares the greedy misses: the soonest of the four is kept
+        # (office and 100x100/60, failures at 25-75 %: up to 7 % sooner)
+        back = [w[::-1] for w in walks[::-1]]
+        for ends, sets in SHARES:
+            got = bisection(back if ends else walks, sets)
+            if got is not None:
+                other = relayed_plan(*got)
+                if other.finish < best.finish:
+                    best = other
+    return best
 
 
 def _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, fixed, obstacles, cg,
@@ -549,13 +657,16 @@ def _last_clear(path: list[Cell], now: int, obstacles: dict[Cell, int]) -> int:
 
 
 def timed_paths(ho: Handover, free: np.ndarray, paths: dict[int, list[Cell]],
-                dead: dict[int, int], pace: dict[int, int] | None = None
-                ) -> dict[int, list[Cell]]:
+                dead: dict[int, int], pace: dict[int, int] | None = None,
+                skipped: list[Cell] | None = None) -> dict[int, list[Cell]]:
     """Each survivor that takes a piece: its whole new timed path (its path
     up to where it leaves it, the way to the piece, the piece, the way back
     and the rest of its path), clear of every other robot's timed path and
     of the dead.  ``pace``: tick paths of a mixed fleet (``hand_over``):
-    each new cell is held the robot's pace at least."""
+    each new cell is held the robot's pace at least.  ``skipped``: a cell a
+    robot finds no timed way to is left out and put there, not an error (a
+    last resort: a robot that parks for good in the way into a dead end
+    shuts the cells behind it to one that comes later, found by fuzzing)."""
     cg = CellGraph(walkable(free, ho.obstacles))
     res = Reservations()
     movers = sorted(ho.pieces, key=lambda r: (ho.starts[r], r))
@@ -574,9 +685,10 @@ def timed_paths(ho: Handover, free: np.ndarray, paths: dict[int, list[Cell]],
         q = (pace or {}).get(r, 1)
         path = list(p[:at + 1])
         for piece in ho.pieces[r]:
-            path += _walk_seq(cg, res, path[-1], len(path) - 1, piece, r, q)
+            path += _walk_seq(cg, res, path[-1], len(path) - 1, piece, r, q, skipped)
         if at + 1 < stop:
-            path += _walk_seq(cg, res, path[-1], len(path) - 1, p[at + 1:stop], r, q)
+            path += _walk_seq(cg, res, path[-1], len(path) - 1, p[at + 1:stop], r, q,
+                              skipped)
         path += _park(res, path[-1], len(path) - 1, cg, q=q)
         res.add(r, path)
         out[r] = path
@@ -584,7 +696,7 @@ def timed_paths(ho: Handover, free: np.ndarray, paths: dict[int, list[Cell]],
 
 
 def _walk_seq(cg: CellGraph, res: Reservations, start: Cell, t0: int, seq: list[Cell],
-              robot: int, q: int = 1) -> list[Cell]:
+              robot: int, q: int = 1, skipped: list[Cell] | None = None) -> list[Cell]:
     """The cells after ``start`` (held at step t0) that visit ``seq`` in
     order: each next cell in one step where it is clear, else by a timed
     search (waits, or a way round someone in the way).  ``q``: the robot's
@@ -610,6 +722,9 @@ def _walk_seq(cg: CellGraph, res: Reservations, start: Cell, t0: int, seq: list[
                     continue   # a robot that has finished stays there: it covered it
                 if bfs_from(cg.nbr, [cg.of(x)], [0])[cg.of(cur)] < 0:
                     continue   # cut off by a dead robot (in a door): nobody can cover it
+                if skipped is not None:
+                    skipped.append(x)
+                    continue
                 raise RuntimeError(f"robot {robot} finds no way to {list(x)} from {list(cur)}")
             out += way[1:]
         cur, t = x, t0 + len(out)

@@ -28,7 +28,6 @@ caller's mission clock, in seconds); each returns the messages to send.
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -102,6 +101,8 @@ class MissionCore:
         self.margin_used_s = max(2, math.ceil(self.margin_s * self.speed)) / self.speed
         self.memberships: list[Membership] = []
         self._members_sent = -math.inf
+        # cells a hand-over found no timed way to, left (its last resort)
+        self.unreached: list[Cell] = []
 
     @property
     def epoch(self) -> int:
@@ -180,10 +181,16 @@ class MissionCore:
             here = path[min(step, len(path) - 1)]
             # (and where a live robot is now, it is not)
             taken = {st.cell for r, st in self.tracker.robots.items() if st.alive and r != robot}
-            # (one step further: it may be on its way into the next cell)
-            for x in path[step + 1:min(self.step_at(now) + 1, len(path) - 1) + 1]:
-                if x != here and x not in taken and x not in may_be_in:
-                    may_be_in.append(x)
+            # every path it may be driving: a splice sent to it may not have
+            # reached it before it died, though it is where both have it now
+            # (the splice leaves its old path later; found by fuzzing: it
+            # drove on along the old one, out of the cells blocked)
+            drives = [p for p in reversed(given or []) if p[min(step, len(p) - 1)] == here]
+            for p in drives or [path]:
+                # (one step further: it may be on its way into the next cell)
+                for x in p[step + 1:min(self.step_at(now) + 1, len(p) - 1) + 1]:
+                    if x != here and x not in taken and x not in may_be_in:
+                        may_be_in.append(x)
         if not self.tracker.on_failure(now, robot, kind, tuple(may_be_in)):
             return []
         # its cell, and any it may have reached, are obstacles from then on
@@ -263,18 +270,17 @@ class MissionCore:
             tries = ([(0, False, True)] if self.strategy == "takeover" else
                      [(handover.RELAYS, True, False), (0, True, False),
                       (handover.RELAYS, False, False), (0, False, False), (0, False, True)])
-            failed = None
-            for k, (relays, reverse, whole) in enumerate(tries):
+            first_ho, new = None, None
+            for relays, reverse, whole in tries:
                 ho = handover.hand_over(self.free, paths, now_step, self.dead, covered,
                                         margin=margin, whole=whole,
                                         blocked=self.blocked, relayed=self.relayed,
                                         relays=relays, pace=self.paces, reverse=reverse)
                 if ho is None:
-                    if failed is not None:
-                        # (the takeover, tried last, has nothing, not even the
-                        # re-routes the others had: as if none could be timed)
-                        raise failed
-                    return self._new_membership(t0)
+                    if first_ho is None:
+                        return self._new_membership(t0)   # (nothing to hand over)
+                    break   # (the takeover, tried last, may have nothing)
+                first_ho = first_ho or ho
                 try:
                     new = handover.timed_paths(ho, self.free, paths, self.dead, self.paces)
                     break
@@ -285,9 +291,15 @@ class MissionCore:
                     # a dead end: the hand-over without relays, then with each
                     # stretch walked as the dead robot would have, at last
                     # the takeover's, other movers)
-                    if k == len(tries) - 1:
-                        raise
-                    failed = sys.exc_info()[1]
+                    continue
+            if new is None:
+                # the last resort, when none could be timed: the first
+                # hand-over, less the cells no timed way reaches (a robot
+                # parked for good in the way into a dead end shuts it to one
+                # that comes later: found by fuzzing), kept in ``unreached``
+                ho = first_ho
+                new = handover.timed_paths(ho, self.free, paths, self.dead, self.paces,
+                                           skipped=self.unreached)
             steps = {r: min(at, len(self.paths[r]) - 1) for r, at in ho.starts.items()}
             if clock is None:
                 break

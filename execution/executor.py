@@ -146,7 +146,8 @@ class Executor:
                epoch: int = 0) -> bool:
         """Replace the path from ``step`` on with ``tail`` (``tail[0]`` is the
         cell at ``step``, which must be the robot's current step or a later
-        one).  ``at``: the mission time the new plan has the robot at
+        one; at its current step, the next cell may change only if the robot
+        waits there: else it is on its way).  ``at``: the mission time the new plan has the robot at
         ``step`` (default: the current schedule's).  ``epoch``: the
         membership it was planned for; one older than the last splice taken
         is ignored (returns False: that later splice was planned from this
@@ -171,6 +172,13 @@ class Executor:
             _check_steps(tail)
         except ValueError as e:
             raise SpliceError(str(e)) from None
+        if step == self.step and len(tail) > 1 and step + 1 < len(self.path) and \
+                self.path[step + 1] not in (tail[1], self.path[step]):
+            # (it has set off for its next cell: turned now, it would run
+            # late for the rest of its path, into a robot planned to follow
+            # it a step behind; found by fuzzing re-plans slower than the margin)
+            raise SpliceError(f"splice at step {step}: the robot is on its way to "
+                              f"{list(self.path[step + 1])}")
         if at is not None:
             self._base = (step, at)
         else:

@@ -159,6 +159,15 @@ def bfs_from(nbr: np.ndarray, sources: list[int], offsets: list[int]) -> np.ndar
     order = np.argsort(off, kind="stable")
     src, off = src[order], off[order]
     dist = np.full(len(nbr), -1, dtype=np.int64)
+    stamp = np.full(len(nbr), -1, dtype=np.int64)
+
+    def once(cells: np.ndarray) -> np.ndarray:
+        # each cell once (a cell two frontier cells reach is found twice):
+        # one of its places wins the stamp; no sort (np.unique was half the time)
+        pos = np.arange(len(cells), dtype=np.int64)
+        stamp[cells] = pos
+        return cells[stamp[cells] == pos]
+
     d = int(off[0]) if len(off) else 0
     k = 0
     frontier = np.empty(0, dtype=np.int64)
@@ -168,7 +177,7 @@ def bfs_from(nbr: np.ndarray, sources: list[int], offsets: list[int]) -> np.ndar
             new = src[k:hi]
             new = new[dist[new] < 0]
             dist[new] = d
-            frontier = np.unique(np.concatenate([frontier, new]))
+            frontier = once(np.concatenate([frontier, new]))
             k = hi
         if not frontier.size and k >= len(src):
             break
@@ -176,7 +185,7 @@ def bfs_from(nbr: np.ndarray, sources: list[int], offsets: list[int]) -> np.ndar
         nb = nb[nb >= 0]
         nb = nb[dist[nb] < 0]
         d += 1
-        frontier = np.unique(nb)
+        frontier = once(nb)
         dist[frontier] = d
     return dist
 

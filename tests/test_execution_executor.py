@@ -128,6 +128,10 @@ def test_splices_that_do_not_start_where_the_robot_is_are_refused():
         ex.splice(3, [])
     with pytest.raises(SpliceError, match="path ends"):
         ex.splice(9, [(2, 2)])
+    # from where it is to another next cell: it is on its way to (1, 1)
+    # already, and turned now it would be late for the rest of its path
+    with pytest.raises(SpliceError, match=r"on its way to \[1, 1\]"):
+        ex.splice(3, [(1, 2), (1, 3)])
     assert ex.path == LOOP      # nothing changed
     ex.halt()
     with pytest.raises(SpliceError, match="halted"):
@@ -137,13 +141,13 @@ def test_splices_that_do_not_start_where_the_robot_is_are_refused():
 def test_a_splice_now_or_ahead_is_followed():
     ex = Executor(0, LOOP, SimulatedRobot(10.0), 10.0, ExecConfig(resend_after=None))
     msgs = tick_until(ex, 0.3)
-    ex.splice(3, [(1, 2), (1, 3), (1, 4)])          # from where it is
+    ex.splice(3, [(1, 2), (1, 1), (2, 1)])          # from where it is, on its way
     msgs += tick_until(ex, 0.6, start=0.31)
-    ex.splice(5, [(1, 4), (2, 4), (3, 4), (3, 3)])  # ahead of it
+    ex.splice(5, [(2, 1), (2, 2), (3, 2), (3, 1)])  # ahead of it
     msgs += tick_until(ex, 2.0, start=0.61)
     steps = [q for _, m in of(msgs, Progress) for q in m.reached]
     cells = [(q[1], q[2]) for q in steps]
-    assert cells == LOOP[:4] + [(1, 3), (1, 4), (2, 4), (3, 4), (3, 3)]
+    assert cells == LOOP[:4] + [(1, 1), (2, 1), (2, 2), (3, 2), (3, 1)]
     assert ex.path == cells and ex.done
 
 
@@ -212,7 +216,11 @@ def test_poses_stay_on_the_path_and_splices_keep_the_timeline_continuous(
         if i in at_tick:
             ahead, tail_moves = at_tick[i]
             step = min(ex.step + ahead, len(ex.path) - 1)
-            ex.splice(step, walk(ex.path[step], tail_moves))
+            tail = walk(ex.path[step], tail_moves)
+            try:
+                ex.splice(step, tail)
+            except SpliceError:   # (only one that would turn it on its way)
+                assert step == ex.step and ex.path[step + 1] not in (tail[1], ex.path[step])
             try:    # and one that must be refused: from a step already behind
                 ex.splice(ex.step - 1, ex.path[ex.step - 1:]) if ex.step else None
             except SpliceError:

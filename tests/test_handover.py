@@ -100,3 +100,37 @@ def test_cells_cut_off_from_all_but_a_survivor_that_bumps_past_the_dead_robot_go
     new = handover.timed_paths(ho, free, paths, {0: 0})
     assert set(tour) <= set(new[1])
     assert (1, 5) not in new[2][1:]                              # nobody else into the door
+
+
+def test_shares_by_subsets_of_takers_find_what_the_greedy_misses(monkeypatch):
+    """On the docked office (6 robots), one robot lost at a quarter, half and
+    three quarters of the plan: the shares by subsets of takers
+    (``assign_sets``) are never later than the greedy's alone, sooner on
+    some, and every cell the dead robot left is in a piece."""
+    from coordinator.plan import RunConfig
+    from coordinator.planner import plan_in_process
+    from stc.maps import load_map
+    from stc.maps.starts import docked_starts
+
+    gm = load_map("office")
+    plan = plan_in_process(gm, docked_starts(gm, 6), RunConfig(improve=True)).plan
+    paths = {r["id"]: [tuple(x) for x in r["path"]] for r in plan["robots"] if r["alive"]}
+    T = max(len(p) - 1 for p in paths.values())
+    greedy = tuple(s for s in handover.SHARES if not s[1])
+    sooner = 0
+    for frac in (0.25, 0.5, 0.75):
+        for v in (0, 3, 5):
+            now = int(frac * T)
+            covered = {x for p in paths.values() for x in p[:now + 1]}
+            got = []
+            for shares in (greedy, handover.SHARES):
+                monkeypatch.setattr(handover, "SHARES", shares)
+                got.append(handover.hand_over(gm.free, paths, now, {v: now}, covered))
+            assert got[1].finish <= got[0].finish
+            sooner += got[1].finish < got[0].finish
+            dead = {x for w in handover.orphaned_walks(
+                paths, now, {v: now}, covered, handover.dead_obstacles(paths, {v: now}))
+                for x in w}
+            for ho in got:   # (all the dead robot's work, in pieces or relayed tails)
+                assert dead <= {x for ps in ho.pieces.values() for w in ps for x in w}
+    assert sooner > 0

@@ -125,9 +125,11 @@ def test_the_survivors_agree_on_each_membership_over_a_lossy_wire(case, seed):
 
 
 def test_a_hand_over_that_cannot_be_timed_makes_no_membership(monkeypatch):
-    """Every try refused: the core raises (the swarm keeps the survivors'
-    paths) and records no membership, whose Members would never go out; the
-    takeover strategy tries once, not five times the same (review)."""
+    """Every try refused, the last resort too (the first try, leaving the
+    cells no timed way reaches): the core raises (the swarm keeps the
+    survivors' paths) and records no membership, whose Members would never
+    go out; the takeover strategy tries once, not five times the same
+    (review), then its last resort."""
     from coordinator import handover
 
     calls = []
@@ -137,7 +139,7 @@ def test_a_hand_over_that_cannot_be_timed_makes_no_membership(monkeypatch):
         raise RuntimeError("injected: no way")
 
     monkeypatch.setattr(handover, "timed_paths", refuse)
-    for strategy, tries in (("handover", 5), ("takeover", 1)):
+    for strategy, tries in (("handover", 5 + 1), ("takeover", 1 + 1)):
         calls.clear()
         core = _core()
         core.strategy = strategy

@@ -359,7 +359,10 @@ def test_the_survivor_finishing_last_hands_the_end_of_its_piece_on(random_map):
             now = int(frac * L)
             covered = {x for p in paths.values() for x in p[:now + 1]}
             dead = {victim: now}
-            got = {k: handover.hand_over(gm.free, paths, now, dead, covered, relays=k)
+            # (greedily from the walks' starts only: with the other ways, the
+            # two may keep different shares, and the relays' gain is not seen alone)
+            got = {k: handover.hand_over(gm.free, paths, now, dead, covered, relays=k,
+                                         variants=False)
                    for k in (0, 12)}
             if got[0] is None:
                 assert got[12] is None
@@ -538,3 +541,72 @@ def test_a_hand_over_whose_paths_cannot_be_timed_falls_back_down_to_the_takeover
     assert chk.ok, chk.problems
     assert len(calls) == 5
     assert sum(1 for ps in calls[-1].pieces.values() if ps) == 1   # (the takeover's one taker)
+
+
+def test_a_cell_no_timed_way_reaches_is_left_and_reported_only_as_the_last_resort(
+        random_map, monkeypatch):
+    """When no try of the ladder can be timed, the core no longer drops the
+    whole hand-over (before, an error: every cell of the dead robot lost,
+    found by fuzzing a mixed office fleet, where a robot parked for good in
+    the way into a dead end): it splices the first try, less the cells no
+    timed way reaches (``unreached``).  (Injected: every try is refused
+    unless it may leave cells.)"""
+    from coordinator import handover
+
+    real = handover.timed_paths
+    calls = []
+
+    def strict_refused(ho, *a, **k):
+        calls.append((ho, k.get("skipped")))
+        if k.get("skipped") is None:
+            raise RuntimeError("injected: no way")
+        return real(ho, *a, **k)
+
+    monkeypatch.setattr(handover, "timed_paths", strict_refused)
+    T = _mission_time(random_map[2])
+    m, chk = _run(random_map, MissionFaults(kills=[(0.4 * T, 3)]))
+    assert chk.ok, chk.problems
+    assert len(calls) == 6 and calls[-1][0] is calls[0][0]      # the first try, at last
+    assert calls[-1][1] is m.core.unreached == []                # (here every cell is reached)
+
+
+def test_a_dead_end_shut_by_a_robot_parked_in_its_way_is_skipped_when_asked():
+    import coordinator.handover as H
+    from stc.entries import CellGraph
+    from stc.timing import Reservations
+
+    free = np.array([[True, True, False], [False, True, True]])
+    cg = CellGraph(free)
+    res = Reservations()
+    res.add(7, [(1, 1), (0, 1)])          # robot 7 parks at (0, 1) from step 1: (0, 0) is shut
+    with pytest.raises(RuntimeError):
+        H._walk_seq(cg, res, (1, 2), 0, [(0, 0)], 3)
+    skipped = []
+    assert H._walk_seq(cg, res, (1, 2), 0, [(0, 0)], 3, skipped=skipped) == []
+    assert skipped == [(0, 0)]
+
+
+def test_the_other_ways_to_share_the_walks_out_are_never_later_and_sometimes_sooner(
+        random_map):
+    """The bisection's greedy cuts a walk into stretches from its start; from
+    its end it cuts elsewhere, and by subsets of takers it finds shares the
+    greedy misses.  The hand-over keeps the soonest."""
+    from coordinator import handover
+
+    gm, starts, paths = random_map
+    L = max(len(p) for p in paths.values())
+    sooner = 0
+    for victim in sorted(paths):
+        for frac in (0.25, 0.5, 0.75):
+            now = int(frac * L)
+            covered = {x for p in paths.values() for x in p[:now + 1]}
+            got = [handover.hand_over(gm.free, paths, now, {victim: now}, covered, variants=b)
+                   for b in (False, True)]
+            if got[0] is None:
+                continue
+            assert got[1].finish <= got[0].finish
+            sooner += got[1].finish < got[0].finish
+            new = handover.timed_paths(got[1], gm.free, paths, {victim: now})
+            cells = {x for ps in got[1].pieces.values() for w in ps for x in w}
+            assert cells <= {x for r, p in new.items() for x in p}
+    assert sooner > 0
