@@ -40,6 +40,7 @@ SET_TAKERS = 8   # assign_sets: subsets of this many nearest survivors (2^8 of t
 # the other ways to share the walks out (hand_over's ``variants``), after the
 # greedy from their starts: (from their ends, by subsets of takers)
 SHARES = ((True, False), (False, True), (True, True))
+SHIFT = True   # and each share with its last finisher's boundaries shifted (shift_boundaries)
 
 
 @dataclass
@@ -453,7 +454,72 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                 lo = mid + 1
         return used, finish
 
-    def relayed_plan(used, finish) -> Handover:
+    def stretch_cost(r: int, w: list[Cell], i: int, j: int):
+        """(r's finish, the step it leaves its path after, its way back, the
+        piece as walked) for stretch w[i:j] as its one piece, either way."""
+        best = None
+        for rev in ((False, True) if reverse and j - i > 1 else (False,)):
+            a, b = (w[j - 1], w[i]) if rev else (w[i], w[j - 1])
+            dt = detour(r, a, b)
+            if dt is not None:
+                fin = end[r] + dt[0] + (j - i) * q_of(r)
+                if best is None or fin < best[0]:
+                    best = (fin, dt[1], dt[2], w[i:j][::-1] if rev else w[i:j])
+        return best
+
+    def shift_boundaries(used: dict, finish: int, walks: list[list[Cell]]):
+        """The stretch of the survivor that finishes last and the one beside
+        it along the walk (each its taker's one piece) meet elsewhere, while
+        that ends both sooner: the bisection's greedy sets each boundary from
+        one side only (the office, a robot lost at 75 %: 2 steps sooner)."""
+        used = dict(used)
+        where: dict[Cell, tuple[int, int]] = {}
+        for wi, w in enumerate(walks):
+            for k, x in enumerate(w):
+                where.setdefault(x, (wi, k))
+        for _ in range(4 * len(used)):   # (each round ends the latest sooner, or stops)
+            spans = []
+            for r, (at, ps, fin, back) in used.items():
+                if len(ps) != 1:
+                    continue
+                (wa, ka), (wb, kb) = where[ps[0][0]], where[ps[0][-1]]
+                if wa == wb and abs(ka - kb) == len(ps[0]) - 1:
+                    spans.append((wa, min(ka, kb), max(ka, kb) + 1, r))
+            spans.sort()
+            top = max(used, key=lambda r: (used[r][2], -r))
+            if used[top][2] < finish:
+                break   # (a survivor with no piece, or one of several, ends last)
+            moved = None
+            for (w1, i, j, ra), (w2, j2, k, rb) in zip(spans, spans[1:]):
+                if w1 != w2 or j != j2 or top not in (ra, rb):
+                    continue
+                w = walks[w1]
+                pair = max(used[ra][2], used[rb][2])
+                for m in range(i + 1, k):
+                    if m == j:
+                        continue
+                    ca, cb = stretch_cost(ra, w, i, m), stretch_cost(rb, w, m, k)
+                    if ca is not None and cb is not None and max(ca[0], cb[0]) < pair:
+                        pair, moved = max(ca[0], cb[0]), ((ra, ca), (rb, cb))
+            if moved is None:
+                break
+            for r, (fin, at, back, piece) in moved:
+                used[r] = (at, [piece], fin, back)
+            finish = max([u[2] for u in used.values()] + list(end.values()))
+        return used, finish
+
+    def relayed_plan(used, finish, walks=None) -> Handover:
+        """The plan after the relays; ``walks``: also with the boundaries
+        shifted first, the sooner of the two (the relays are greedy too: from
+        shifted boundaries they can end later)."""
+        plan = relays_on(used, finish)
+        if walks is not None and SHIFT:
+            shifted = relays_on(*shift_boundaries(used, finish, walks))
+            if shifted.finish < plan.finish:
+                plan = shifted
+        return plan
+
+    def relays_on(used, finish) -> Handover:
         pieces = {r: list(ps) for r, (at, ps, _, _) in used.items()}
         starts = {r: at for r, (at, ps, _, _) in used.items()}
         backs = {r: back for r, (_, _, _, back) in used.items()}
@@ -472,7 +538,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     got = bisection(walks)
     if got is None:   # (a piece no survivor can reach: the re-routes still go)
         return None if whole else reroutes_only()
-    best = relayed_plan(*got)
+    best = relayed_plan(*got, walks if not whole and variants else None)
     if not whole and variants:
         # the greedy shares the walks out from their starts; from their ends
         # it cuts them elsewhere, and by subsets of takers (``assign_sets``)
@@ -480,9 +546,10 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
         # (office and 100x100/60, failures at 25-75 %: up to 7 % sooner)
         back = [w[::-1] for w in walks[::-1]]
         for ends, sets in SHARES:
-            got = bisection(back if ends else walks, sets)
+            ws = back if ends else walks
+            got = bisection(ws, sets)
             if got is not None:
-                other = relayed_plan(*got)
+                other = relayed_plan(*got, ws)
                 if other.finish < best.finish:
                     best = other
     return best

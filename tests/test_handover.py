@@ -102,11 +102,9 @@ def test_cells_cut_off_from_all_but_a_survivor_that_bumps_past_the_dead_robot_go
     assert (1, 5) not in new[2][1:]                              # nobody else into the door
 
 
-def test_shares_by_subsets_of_takers_find_what_the_greedy_misses(monkeypatch):
-    """On the docked office (6 robots), one robot lost at a quarter, half and
-    three quarters of the plan: the shares by subsets of takers
-    (``assign_sets``) are never later than the greedy's alone, sooner on
-    some, and every cell the dead robot left is in a piece."""
+def _office_failures():
+    """The docked office's plan (6 robots), and one robot lost at a quarter,
+    half and three quarters of it: (paths, now, dead, covered) each."""
     from coordinator.plan import RunConfig
     from coordinator.planner import plan_in_process
     from stc.maps import load_map
@@ -116,21 +114,52 @@ def test_shares_by_subsets_of_takers_find_what_the_greedy_misses(monkeypatch):
     plan = plan_in_process(gm, docked_starts(gm, 6), RunConfig(improve=True)).plan
     paths = {r["id"]: [tuple(x) for x in r["path"]] for r in plan["robots"] if r["alive"]}
     T = max(len(p) - 1 for p in paths.values())
-    greedy = tuple(s for s in handover.SHARES if not s[1])
-    sooner = 0
+    out = []
     for frac in (0.25, 0.5, 0.75):
         for v in (0, 3, 5):
             now = int(frac * T)
-            covered = {x for p in paths.values() for x in p[:now + 1]}
-            got = []
-            for shares in (greedy, handover.SHARES):
-                monkeypatch.setattr(handover, "SHARES", shares)
-                got.append(handover.hand_over(gm.free, paths, now, {v: now}, covered))
-            assert got[1].finish <= got[0].finish
-            sooner += got[1].finish < got[0].finish
-            dead = {x for w in handover.orphaned_walks(
-                paths, now, {v: now}, covered, handover.dead_obstacles(paths, {v: now}))
-                for x in w}
-            for ho in got:   # (all the dead robot's work, in pieces or relayed tails)
-                assert dead <= {x for ps in ho.pieces.values() for w in ps for x in w}
+            out.append((paths, now, {v: now}, {x for p in paths.values() for x in p[:now + 1]}))
+    return gm, out
+
+
+def test_shifted_boundaries_between_the_last_finisher_and_its_neighbour_are_never_later(
+        monkeypatch):
+    """On the office's failures: the hand-over with its last finisher's
+    boundaries shifted (``shift_boundaries``) is never later than without,
+    sooner on some, and the timed paths still walk every piece."""
+    gm, failures = _office_failures()
+    sooner = 0
+    for paths, now, dead, covered in failures:
+        got = []
+        for shift in (False, True):
+            monkeypatch.setattr(handover, "SHIFT", shift)
+            got.append(handover.hand_over(gm.free, paths, now, dead, covered))
+        assert got[1].finish <= got[0].finish
+        sooner += got[1].finish < got[0].finish
+        new = handover.timed_paths(got[1], gm.free, paths, dead)
+        walked = {x for r, p in paths.items() if r not in dead for x in new.get(r, p)}
+        assert {x for ps in got[1].pieces.values() for w in ps for x in w} <= walked
+    assert sooner > 0
+
+
+def test_shares_by_subsets_of_takers_find_what_the_greedy_misses(monkeypatch):
+    """On the docked office (6 robots), one robot lost at a quarter, half and
+    three quarters of the plan: the shares by subsets of takers
+    (``assign_sets``) are never later than the greedy's alone, sooner on
+    some, and every cell the dead robot left is in a piece."""
+    gm, failures = _office_failures()
+    greedy = tuple(s for s in handover.SHARES if not s[1])
+    monkeypatch.setattr(handover, "SHIFT", False)   # (the shares alone)
+    sooner = 0
+    for paths, now, dead, covered in failures:
+        got = []
+        for shares in (greedy, handover.SHARES):
+            monkeypatch.setattr(handover, "SHARES", shares)
+            got.append(handover.hand_over(gm.free, paths, now, dead, covered))
+        assert got[1].finish <= got[0].finish
+        sooner += got[1].finish < got[0].finish
+        left = {x for w in handover.orphaned_walks(
+            paths, now, dead, covered, handover.dead_obstacles(paths, dead)) for x in w}
+        for ho in got:   # (all the dead robot's work, in pieces)
+            assert left <= {x for ps in ho.pieces.values() for w in ps for x in w}
     assert sooner > 0

@@ -524,23 +524,32 @@ def test_a_hand_over_whose_paths_cannot_be_timed_falls_back_down_to_the_takeover
     last the takeover's; every cell is still covered (review: a mixed fleet
     had no fallback, and the whole hand-over was dropped).  (The failures are
     injected: the first four tries are refused.)"""
+    calls, m, chk = _kill_with_timing_refused(
+        random_map, monkeypatch, lambda calls, k: len(calls) <= 4)
+    assert chk.ok, chk.problems
+    assert len(calls) == 5
+    assert sum(1 for ps in calls[-1][0].pieces.values() if ps) == 1   # (the takeover's one taker)
+
+
+def _kill_with_timing_refused(case, monkeypatch, refused):
+    """Robot 3 killed at 40 % of the mission, with ``timed_paths`` refusing
+    the calls that ``refused(calls so far, its keywords)`` says; returns
+    the calls ((hand-over, its ``skipped``) each), the mission and its check."""
     from coordinator import handover
 
     real = handover.timed_paths
     calls = []
 
-    def refuse_four(ho, *a, **k):
-        calls.append(ho)
-        if len(calls) <= 4:
+    def timed(ho, *a, **k):
+        calls.append((ho, k.get("skipped")))
+        if refused(calls, k):
             raise RuntimeError("injected: no way")
         return real(ho, *a, **k)
 
-    monkeypatch.setattr(handover, "timed_paths", refuse_four)
-    T = _mission_time(random_map[2])
-    m, chk = _run(random_map, MissionFaults(kills=[(0.4 * T, 3)]))
-    assert chk.ok, chk.problems
-    assert len(calls) == 5
-    assert sum(1 for ps in calls[-1].pieces.values() if ps) == 1   # (the takeover's one taker)
+    monkeypatch.setattr(handover, "timed_paths", timed)
+    T = _mission_time(case[2])
+    m, chk = _run(case, MissionFaults(kills=[(0.4 * T, 3)]))
+    return calls, m, chk
 
 
 def test_a_cell_no_timed_way_reaches_is_left_and_reported_only_as_the_last_resort(
@@ -551,20 +560,8 @@ def test_a_cell_no_timed_way_reaches_is_left_and_reported_only_as_the_last_resor
     the way into a dead end): it splices the first try, less the cells no
     timed way reaches (``unreached``).  (Injected: every try is refused
     unless it may leave cells.)"""
-    from coordinator import handover
-
-    real = handover.timed_paths
-    calls = []
-
-    def strict_refused(ho, *a, **k):
-        calls.append((ho, k.get("skipped")))
-        if k.get("skipped") is None:
-            raise RuntimeError("injected: no way")
-        return real(ho, *a, **k)
-
-    monkeypatch.setattr(handover, "timed_paths", strict_refused)
-    T = _mission_time(random_map[2])
-    m, chk = _run(random_map, MissionFaults(kills=[(0.4 * T, 3)]))
+    calls, m, chk = _kill_with_timing_refused(
+        random_map, monkeypatch, lambda calls, k: k.get("skipped") is None)
     assert chk.ok, chk.problems
     assert len(calls) == 6 and calls[-1][0] is calls[0][0]      # the first try, at last
     assert calls[-1][1] is m.core.unreached == []                # (here every cell is reached)
