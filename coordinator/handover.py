@@ -110,7 +110,7 @@ def orphaned_walks(paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
 
 
 def stranded_walks(cg: CellGraph, survivors: dict[int, list[Cell]], now: int,
-                   since: dict[int, int], covered: set[Cell], claimed: set[Cell] = frozenset(),
+                   since: dict[int, int], covered: set[Cell], claimed: set[Cell] | None = None,
                    pace: dict[int, int] | None = None) -> list[list[Cell]]:
     """The stretches of survivors' remaining paths that they can no longer
     reach on ``cg`` (the map less the dead robots' cells) and no survivor
@@ -118,7 +118,9 @@ def stranded_walks(cg: CellGraph, survivors: dict[int, list[Cell]], now: int,
     far side, from its first cell nobody has covered to its last.  A
     survivor keeps its path up to step ``since[r]`` (the margin, or past a
     dead robot it bumps into): it goes its own way from there.  ``pace``:
-    the paths are tick paths (the stretches without their waits)."""
+    the paths are tick paths (the stretches without their waits).
+    ``claimed``: cells already handed over (the stretches' are added to it)."""
+    claimed = set() if claimed is None else claimed
     comp = np.full(len(cg), -1, dtype=np.int64)   # connected part of cg, by survivor
 
     def part(x: Cell) -> int:
@@ -546,6 +548,8 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
         # (office and 100x100/60, failures at 25-75 %: up to 7 % sooner)
         back = [w[::-1] for w in walks[::-1]]
         for ends, sets in SHARES:
+            if ends and not reverse:
+                continue   # (each stretch walked as the dead robot would have)
             ws = back if ends else walks
             got = bisection(ws, sets)
             if got is not None:
@@ -723,6 +727,17 @@ def _last_clear(path: list[Cell], now: int, obstacles: dict[Cell, int]) -> int:
     return len(path) - 1
 
 
+class NoWay(RuntimeError):
+    """A robot's new path cannot be timed (``robot``: which)."""
+
+    def __init__(self, robot: int, msg: str):
+        super().__init__(msg)
+        self.robot = robot
+
+
+REORDERS = 3   # timed_paths: a robot that finds no way is timed first, this many times
+
+
 def timed_paths(ho: Handover, free: np.ndarray, paths: dict[int, list[Cell]],
                 dead: dict[int, int], pace: dict[int, int] | None = None,
                 skipped: list[Cell] | None = None) -> dict[int, list[Cell]]:
@@ -730,13 +745,32 @@ def timed_paths(ho: Handover, free: np.ndarray, paths: dict[int, list[Cell]],
     up to where it leaves it, the way to the piece, the piece, the way back
     and the rest of its path), clear of every other robot's timed path and
     of the dead.  ``pace``: tick paths of a mixed fleet (``hand_over``):
-    each new cell is held the robot's pace at least.  ``skipped``: a cell a
-    robot finds no timed way to is left out and put there, not an error (a
-    last resort: a robot that parks for good in the way into a dead end
-    shuts the cells behind it to one that comes later, found by fuzzing)."""
+    each new cell is held the robot's pace at least.  The movers are timed
+    in the order they leave their paths; one that finds no way is timed
+    first and all again (a robot timed before it parked for good in the way
+    into a dead end it had to enter: found by fuzzing), up to ``REORDERS``
+    times, then NoWay.  ``skipped``: a cell a robot still finds no timed way
+    to is left out and put there, not an error (the mission's last resort)."""
     cg = CellGraph(walkable(free, ho.obstacles))
+    order = sorted(ho.pieces, key=lambda r: (ho.starts[r], r))
+    for k in range(REORDERS + 1):
+        try:
+            return _timed_in_order(cg, ho, paths, dead, pace, order, None)
+        except NoWay as e:
+            if k == REORDERS or e.robot not in order or order[0] == e.robot:
+                if skipped is None:
+                    raise
+                return _timed_in_order(cg, ho, paths, dead, pace, order, skipped)
+            order.remove(e.robot)
+            order.insert(0, e.robot)
+    raise AssertionError("not reached")
+
+
+def _timed_in_order(cg: CellGraph, ho: Handover, paths: dict[int, list[Cell]],
+                    dead: dict[int, int], pace: dict[int, int] | None, movers: list[int],
+                    skipped: list[Cell] | None) -> dict[int, list[Cell]]:
+    """``timed_paths`` with the movers timed in this order."""
     res = Reservations()
-    movers = sorted(ho.pieces, key=lambda r: (ho.starts[r], r))
     for r, p in paths.items():
         if r in dead:
             res.add(r, p[:dead[r] + 1])
@@ -751,23 +785,31 @@ def timed_paths(ho: Handover, free: np.ndarray, paths: dict[int, list[Cell]],
         stop = ho.cut.get(r, len(p) - 1) + 1   # (a relay's giver keeps its path to its cut)
         q = (pace or {}).get(r, 1)
         path = list(p[:at + 1])
+        # (cells a dead robot cuts off from it: skipped at once, no search)
+        v = cg.of(p[at])
+        reach = bfs_from(cg.nbr, [v], [0]) if v >= 0 else None
         for piece in ho.pieces[r]:
-            path += _walk_seq(cg, res, path[-1], len(path) - 1, piece, r, q, skipped)
+            path += _walk_seq(cg, res, path[-1], len(path) - 1, piece, r, q, skipped, reach)
         if at + 1 < stop:
             path += _walk_seq(cg, res, path[-1], len(path) - 1, p[at + 1:stop], r, q,
-                              skipped)
-        path += _park(res, path[-1], len(path) - 1, cg, q=q)
+                              skipped, reach)
+        try:
+            path += _park(res, path[-1], len(path) - 1, cg, q=q)
+        except RuntimeError as e:
+            raise NoWay(r, f"robot {r}: {e}") from None
         res.add(r, path)
         out[r] = path
     return out
 
 
 def _walk_seq(cg: CellGraph, res: Reservations, start: Cell, t0: int, seq: list[Cell],
-              robot: int, q: int = 1, skipped: list[Cell] | None = None) -> list[Cell]:
+              robot: int, q: int = 1, skipped: list[Cell] | None = None,
+              reach: np.ndarray | None = None) -> list[Cell]:
     """The cells after ``start`` (held at step t0) that visit ``seq`` in
     order: each next cell in one step where it is clear, else by a timed
     search (waits, or a way round someone in the way).  ``q``: the robot's
-    pace, the steps (ticks) it holds each cell it enters."""
+    pace, the steps (ticks) it holds each cell it enters.  ``reach``: the
+    map's distances from ``start`` (a cell it cannot reach is skipped)."""
     out: list[Cell] = []
     cur, t = start, t0
     for x in seq:
@@ -775,6 +817,8 @@ def _walk_seq(cg: CellGraph, res: Reservations, start: Cell, t0: int, seq: list[
             continue
         if cg.of(x) < 0:
             continue   # a dead robot stands, or may stand, there now: nobody goes in
+        if reach is not None and reach[cg.of(x)] < 0:
+            continue   # cut off by a dead robot (in a door): not by this one
         if abs(x[0] - cur[0]) + abs(x[1] - cur[1]) == 1 and _clear(res, t, x, q) \
                 and not res.swap(t + 1, cur, x):
             out += [x] * q
@@ -787,12 +831,12 @@ def _walk_seq(cg: CellGraph, res: Reservations, start: Cell, t0: int, seq: list[
             if way is None:
                 if x in res.parked:
                     continue   # a robot that has finished stays there: it covered it
-                if bfs_from(cg.nbr, [cg.of(x)], [0])[cg.of(cur)] < 0:
+                if reach is None and bfs_from(cg.nbr, [cg.of(x)], [0])[cg.of(cur)] < 0:
                     continue   # cut off by a dead robot (in a door): nobody can cover it
                 if skipped is not None:
                     skipped.append(x)
                     continue
-                raise RuntimeError(f"robot {robot} finds no way to {list(x)} from {list(cur)}")
+                raise NoWay(robot, f"robot {robot} finds no way to {list(x)} from {list(cur)}")
             out += way[1:]
         cur, t = x, t0 + len(out)
     return out

@@ -292,6 +292,7 @@ class MissionCore:
                     # stretch walked as the dead robot would have, at last
                     # the takeover's, other movers)
                     continue
+            skipped: list[Cell] = []
             if new is None:
                 # the last resort, when none could be timed: the first
                 # hand-over, less the cells no timed way reaches (a robot
@@ -299,7 +300,7 @@ class MissionCore:
                 # that comes later: found by fuzzing), kept in ``unreached``
                 ho = first_ho
                 new = handover.timed_paths(ho, self.free, paths, self.dead, self.paces,
-                                           skipped=self.unreached)
+                                           skipped=skipped)
             steps = {r: min(at, len(self.paths[r]) - 1) for r, at in ho.starts.items()}
             if clock is None:
                 break
@@ -310,6 +311,7 @@ class MissionCore:
             margin *= 2
         self.margin_used_s = max(self.margin_used_s, margin / self.speed)
         self.relayed += ho.relayed
+        self.unreached += skipped   # (of the attempt kept, not of those computed again)
         # the new membership once the hand-over is made (a hand-over that
         # fails makes none), its Members first: the splices carry its number
         out = self._new_membership(t0)

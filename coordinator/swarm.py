@@ -644,7 +644,7 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
             await _woken(wake, 0.05)
             now = time.monotonic() - mission["t0"]
             if interrupted:
-                stopped_at = now
+                stopped_at = max(0.0, now)   # (before the mission's start: at 0)
                 break
             if procs is not None:
                 for r, code in list(procs.exits.items()):
@@ -702,6 +702,8 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
                                          if m.agreed_at is not None else None)}
                            for m in core.memberships],
             "margin_s": round(core.margin_used_s, 3),
+            # cells a hand-over's last resort left, finding no timed way to them
+            **({"unreached": [list(x) for x in core.unreached]} if core.unreached else {}),
             # each robot at the mission's end (robots[].alive keeps the plan's
             # meaning: false there means no path, and the plan is kept whole)
             "alive": [r in tr.robots and tr.robots[r].alive for r in range(len(starts))],
