@@ -244,9 +244,6 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     src = sorted({x for w in walks for x in w})
     d = bfs_from(cg.nbr, [cg.of(x) for x in src], [0] * len(src))
 
-    near = sorted(alive, key=lambda r: (_nearest(d, cg, paths[r][first[r]:]) * q_of(r), r))
-    near = near[:max(1, candidates)]
-    bfs: dict[Cell, np.ndarray] = {}
     indices: dict[int, np.ndarray] = {}
 
     def path_index(r: int) -> np.ndarray:
@@ -255,6 +252,17 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
         if got is None:
             got = indices[r] = np.array([cg.of(x) for x in paths[r]], dtype=np.int64)
         return got
+
+    def nearest(r: int, dist: np.ndarray) -> int:
+        """The least of ``dist`` over r's path from where it may leave it."""
+        ix = path_index(r)[first[r]:]
+        ds = dist[ix[ix >= 0]]
+        ds = ds[ds >= 0]
+        return int(ds.min()) if len(ds) else UNREACHED
+
+    near = sorted(alive, key=lambda r: (nearest(r, d) * q_of(r), r))
+    near = near[:max(1, candidates)]
+    bfs: dict[Cell, np.ndarray] = {}
 
     def dist_from(x: Cell) -> np.ndarray:
         got = bfs.get(x)
@@ -271,9 +279,18 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
         kb = int(dist_from(b)[cg.of(p[at + 1])])
         return (kb - 1) * q_of(r) if kb >= 0 else None
 
+    detours: dict = {}
+
     def detour(r: int, a: Cell, b: Cell) -> tuple[int, int, int] | None:
         """(extra steps, the step after which r leaves its path, the part of
-        the extra that is the way back) for a stretch a..b."""
+        the extra that is the way back) for a stretch a..b (each once: the
+        bisections, the shares and the relays ask for the same ones)."""
+        key = (r, a, b)
+        if key not in detours:
+            detours[key] = _detour(r, a, b)
+        return detours[key]
+
+    def _detour(r: int, a: Cell, b: Cell) -> tuple[int, int, int] | None:
         p = paths[r]
         q = q_of(r)
         da = dist_from(a)
@@ -532,7 +549,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
             fin.update({r: f for r, (_, _, f, _) in used.items()})
             finish = _relay(paths, fin, pieces, starts, backs, cut, tails, first, end,
                             reroute | late, obstacles, cg, dist_from, detour, back_to, relays,
-                            q_of if paced else None)
+                            q_of if paced else None, nearest)
         for r in reroute - set(pieces):
             pieces[r], starts[r] = [], last_ok[r]
         return Handover(pieces, starts, obstacles, finish, cut, tails)
@@ -560,7 +577,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
 
 
 def _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, fixed, obstacles, cg,
-           dist_from, detour, back_to, relays: int, q_of=None) -> int:
+           dist_from, detour, back_to, relays: int, q_of=None, nearest=None) -> int:
     """After the bisection: the survivor that would finish last hands the
     end of its work (L cells) to a survivor that takes nothing yet, as a
     detour of that one's path, when both then finish before the giver did:
@@ -619,7 +636,8 @@ def _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, fixed, obs
                     if got is not None and (best is None or (got[0], s) < best[0]):
                         best = ((got[0], s), s, got[1], None, got[2], got[3])
                 continue
-            near = _nearest(db, cg, paths[s][first[s]:])
+            near = (nearest(s, db) if nearest is not None
+                    else _nearest(db, cg, paths[s][first[s]:]))
             if near == UNREACHED:
                 continue
             want = math.floor((fin[g] - fin[s] - 2 * near * qs) / (saves + per))
