@@ -217,7 +217,9 @@ def _finish_mission(args, gm, starts, res) -> int:
         cut = (f" ({ex['cut_off']} cut off: where a lost robot may stand, or only behind one)"
                if ex.get("cut_off") else "")
         print(f"mission: {ex['covered']}/{ex['reachable']} cells covered{cut}, "
-              f"{len(ex['failures'])} failures, done at {ex['completion_s']:.2f} s; wrote "
+              f"{len(ex['failures'])} failure{'' if len(ex['failures']) == 1 else 's'} "
+              f"(timeline check: {'ok' if chk.ok else 'FAILED'}), done at "
+              f"{ex['completion_s']:.2f} s; wrote "
               + ", ".join(str(p) for p in written))
     if not chk.ok:
         for p in chk.problems:

@@ -252,6 +252,15 @@ def check_files(timeline_csv: str | Path, plan_json: str | Path,
     return check_timeline(entries, free, starts, failures, **kw)
 
 
+def _stopped_at(plan_json) -> float | None:
+    """plan.json's ``execution.interrupted_s`` (None: none, or unreadable)."""
+    try:
+        return (json.loads(Path(plan_json).read_text()).get("execution") or {}).get(
+            "interrupted_s")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m execution.check timeline.csv plan.json [failures.csv]``:
     one line per problem, exit code 1 if any (2 for bad usage)."""
@@ -271,8 +280,10 @@ def main(argv: list[str] | None = None) -> int:
         print(p)
     if res.ok:
         m = res.metrics
+        stopped = _stopped_at(args[1])
         print(f"ok: {m['covered']}/{m['reachable']} reachable cells entered, "
-              f"done at t={m['completion_s']:g} s")
+              + (f"stopped (Ctrl-C) at t={stopped:g} s" if stopped is not None
+                 else f"done at t={m['completion_s']:g} s"))
     return 0 if res.ok else 1
 
 

@@ -24,7 +24,7 @@ time is len(path) / speed (``mission_time``), and its path is timed in ticks
 """
 from __future__ import annotations
 
-from math import gcd
+from math import gcd, lcm
 
 from .errors import InputError
 
@@ -235,8 +235,14 @@ def mission_paces(speeds) -> tuple[int, ...]:
     1 and 1.5, 0.5, 1 and 2) keep the paces small."""
     got = paces(speeds)
     if got and max(got) > MAX_MISSION_PACE:
+        # (the ticks the ratios need, at the least: 1 and 1.7 need 17, though
+        # their rounded paces do not reduce that far)
+        from fractions import Fraction
+
+        ratios = [Fraction(min(speeds) / v).limit_denominator(10 ** 4) for v in speeds]
+        need = lcm(*(x.denominator for x in ratios))
         raise InputError(f"--speeds for a mission: {', '.join(f'{v:g}' for v in speeds)} need "
-                         f"{max(got)} ticks per cell for the slowest robot, more than "
+                         f"{need} ticks per cell for the slowest robot, more than "
                          f"{MAX_MISSION_PACE}; give speeds of simpler ratios (e.g. 1 and 2, or "
                          "1 and 1.5)")
     return got

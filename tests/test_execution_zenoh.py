@@ -245,3 +245,7 @@ def test_ctrl_c_mid_mission_keeps_what_the_mission_did(tmp_path):
     assert chk.ok, chk.problems
     assert chk.metrics["covered"] == ex["covered"]
     assert (out / "coverage.png").exists() and (out / "rosbag2" / "metadata.yaml").exists()
+    cli = subprocess.run([PY, "-m", "execution.check", str(out / "timeline.csv"),
+                          str(out / "plan.json"), str(out / "failures.csv")],
+                         cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert cli.returncode == 0 and "stopped (Ctrl-C) at t=" in cli.stdout, cli.stdout + cli.stderr

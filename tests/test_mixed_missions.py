@@ -33,6 +33,9 @@ def test_a_tick_path_holds_each_cell_its_pace():
     assert mission_clock(same, [3.0]) == (same, None, 3.0)
     with pytest.raises(InputError, match="ticks per cell"):
         mission_paces([1.0, 1.01])
+    # (the least the ratios need, not the rounded paces: 1 and 1.7, 17)
+    with pytest.raises(InputError, match="need 17 ticks per cell"):
+        mission_paces([1.0, 1.7, 1.0])
 
 
 def _corridor(pace: int):
