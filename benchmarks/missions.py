@@ -27,7 +27,8 @@ re-planning times every robot alike).
 For each: the completion time over the ideal (the failure time plus the
 cells left then over the survivors' total speed), the cells never covered,
 repeated coverage (entries of covered cells over covered cells, minus 1),
-and the re-planning's compute time here (wall seconds).  With --zenoh, a
+and the wall seconds of the whole simulated mission here (its re-planning
+with it; "none" shows the rest).  With --zenoh, a
 real `astc-swarm run --execute` at 60 robots, one robot SIGKILLed mid-way:
 the re-plan latency plan.json records (failure seen -> new paths sent).
 """
@@ -153,7 +154,7 @@ def main(argv=None) -> int:
         allrows += run_case(name, gm, starts, victims=(0, 3, 5), speeds=speeds)
     print()
     print("| case | strategy | completion / ideal (median, worst) | cells lost (max) | "
-          "repeated coverage (median) | re-plan compute s (median) | timelines ok |")
+          "repeated coverage (median) | simulated mission, wall s (median) | timelines ok |")
     print("|---|---|---|---|---|---|---|")
     for name in dict.fromkeys(r["case"] for r in allrows):
         rs = [r for r in allrows if r["case"] == name]

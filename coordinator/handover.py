@@ -502,8 +502,10 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                 if len(ps) != 1:
                     continue
                 (wa, ka), (wb, kb) = where[ps[0][0]], where[ps[0][-1]]
-                if wa == wb and abs(ka - kb) == len(ps[0]) - 1:
-                    spans.append((wa, min(ka, kb), max(ka, kb) + 1, r))
+                lo, hi = min(ka, kb), max(ka, kb) + 1
+                # (a walk may pass a cell twice: the span must be the piece)
+                if wa == wb and walks[wa][lo:hi] in (ps[0], ps[0][::-1]):
+                    spans.append((wa, lo, hi, r))
             spans.sort()
             top = max(used, key=lambda r: (used[r][2], -r))
             if used[top][2] < finish:
@@ -577,7 +579,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
 
 
 def _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, fixed, obstacles, cg,
-           dist_from, detour, back_to, relays: int, q_of=None, nearest=None) -> int:
+           dist_from, detour, back_to, relays: int, q_of, nearest) -> int:
     """After the bisection: the survivor that would finish last hands the
     end of its work (L cells) to a survivor that takes nothing yet, as a
     detour of that one's path, when both then finish before the giver did:
@@ -636,8 +638,7 @@ def _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, fixed, obs
                     if got is not None and (best is None or (got[0], s) < best[0]):
                         best = ((got[0], s), s, got[1], None, got[2], got[3])
                 continue
-            near = (nearest(s, db) if nearest is not None
-                    else _nearest(db, cg, paths[s][first[s]:]))
+            near = nearest(s, db)
             if near == UNREACHED:
                 continue
             want = math.floor((fin[g] - fin[s] - 2 * near * qs) / (saves + per))
@@ -707,13 +708,6 @@ def _after_pieces(s, g, w, e, lo, fin, pieces, starts, backs, cg, dist_from, bac
 UNREACHED = 1 << 30
 
 
-def _nearest(dist: np.ndarray, cg: CellGraph, cells) -> int:
-    """The least of ``dist`` (a BFS's distances) over ``cells``; UNREACHED
-    if it reaches none."""
-    ds = [int(dist[cg.of(x)]) for x in cells if dist[cg.of(x)] >= 0]
-    return min(ds) if ds else UNREACHED
-
-
 def _cells(walk: list[Cell]) -> list[Cell]:
     """The walk without its waits (a cell repeated at once)."""
     return [x for k, x in enumerate(walk) if k == 0 or walk[k - 1] != x]
@@ -770,7 +764,8 @@ def timed_paths(ho: Handover, free: np.ndarray, paths: dict[int, list[Cell]],
     times, then NoWay.  ``skipped``: a cell a robot still finds no timed way
     to is left out and put there, not an error (the mission's last resort)."""
     cg = CellGraph(walkable(free, ho.obstacles))
-    order = sorted(ho.pieces, key=lambda r: (ho.starts[r], r))
+    first = sorted(ho.pieces, key=lambda r: (ho.starts[r], r))
+    order = list(first)
     for k in range(REORDERS + 1):
         try:
             return _timed_in_order(cg, ho, paths, dead, pace, order, None)
@@ -778,10 +773,23 @@ def timed_paths(ho: Handover, free: np.ndarray, paths: dict[int, list[Cell]],
             if k == REORDERS or e.robot not in order or order[0] == e.robot:
                 if skipped is None:
                     raise
-                return _timed_in_order(cg, ho, paths, dead, pace, order, skipped)
+                break
             order.remove(e.robot)
             order.insert(0, e.robot)
-    raise AssertionError("not reached")
+    # (the last resort: in the first order and the last, the fewer cells left)
+    best = None
+    for o in ([first, order] if order != first else [first]):
+        left: list[Cell] = []
+        try:
+            got = _timed_in_order(cg, ho, paths, dead, pace, o, left)
+        except NoWay:
+            continue
+        if best is None or len(left) < len(best[1]):
+            best = (got, left)
+    if best is None:
+        raise NoWay(-1, "no order of the movers can be timed, even leaving cells")
+    skipped += best[1]
+    return best[0]
 
 
 def _timed_in_order(cg: CellGraph, ho: Handover, paths: dict[int, list[Cell]],

@@ -241,6 +241,8 @@ def mission_paces(speeds) -> tuple[int, ...]:
 
         ratios = [Fraction(min(speeds) / v).limit_denominator(10 ** 4) for v in speeds]
         need = lcm(*(x.denominator for x in ratios))
+        if need <= MAX_MISSION_PACE:
+            need = max(got)   # (near a simple ratio, not on it: 1 and 2.00001)
         raise InputError(f"--speeds for a mission: {', '.join(f'{v:g}' for v in speeds)} need "
                          f"{need} ticks per cell for the slowest robot, more than "
                          f"{MAX_MISSION_PACE}; give speeds of simpler ratios (e.g. 1 and 2, or "

@@ -195,3 +195,25 @@ def test_a_robot_that_finds_no_timed_way_is_timed_first_then_a_cell_is_left_only
     skipped = []
     new = handover.timed_paths(ho, free, paths, {0: 0}, skipped=skipped)
     assert skipped == [(0, 0)] and (0, 0) not in new[2]
+
+
+def test_without_reversal_every_piece_is_walked_the_dead_robots_way():
+    """The ladder's rungs without reversed stretches (``reverse=False``: a
+    taker at the end of a reversed stretch may park in a door another must
+    pass) walk every piece as the dead robot would have, with the other
+    shares too (review: the shares from the walks' ends walked them back)."""
+    gm, failures = _office_failures()
+    reversed_seen = 0
+    for paths, now, dead, covered in failures:
+        walks = handover.orphaned_walks(paths, now, dead, covered,
+                                        handover.dead_obstacles(paths, dead))
+        for rev in (False, True):
+            ho = handover.hand_over(gm.free, paths, now, dead, covered, relays=0, reverse=rev)
+            for ps in ho.pieces.values():
+                for p in ps:
+                    forward = any(w[k:k + len(p)] == p for w in walks
+                                  for k in range(len(w) - len(p) + 1))
+                    if not rev:
+                        assert forward, p
+                    reversed_seen += rev and len(p) > 1 and not forward
+    assert reversed_seen > 0   # (with reversal some are: the check can tell)

@@ -601,6 +601,7 @@ def test_the_other_ways_to_share_the_walks_out_are_never_later_and_sometimes_soo
                    for b in (False, True)]
             if got[0] is None:
                 continue
+            assert got[1].finish <= got[0].finish
             sooner += got[1].finish < got[0].finish
             new = handover.timed_paths(got[1], gm.free, paths, {victim: now})
             cells = {x for ps in got[1].pieces.values() for w in ps for x in w}
