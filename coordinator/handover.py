@@ -802,15 +802,16 @@ def _timed_in_order(cg: CellGraph, ho: Handover, paths: dict[int, list[Cell]],
             res.add(r, p[:dead[r] + 1])
         elif r not in ho.pieces:
             res.add(r, p)
+    kept = {r: _full_hold(paths[r][:ho.starts[r] + 1], (pace or {}).get(r, 1)) for r in movers}
     for r in movers:
-        res.add(r, paths[r][:ho.starts[r] + 1], park=False)
+        res.add(r, kept[r], park=False)
     out = {}
     for r in movers:
         p = paths[r]
         at = ho.starts[r]
         stop = ho.cut.get(r, len(p) - 1) + 1   # (a relay's giver keeps its path to its cut)
         q = (pace or {}).get(r, 1)
-        path = list(p[:at + 1])
+        path = kept[r]
         # (cells a dead robot cuts off from it: skipped at once, no search)
         v = cg.of(p[at])
         reach = bfs_from(cg.nbr, [v], [0]) if v >= 0 else None
@@ -826,6 +827,18 @@ def _timed_in_order(cg: CellGraph, ho: Handover, paths: dict[int, list[Cell]],
         res.add(r, path)
         out[r] = path
     return out
+
+
+def _full_hold(prefix: list[Cell], q: int) -> list[Cell]:
+    """The path a robot of pace q keeps, its last cell held q ticks at
+    least: it leaves a cell only once it has held it its pace (a path cut or
+    re-routed in a cell's run of ticks had it leave a tick early, and the
+    slow robot ran a tick late for the rest of its path, into a robot
+    planned to follow it: found by fuzzing a fleet at 20, 40 and 80 cells/s)."""
+    run = 0
+    while run < len(prefix) and prefix[-1 - run] == prefix[-1]:
+        run += 1
+    return list(prefix) + [prefix[-1]] * max(0, q - run)
 
 
 def _walk_seq(cg: CellGraph, res: Reservations, start: Cell, t0: int, seq: list[Cell],

@@ -1,4 +1,6 @@
 """coordinator.handover: the pieces of a dead robot's walk and who takes them."""
+import itertools
+
 import numpy as np
 import pytest
 
@@ -217,3 +219,20 @@ def test_without_reversal_every_piece_is_walked_the_dead_robots_way():
                         assert forward, p
                     reversed_seen += rev and len(p) > 1 and not forward
     assert reversed_seen > 0   # (with reversal some are: the check can tell)
+
+
+def test_a_slow_robot_leaves_a_cell_only_once_it_has_held_it_its_pace():
+    """A robot of pace 2 (a tick path: each cell held 2 ticks) sent off at
+    the first tick of a cell's run: it holds the cell its second tick before
+    it moves on (before, it left a tick early; the slow robot then ran a
+    tick late for the rest of its path, into a robot planned to follow it a
+    tick behind: fuzzed, a fleet at 20, 40 and 80 cells/s)."""
+    free = np.ones((2, 4), dtype=bool)
+    slow = [(0, 0), (0, 0), (0, 1), (0, 1), (0, 2), (0, 2)]
+    paths = {0: [(1, 3)], 1: slow}
+    ho = handover.Handover({1: [[(1, 1)]]}, {1: 2}, {(1, 3): 0}, 0)
+    new = handover.timed_paths(ho, free, paths, {0: 0}, pace={1: 2})[1]
+    assert new[:4] == slow[:4]                       # (0, 1) held its 2 ticks
+    runs = [len(list(g)) for _, g in itertools.groupby(new)]
+    assert all(n >= 2 for n in runs), new            # every cell its pace at least
+    assert (1, 1) in new
