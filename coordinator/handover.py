@@ -131,7 +131,7 @@ def stranded_walks(cg: CellGraph, survivors: dict[int, list[Cell]], now: int,
             comp[bfs_from(cg.nbr, [v], [0]) >= 0] = v
         return int(comp[v])
 
-    own = {r: part(p[since[r]]) for r, p in survivors.items()}
+    own = {r: part(p[_clear_from(p, since[r], cg)]) for r, p in survivors.items()}
     kept = {x for r, p in survivors.items() for x in p[now + 1:since[r] + 1]}
     kept.update(x for r, p in survivors.items() for x in p[since[r] + 1:]
                 if part(x) == own[r] >= 0)
@@ -236,7 +236,8 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     # cells a dead robot cuts off (behind it in a door) nobody can cover:
     # the walks go on without them (from where each survivor can leave its
     # path: one past a dead robot it bumps into covers the far side)
-    here = [paths[r][first[r]] for r in alive if cg.of(paths[r][first[r]]) >= 0]
+    here = [paths[r][_clear_from(paths[r], first[r], cg)] for r in alive]
+    here = [x for x in here if cg.of(x) >= 0]
     reach = bfs_from(cg.nbr, [cg.of(x) for x in here], [0] * len(here))
     walks = [w for w in _split(walks, lambda x: reach[cg.of(x)] >= 0) if w]
     if not walks:
@@ -727,6 +728,16 @@ def _split(walks: list[list[Cell]], keep) -> list[list[Cell]]:
         if cur:
             out.append(cur)
     return out
+
+
+def _clear_from(path: list[Cell], k: int, cg: CellGraph) -> int:
+    """The first step from k on where the path is in a cell of cg (not
+    where a dead robot may stand: one stepping back out of such a cell
+    stands clear a step or two later); k if none."""
+    for i in range(k, len(path)):
+        if cg.of(path[i]) >= 0:
+            return i
+    return k
 
 
 def _last_clear(path: list[Cell], now: int, obstacles: dict[Cell, int]) -> int:

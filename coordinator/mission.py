@@ -35,6 +35,7 @@ import numpy as np
 from execution.mission import MissionTracker
 from execution.timeline import Entry
 from protocol.messages import Execute, Fault, Members, MembersAck, Pose, Progress, Splice
+from stc.timing import Reservations
 
 from . import handover, replan
 
@@ -267,6 +268,7 @@ class MissionCore:
             paths = {r: (p if r in self.dead else
                          p + [p[-1]] * max(0, now_step + margin - (len(p) - 1)))
                      for r, p in self.paths.items()}
+            backs = self._back_out(paths, now_step + margin)
             tries = ([(0, False, True)] if self.strategy == "takeover" else
                      [(handover.RELAYS, True, False), (0, True, False),
                       (handover.RELAYS, False, False), (0, False, False), (0, False, True)])
@@ -302,6 +304,9 @@ class MissionCore:
                 new = handover.timed_paths(ho, self.free, paths, self.dead, self.paces,
                                            skipped=skipped)
             steps = {r: min(at, len(self.paths[r]) - 1) for r, at in ho.starts.items()}
+            for r, k0 in backs.items():   # (its old path and the new agree up to k0)
+                if r in steps:
+                    steps[r] = min(steps[r], k0)
             if clock is None:
                 break
             now = clock()
@@ -316,6 +321,37 @@ class MissionCore:
         # fails makes none), its Members first: the splices carry its number
         out = self._new_membership(t0)
         return out + self._splice(new, steps)
+
+    def _back_out(self, paths: dict[int, list[Cell]], k0_of: int) -> dict[int, int]:
+        """A survivor that can be told only once it has entered the first
+        of the cells a lost robot may stand in (its step ``k0``, the margin
+        ahead, is the first of a run of them) steps back out of it at once,
+        into the cell it came from, where nobody is then: its path in
+        ``paths`` is changed so (the hand-over re-routes it from there).
+        Before, it drove on through every cell of the run (fuzzed: into the
+        lost robot, which stood two cells on).  Returns each one's k0."""
+        obstacles = handover.dead_obstacles(paths, self.dead, self.blocked)
+        out: dict[int, int] = {}
+        for r, p in paths.items():
+            k0 = k0_of
+            if r in self.dead or k0 + 1 >= len(p) or k0 < 1 or p[k0] not in obstacles \
+                    or p[k0 - 1] in obstacles or p[k0 - 1] == p[k0]:
+                continue
+            q = (self.paces or {}).get(r, 1)
+            res, back = Reservations(), p[k0 - 1]
+            for o, po in paths.items():
+                if o != r:
+                    res.add(o, po[:self.dead[o] + 1] if o in self.dead else po)
+            # (it holds its cell its pace, then back; nobody in the way then)
+            run = k0 + 1
+            while run < len(p) and p[run] == p[k0] and run - k0 < q:
+                run += 1
+            if any(res.busy(t, back) for t in range(run, run + q + 1)) or \
+                    res.swap(run, p[k0], back):
+                continue
+            paths[r] = p[:run] + [back] * q + p[k0 - 1:]
+            out[r] = k0
+        return out
 
     def _splice(self, new: dict[int, list[Cell]], steps: dict[int, int]) -> Out:
         out: Out = []

@@ -630,3 +630,32 @@ def test_a_robot_lost_unheard_with_a_splice_on_its_way_is_blocked_on_both_paths(
     assert {(0, 4), (0, 5), (0, 6), (0, 7)} <= set(f.may_be_in)          # the old path
     assert {(1, 4), (1, 5), (1, 6)} <= set(f.may_be_in)                  # the spliced one
     assert (0, 8) not in f.may_be_in and (1, 7) not in f.may_be_in       # not past its schedule
+
+
+def test_a_survivor_told_only_in_a_lost_robots_first_cell_steps_back_out_of_it():
+    """Robot 0 dies unheard in row 1; it may stand in (1, 5)..(1, 8).  Robot
+    1 comes up from row 2 and enters (1, 5) at step 6, the first step a
+    splice can reach (the margin, 2 steps, after step 4): it cannot be kept
+    out of it, but it steps back into (2, 5) at once and is re-routed from
+    there, through none of the other cells.  Before, it drove on through
+    them all (fuzzed: into the lost robot, which stood two cells on)."""
+    from coordinator.mission import MissionCore
+    from protocol.messages import Progress, Splice
+
+    free = np.ones((3, 12), dtype=bool)
+    path0 = [(1, c) for c in range(3, 12)]
+    path1 = [(2, c) for c in range(6)] + [(1, c) for c in range(5, 12)]
+    core = MissionCore(free, [(1, 3), (2, 0)], {0: path0, 1: path1}, speed=10.0, margin_s=0.2)
+    core.start()
+    core.on_message(0, Progress(0, ((1, 1, 4, 100), (2, 1, 5, 200))), 0.25)
+    core.on_message(1, Progress(1, tuple((k, 2, k, 100 * k) for k in range(1, 5))), 0.42)
+    core.on_failure(0, "token gone", 0.45)
+    blocked = {(1, 5), *core.tracker.failures[0].may_be_in}
+    assert {(1, 6), (1, 7), (1, 8)} <= blocked
+    out = core.replan(0.45)
+    [sp] = [m for _, m in out if isinstance(m, Splice) and m.robot == 1]
+    new = core.paths[1]
+    assert sp.step == 6 and new[:7] == path1[:7]      # into (1, 5): told too late for that
+    assert new[7] == (2, 5)                           # and straight back out
+    assert not blocked & set(new[8:])                 # then round the rest
+    assert {(1, c) for c in range(9, 12)} <= set(new) # its own cells past them still covered
