@@ -408,21 +408,13 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
             w = walks[wi]
             got = None
             dt = detour(r, w[k], w[k])
-            q = q_of(r)
             if dt is not None:
                 base = end[r] + dt[0] - dt[2]
-                j = min(len(w), k + (limit - base) // q)
-                if j > k:
-                    ways = []
-                    for rev in ((False, True) if reverse and j - k > 1 else (False,)):
-                        a, b = (w[j - 1], w[k]) if rev else (w[k], w[j - 1])
-                        d2 = detour(r, a, b)
-                        if d2 is not None:
-                            ways.append((end[r] + d2[0] + (j - k) * q, rev, d2[1], d2[2]))
-                    if ways:
-                        fin, rev, at, back = min(ways)
-                        piece = w[k:j][::-1] if rev else w[k:j]
-                        got = (i + (j - k), (at, [piece], fin, back))
+                j = min(len(w), k + (limit - base) // q_of(r))
+                cost = stretch_cost(r, w, k, j) if j > k else None
+                if cost is not None:
+                    fin, at, back, piece = cost
+                    got = (i + (j - k), (at, [piece], fin, back))
             memo[key] = got
             return got
 

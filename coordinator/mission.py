@@ -52,6 +52,12 @@ class Replanning:
     done_at: float | None = None
 
 
+def _driven(given: list[list[Cell]], step: int, cell: Cell) -> list[list[Cell]]:
+    """The paths of ``given`` (newest first) that have the robot in ``cell``
+    at ``step``: those it may have been driving then."""
+    return [p for p in reversed(given) if p[min(step, len(p) - 1)] == cell]
+
+
 @dataclass
 class Membership:
     """One membership of the mission (after a hand-over)."""
@@ -152,9 +158,8 @@ class MissionCore:
                     # that has it where it stopped is the one it drove.
                     given = self._given[msg.robot]
                     st = self.tracker.robots[msg.robot]
-                    self.paths[msg.robot] = next(
-                        (p for p in reversed(given[:-1]) if p[min(st.step, len(p) - 1)] == st.cell),
-                        given[-2])
+                    self.paths[msg.robot] = (_driven(given[:-1], st.step, st.cell)
+                                             or [given[-2]])[0]
                 return self.on_failure(msg.robot, msg.kind, now, said=True)
         return []
 
@@ -175,8 +180,7 @@ class MissionCore:
             # path before that one that has it where it was last heard (else
             # its cell, the obstacle, would be taken from a path it never
             # drove, and survivors sent through where it stands)
-            path = self.paths[robot] = next(
-                (p for p in reversed(given) if p[min(step, len(p) - 1)] == st.cell), path)
+            path = self.paths[robot] = (_driven(given, step, st.cell) or [path])[0]
         may_be_in: list[Cell] = []
         if not said:
             here = path[min(step, len(path) - 1)]
@@ -186,7 +190,7 @@ class MissionCore:
             # reached it before it died, though it is where both have it now
             # (the splice leaves its old path later; found by fuzzing: it
             # drove on along the old one, out of the cells blocked)
-            drives = [p for p in reversed(given or []) if p[min(step, len(p) - 1)] == here]
+            drives = _driven(given or [], step, here)
             for p in drives or [path]:
                 # (one step further: it may be on its way into the next cell)
                 for x in p[step + 1:min(self.step_at(now) + 1, len(p) - 1) + 1]:
