@@ -24,7 +24,9 @@ import dataclasses
 
 from execution.executor import ExecConfig, Executor, SpliceError
 from execution.robot import Frame, RobotAdapter, SimulatedRobot
-from protocol.messages import Execute, Members, ProgressAck, Splice
+from protocol.messages import COORD, Execute, HandoverCall, Members, ProgressAck, Splice
+
+from .handover_bids import StretchBidder
 
 
 LINK_FLOOR_S = 2.0
@@ -33,8 +35,11 @@ LINK_FLOOR_S = 2.0
 class MissionDriver:
     def __init__(self, robot: int, speed: float, *, frame: Frame | None = None,
                  lease: float | None = None, adapter: RobotAdapter | None = None,
-                 cfg: ExecConfig | None = None):
+                 cfg: ExecConfig | None = None, free=None):
+        """``free``: the map (its free cells), for the bids of a hand-over's
+        re-auction (agents.handover_bids; without it the agent does not bid)."""
         self.robot = robot
+        self.bidder = StretchBidder(robot, free) if free is not None else None
         self.speed = speed
         self.frame = frame
         self.lease = lease
@@ -81,6 +86,12 @@ class MissionDriver:
             self.t0 = wall + msg.delay_ms / 1000
             self.last_tick = wall
         elif self.executor is not None and not self.frozen:
+            if isinstance(msg, HandoverCall):
+                # (a robot that halted for good, or is past its path, bids
+                # all the same: the call says where it is to leave its path)
+                bid = self.bidder.on_call(msg) if self.bidder is not None and \
+                    not self.executor.left_out else None
+                return [(COORD, bid)] if bid is not None else []
             if isinstance(msg, ProgressAck) and msg.robot == self.robot:
                 self.executor.on_ack(msg.step)
             elif isinstance(msg, Members):

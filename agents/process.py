@@ -25,8 +25,8 @@ from protocol.codec import MAC_BYTES, Limits, mac, peek_auctioneers, peek_result
 from protocol.keys import Keys
 from execution.executor import ExecConfig
 from execution.robot import Frame, SimulatedRobot
-from protocol.messages import (COORD, Batch, Execute, Exit, Hello, Members, ProgressAck, Replan,
-                               Report, Result, Round, Splice)
+from protocol.messages import (COORD, Batch, Execute, Exit, HandoverCall, Hello, Members,
+                               ProgressAck, Replan, Report, Result, Round, Splice)
 from protocol.runspec import RunSpec, decode_spec
 from protocol.zenoh_bus import ZenohBus, use_one_thread_runtime, zenoh_config
 from stc.graph import build_graph
@@ -337,8 +337,10 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                                adapter=_simulated_robot(
                                    robot, spec.speed,
                                    spec.speeds[robot] if not uniform(spec.speeds) else None),
-                               cfg=ExecConfig(stuck_after=spec.stuck_after))
-        mission_msgs = (Execute, Members, ProgressAck, Splice)
+                               cfg=ExecConfig(stuck_after=spec.stuck_after),
+                               free=np.array([[ch == "." for ch in row] for row in spec.grid],
+                                             dtype=bool))
+        mission_msgs = (Execute, Members, ProgressAck, Splice, HandoverCall)
 
         def hello() -> None:
             hello_at[0] = time.monotonic()

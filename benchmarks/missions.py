@@ -3,7 +3,7 @@ hand-over against the baselines, on the same failures.
 
     python benchmarks/missions.py            # 100x100/60 and a docked office
     python benchmarks/missions.py --quick    # the docked office only
-    python benchmarks/missions.py --zenoh    # also one real run at 60 robots (latency)
+    python benchmarks/missions.py --zenoh    # also 6 real runs at 60 robots (latency)
     python benchmarks/missions.py --mixed    # also 100x100/60 at 1 and 2 cells/s (x 40)
 
 Each case is planned once (the default mode); then one robot is killed at
@@ -28,9 +28,11 @@ For each: the completion time over the ideal (the failure time plus the
 cells left then over the survivors' total speed), the cells never covered,
 repeated coverage (entries of covered cells over covered cells, minus 1),
 and the wall seconds of the whole simulated mission here (its re-planning
-with it; "none" shows the rest).  With --zenoh, a
-real `astc-swarm run --execute` at 60 robots, one robot SIGKILLed mid-way:
-the re-plan latency plan.json records (failure seen -> new paths sent).
+with it; "none" shows the rest).  With --zenoh, real `astc-swarm run
+--execute` runs at 60 robots, one robot SIGKILLed mid-way, three with the
+survivors' re-auction and three with the coordinator pricing the work
+itself (``--handover coordinator``), alternating: the re-plan latency
+plan.json records (failure seen -> new paths sent).
 """
 from __future__ import annotations
 
@@ -117,12 +119,13 @@ def run_case(name, gm, starts, victims, speeds=None):
     return rows
 
 
-def zenoh_latency(robots: int = 60) -> dict:
-    """A real run at ``robots`` robots: SIGKILL one mid-mission; plan.json's latency."""
+def zenoh_latency(robots: int = 60, handover: str = "auction") -> dict:
+    """A real run at ``robots`` robots: SIGKILL one mid-mission; plan.json's
+    latency (``handover``: the re-auction, or the coordinator's own pricing)."""
     out = Path(tempfile.mkdtemp()) / "out"
     cmd = [sys.executable, "-m", "cli", "run", "--map", "random:100x100:0:mega:1", "--robots",
            str(robots), "--seed", "1", "--execute", "--speed", str(SPEED), "--out", str(out),
-           "--quiet"]
+           "--quiet", "--handover", handover]
     proc = subprocess.Popen(cmd, cwd=ROOT, start_new_session=True)
     try:
         path = out / "timeline.csv"
@@ -139,7 +142,8 @@ def zenoh_latency(robots: int = 60) -> dict:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     ex = json.loads((out / "plan.json").read_text())["execution"]
-    return {"robots": robots, "failures": ex["failures"], "latency_s": ex["replan_latency_s"],
+    return {"robots": robots, "handover": handover, "failures": ex["failures"],
+            "latency_s": ex["replan_latency_s"], "reauction": ex["reauction"],
             "covered": ex["covered"], "reachable": ex["reachable"], "check": ex["check"]}
 
 
@@ -172,7 +176,17 @@ def main(argv=None) -> int:
         faster = statistics.median(1 - a / b for a, b in zip(ours, take))
         print(f"| {name} | ours vs takeover | {faster:.1%} faster at the median | | | | |")
     if args.zenoh:
-        print(json.dumps(zenoh_latency()))
+        # the re-auction and the coordinator's own pricing, side by side
+        # (alternating, so a loaded machine weighs on both alike)
+        got: dict[str, list[float]] = {"auction": [], "coordinator": []}
+        for _ in range(3):
+            for how in got:
+                rec = zenoh_latency(handover=how)
+                print(json.dumps(rec), flush=True)
+                got[how] += rec["latency_s"]
+        for how, xs in got.items():
+            print(f"re-plan latency over Zenoh at 60 robots, {how}: median "
+                  f"{statistics.median(xs):.2f} s of {', '.join(f'{x:.2f}' for x in xs)}")
     return 0
 
 

@@ -52,6 +52,8 @@ def cmd_run(args) -> int:
         raise InputError(f"--ros-domain: {args.ros_domain}: ROS 2 domain ids are 0..232")
     if args.stuck_after is not None and not args.execute:
         raise InputError("--stuck-after: only with --execute")
+    if args.handover is not None and not args.execute:
+        raise InputError("--handover: only with --execute")
     if args.no_spawn and args.in_process:
         raise InputError("--no-spawn: waits for agent processes; not with --in-process")
     if args.speeds is not None and args.speed is not None:
@@ -96,7 +98,8 @@ def cmd_run(args) -> int:
                             execute=args.execute, speed=speeds[0] if speeds else 1.0,
                             speeds=speeds if args.execute else None,
                             out=args.out,
-                            stuck_after=args.stuck_after if args.stuck_after is not None else 5.0)
+                            stuck_after=args.stuck_after if args.stuck_after is not None else 5.0,
+                            reauction=args.handover != "coordinator")
         if args.no_spawn and not args.quiet:
             print(f"waiting for {len(starts)} agents: astc-swarm agent --connect ENDPOINT "
                   f"--run {opts.run_id or '<run id>'} --robot I", file=sys.stderr)

@@ -175,6 +175,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--stuck-after", type=_positive_float, metavar="SECONDS",
                      help="on the mission, a robot this late for its next cell is taken as "
                           "stuck and replaced (default 5)")
+    run.add_argument("--handover", choices=("auction", "coordinator"),
+                     help="on the mission, a lost robot's work goes to the survivors by a "
+                          "re-auction: the nearest bid their travel costs to it from their own "
+                          "processes (auction, the default); or the coordinator prices it "
+                          "itself (the same plans, but for the bids' horizon)")
     _add_zenoh_args(run)
     run.add_argument("--no-spawn", action="store_true",
                      help="do not start agents here: wait for `astc-swarm agent` processes")

@@ -28,10 +28,12 @@ from __future__ import annotations
 import heapq
 import math
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
-from stc.entries import CellGraph, bfs_from
+from stc.detours import TABLE_MAX, UNREACHED, Offer, Taker, table_distances, walkable
+from stc.entries import CellGraph, bfs_from, bfs_many
 from stc.timing import Reservations, moves
 
 Cell = tuple[int, int]
@@ -54,14 +56,6 @@ class Handover:
     # path it keeps (the rest, its tail, is a piece another survivor takes)
     cut: dict[int, int] = field(default_factory=dict)
     relayed: list[list[Cell]] = field(default_factory=list)   # those tails
-
-
-def walkable(free: np.ndarray, obstacles) -> np.ndarray:
-    """The free cells without the obstacles."""
-    w = free.copy()
-    for x in obstacles:
-        w[x] = False
-    return w
 
 
 def dead_obstacles(paths: dict[int, list[Cell]], dead: dict[int, int],
@@ -154,12 +148,37 @@ def stranded_walks(cg: CellGraph, survivors: dict[int, list[Cell]], now: int,
     return out
 
 
+@dataclass
+class Tender:
+    """A re-auction's call (``hand_over``'s ``auction``): the work's cells,
+    the cells no one may walk through, how far a bid's travel costs reach,
+    and each bidder's path from the first step it may leave it at (lo) to
+    one past the last (hi + 1)."""
+    cells: list[Cell]
+    obstacles: dict[Cell, int]
+    horizon: int
+    takers: dict[int, tuple[list[Cell], int, int]]   # r -> (path[lo:hi + 2], lo, hi)
+    number: int = 0   # the auction's (the auctioneer numbers each call)
+
+
+# a re-auction's round: the call -> each bidder that answered -> its travel
+# costs (stc.detours.travel_table: from each of the call's cells to each
+# cell of its path, then to each of the cells)
+Auction = Callable[[Tender], "dict[int, np.ndarray]"]
+# a bid's travel costs reach 1.5 times the farthest bidder's approach to
+# the work plus the work's extent (the rows and columns it spans), and this
+# far more: on the office's and 100x100/60's failures the same hand-overs
+# as with no horizon (with 1 times, 2 of the office's 9 end later)
+HORIZON_SLACK = 0
+BATCH_CELLS = 1 << 22   # at most this many distances searched at once (bfs_many)
+
+
 def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: dict[int, int],
               covered: set[Cell], *, margin: int = 2, candidates: int = 24,
               whole: bool = False, blocked: dict[Cell, int] | None = None,
               relays: int = RELAYS, relayed: list[list[Cell]] = (),
               pace: dict[int, int] | None = None, reverse: bool = True,
-              variants: bool = True) -> Handover | None:
+              variants: bool = True, auction: Auction | None = None) -> Handover | None:
     """The pieces of the work left and who takes them, each walked as a
     detour from the step of its taker's path that makes the detour shortest;
     a survivor may take several, one after another.  ``whole``: the
@@ -178,7 +197,15 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     1 each).  Then ``paths`` and every step here are in ticks, each path a
     *tick path* (its cells held ``pace`` ticks each, ``stc.speeds.tick_path``):
     a stretch of k cells costs its taker k times its pace, and it leaves its
-    path only where it would move on."""
+    path only where it would move on.
+
+    ``auction``: a sealed-bid re-auction among the SET_TAKERS survivors
+    nearest to the work: each bids its travel costs to the work (its own
+    search of the map from its path, up to a horizon: stc.detours), and
+    every stretch it is offered below is priced from its bid, as this
+    function would price it from its own searches.  A bidder that does not
+    answer takes nothing.  The relays of a survivor's own path after the
+    shares are priced here."""
     obstacles = dead_obstacles(paths, dead, blocked)
     walks = orphaned_walks(paths, now, dead, covered, obstacles, relayed)
     paced = bool(pace) and max(pace.values()) > 1
@@ -262,7 +289,9 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
         return int(ds.min()) if len(ds) else UNREACHED
 
     near = sorted(alive, key=lambda r: (nearest(r, d) * q_of(r), r))
-    near = near[:max(1, candidates)]
+    # (a re-auction calls the nearest SET_TAKERS: on the office and
+    # 100x100/60's failures the same plans as with 24)
+    near = near[:max(1, SET_TAKERS if auction is not None and not whole else candidates)]
     bfs: dict[Cell, np.ndarray] = {}
 
     def dist_from(x: Cell) -> np.ndarray:
@@ -280,46 +309,60 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
         kb = int(dist_from(b)[cg.of(p[at + 1])])
         return (kb - 1) * q_of(r) if kb >= 0 else None
 
-    detours: dict = {}
-
     def detour(r: int, a: Cell, b: Cell) -> tuple[int, int, int] | None:
         """(extra steps, the step after which r leaves its path, the part of
         the extra that is the way back) for a stretch a..b (each once: the
         bisections, the shares and the relays ask for the same ones)."""
-        key = (r, a, b)
-        if key not in detours:
-            detours[key] = _detour(r, a, b)
-        return detours[key]
+        return taker(r).detour(a, b)
 
-    def _detour(r: int, a: Cell, b: Cell) -> tuple[int, int, int] | None:
-        p = paths[r]
-        q = q_of(r)
-        da = dist_from(a)
-        if whole:   # the takeover: after its own path (or before a dead robot in it)
-            i = last_ok[r]
-            ka = int(da[cg.of(p[i])])
-            return (ka * q, i, 0) if ka >= 0 else None
-        # every step it may leave its path after at once (numpy): in to a
-        # from p[i], back from b to p[i + 1] (none after its path's end)
-        lo, hi = first[r], last_ok[r]
-        if hi < lo:
-            return None
-        at = path_index(r)
-        here, nxt = at[lo:hi + 1], at[lo + 1:hi + 2]
-        ka = np.where(here >= 0, da[np.maximum(here, 0)], -1)
-        db = dist_from(b)
-        kb = np.where(nxt >= 0, db[np.maximum(nxt, 0)], -1)
-        back = np.zeros(len(here), dtype=np.int64)
-        back[:len(nxt)] = (kb - 1) * q
-        ok = ka >= 0
-        ok[:len(nxt)] &= kb >= 0
-        if q > 1:   # (a slow robot leaves a cell only once it has held it its pace)
-            ok[:len(nxt)] &= nxt != here[:len(nxt)]
-        cost = np.where(ok, ka * q + back, UNREACHED)
-        i = int(np.argmin(cost))   # (the first of the least: the earliest step)
-        if cost[i] >= UNREACHED:
-            return None
-        return int(cost[i]), lo + i, int(back[i])
+    # the re-auction: the nearest survivors bid their travel costs to the
+    # work, which price their stretches from here on (``bid_dist``)
+    bid_dist: dict[int, Callable[[Cell], np.ndarray]] = {}
+    if auction is not None and not whole and near:
+        cells = sorted({x for w in walks for x in w})
+        spans = [max(x[k] for x in cells) - min(x[k] for x in cells) for k in (0, 1)]
+        horizon = max(0, min(TABLE_MAX, (3 * (max(nearest(r, d) for r in near) + sum(spans)
+                                              + 2)) // 2 + HORIZON_SLACK))
+        tender = Tender(cells, obstacles, horizon,
+                        {r: (paths[r][first[r]:last_ok[r] + 2], first[r], last_ok[r])
+                         for r in near})
+        tables = auction(tender)
+        answered = [r for r in near if r in tables and tables[r].shape ==
+                    (len(cells), len(tender.takers[r][0]) + len(cells))]
+        for r in answered:
+            bid_dist[r] = table_distances(cg, cells, tender.takers[r][0], tables[r], dist_from)
+        if answered and len(cells) * len(cg) <= BATCH_CELLS:
+            # (the relays' distances from the work, searched here at once,
+            # within the same horizon, not one search each)
+            rows = bfs_many(cg.index, [cg.of(x) for x in cells], depth=horizon)
+            bfs.update({x: rows[k] for k, x in enumerate(cells)})
+        # (those that did not answer take nothing; if none did, the work
+        # is priced here)
+        everyone, near = near, answered or near
+
+    pricers: dict[int, Taker] = {}
+
+    def taker(r: int) -> Taker:
+        """r's prices (stc.detours), as it would bid them in a re-auction."""
+        got = pricers.get(r)
+        if got is None:
+            lo, hi = first[r], last_ok[r]
+            if whole:   # the takeover: from its path's end (or before a dead robot in it)
+                got = Taker(cg, path_index(r)[hi:hi + 1], hi, hi, end[r], q_of(r), dist_from,
+                            False)
+            else:
+                got = Taker(cg, path_index(r)[lo:hi + 2], lo, hi, end[r], q_of(r),
+                            bid_dist.get(r, dist_from), reverse)
+            pricers[r] = got
+        return got
+
+    def price(r: int, w: list[Cell], i: int, limit: int | None, u) -> Offer | None:
+        """r's offer from w[i] under ``limit`` (None: no limit), after the
+        stretches ``u`` it takes already (None: none)."""
+        L = UNREACHED if limit is None else limit
+        t = taker(r)
+        return t.offer(w, i, L) if u is None else \
+            t.offer_after(w, i, L, (u[0], u[1][-1][-1], u[2], u[3]))
 
     def assign(limit: int | None, walks: list[list[Cell]]):
         """Stretches of the walks to survivors, from the start of each walk:
@@ -331,63 +374,25 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
         for w in walks:
             i = 0
             while i < len(w):
+                offers = {r: price(r, w, i, limit, used.get(r)) for r in near}
                 best = None
-                for r in near:
-                    u = used.get(r)
-                    q = q_of(r)   # (ticks per cell: 1 but in a mixed fleet)
-                    if u is None:
-                        dt = detour(r, w[i], w[i])
-                        if dt is None:
-                            continue
-                        base = end[r] + dt[0] - dt[2]
-                    else:
-                        k0 = int(dist_from(u[1][-1][-1])[cg.of(w[i])])
-                        if k0 < 0:
-                            continue
-                        base = u[2] - u[3] + k0 * q
-                    if limit is None:
-                        j = len(w)
-                    else:
-                        j = min(len(w), i + (limit - base) // q)
-                        if j <= i:
-                            continue
-                    # either way along the stretch: in at its first cell
-                    # and out at its last, or in at its last (``rev``)
-                    ways = []
-                    for rev in ((False, True) if reverse and not whole and j - i > 1
-                                else (False,)):
-                        a, b = (w[j - 1], w[i]) if rev else (w[i], w[j - 1])
-                        if u is None:
-                            dt = detour(r, a, b)
-                            if dt is None:
-                                continue
-                            ways.append((end[r] + dt[0] + (j - i) * q, rev, dt[1], dt[2]))
-                        else:
-                            back = back_to(r, u[0], b)
-                            if back is None:
-                                continue
-                            k0 = int(dist_from(u[1][-1][-1])[cg.of(a)])
-                            if k0 < 0:
-                                continue
-                            ways.append((u[2] - u[3] + (k0 + j - i) * q + back, rev, u[0],
-                                         back))
-                    if not ways:
+                for r, o in offers.items():
+                    if o is None:
                         continue
-                    fin, rev, at, back = min(ways)
-                    key = (-(j - i) if limit is not None else fin, fin, r)
+                    key = (-(o.j - i) if limit is not None else o.finish, o.finish, r)
                     if best is None or key < best[0]:
-                        best = (key, r, j, at, fin, back, rev)
+                        best = (key, r, o)
                 if best is None:
                     return None
-                _, r, j, at, fin, back, rev = best
-                piece = w[i:j][::-1] if rev else w[i:j]
+                _, r, o = best
+                piece = w[i:o.j][::-1] if o.rev else w[i:o.j]
                 if r in used:
                     used[r][1].append(piece)
-                    used[r][2], used[r][3] = fin, back
+                    used[r][2], used[r][3] = o.finish, o.back
                 else:
-                    used[r] = [at, [piece], fin, back]
-                finish = max(finish, fin)
-                i = j
+                    used[r] = [o.at, [piece], o.finish, o.back]
+                finish = max(finish, o.finish)
+                i = o.j
         return {r: tuple(u) for r, u in used.items()}, finish
 
     def assign_sets(limit: int | None, walks: list[list[Cell]], takers: list[int]):
@@ -406,15 +411,11 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
                 return memo[key]
             wi, k = flat[i]
             w = walks[wi]
+            o = taker(r).offer(w, k, limit)
             got = None
-            dt = detour(r, w[k], w[k])
-            if dt is not None:
-                base = end[r] + dt[0] - dt[2]
-                j = min(len(w), k + (limit - base) // q_of(r))
-                cost = stretch_cost(r, w, k, j) if j > k else None
-                if cost is not None:
-                    fin, at, back, piece = cost
-                    got = (i + (j - k), (at, [piece], fin, back))
+            if o is not None:
+                piece = w[k:o.j][::-1] if o.rev else w[k:o.j]
+                got = (i + (o.j - k), (o.at, [piece], o.finish, o.back))
             memo[key] = got
             return got
 
@@ -469,15 +470,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     def stretch_cost(r: int, w: list[Cell], i: int, j: int):
         """(r's finish, the step it leaves its path after, its way back, the
         piece as walked) for stretch w[i:j] as its one piece, either way."""
-        best = None
-        for rev in ((False, True) if reverse and j - i > 1 else (False,)):
-            a, b = (w[j - 1], w[i]) if rev else (w[i], w[j - 1])
-            dt = detour(r, a, b)
-            if dt is not None:
-                fin = end[r] + dt[0] + (j - i) * q_of(r)
-                if best is None or fin < best[0]:
-                    best = (fin, dt[1], dt[2], w[i:j][::-1] if rev else w[i:j])
-        return best
+        return taker(r).stretch_cost(w, i, j)
 
     def shift_boundaries(used: dict, finish: int, walks: list[list[Cell]]):
         """The stretch of the survivor that finishes last and the one beside
@@ -550,6 +543,15 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
         return Handover(pieces, starts, obstacles, finish, cut, tails)
 
     got = bisection(walks)
+    if got is None and bid_dist:
+        # no share of the bids covers the work: a piece beyond every
+        # bidder's horizon (fuzzed: the last survivor of 4, its way back
+        # past it), or only a silent bidder's to take: priced here instead
+        bid_dist.clear()
+        pricers.clear()
+        bfs.clear()   # (and the relays' searches within the horizon)
+        near = everyone
+        got = bisection(walks)
     if got is None:   # (a piece no survivor can reach: the re-routes still go)
         return None if whole else reroutes_only()
     best = relayed_plan(*got, walks if not whole and variants else None)
@@ -697,8 +699,6 @@ def _after_pieces(s, g, w, e, lo, fin, pieces, starts, backs, cg, dist_from, bac
             best = (m, L, new_s, back)
     return best
 
-
-UNREACHED = 1 << 30
 
 
 def _cells(walk: list[Cell]) -> list[Cell]:

@@ -29,12 +29,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
 from execution.mission import MissionTracker
 from execution.timeline import Entry
-from protocol.messages import Execute, Fault, Members, MembersAck, Pose, Progress, Splice
+from protocol.messages import (Execute, Fault, HandoverBid, HandoverCall, Members, MembersAck,
+                               Pose, Progress, Splice)
 from stc.timing import Reservations
 
 from . import handover, replan
@@ -50,6 +52,9 @@ class Replanning:
     robots: list[int]                 # the robots whose work it re-plans
     problem: replan.Problem | None = None
     done_at: float | None = None
+    rounds: int = 0                   # its re-auctions' calls (handover: one a try)
+    bids: int = 0                     # the bids that came
+    silent: set[int] = field(default_factory=set)   # bidders that missed a round
 
 
 def _driven(given: list[list[Cell]], step: int, cell: Cell) -> list[list[Cell]]:
@@ -86,6 +91,11 @@ class MissionCore:
     margin_s: float = 1.0             # a cut path goes on this long before its new tail
     strategy: str = "handover"        # handover | takeover | none (see replan)
     replanning: list[Replanning] = field(default_factory=list)
+    # the survivors' re-auction of a lost robot's work: the calls for offers
+    # of one round -> the bids that came back (the transport's: over Zenoh
+    # each survivor's agent answers; None: the coordinator prices the work
+    # itself, with the same code, coordinator.handover)
+    exchange: Callable[[list[HandoverCall]], list[HandoverBid]] | None = None
 
     def __post_init__(self):
         n = len(self.starts)
@@ -110,6 +120,35 @@ class MissionCore:
         self._members_sent = -math.inf
         # cells a hand-over found no timed way to, left (its last resort)
         self.unreached: list[Cell] = []
+        self._auctions = 0   # re-auctions so far (each call's number)
+        self._rp: Replanning | None = None   # the re-planning in hand
+
+    def _auction(self, tender: handover.Tender) -> dict:
+        """A hand-over's re-auction (coordinator.handover's ``Auction``):
+        the call to each of its bidders that has not missed one in this
+        re-planning; returns each answer's travel costs."""
+        self._auctions += 1
+        tender.number = self._auctions
+        silent = self._rp.silent if self._rp is not None else set()
+        cells = tuple(tuple(x) for x in tender.cells)
+        blocked = tuple(sorted(tender.obstacles))
+        calls = [HandoverCall(r, tender.number, tender.horizon, lo, hi, cells,
+                              tuple(tuple(x) for x in path), blocked)
+                 for r, (path, lo, hi) in sorted(tender.takers.items()) if r not in silent]
+        bids = self.exchange(calls) if calls else []
+        out = {}
+        for b in bids:
+            if b.auction != tender.number or b.robot not in tender.takers:
+                continue
+            width = len(tender.takers[b.robot][0]) + len(cells)
+            if len(b.table) == 2 * len(cells) * width:
+                out[b.robot] = np.frombuffer(b.table, dtype="<i2").reshape(len(cells), width)
+        # (one that did not answer, or not so, is called no more this time)
+        silent.update({c.robot for c in calls} - set(out))
+        if self._rp is not None:
+            self._rp.rounds += 1
+            self._rp.bids += len(out)
+        return out
 
     @property
     def epoch(self) -> int:
@@ -258,7 +297,7 @@ class MissionCore:
         seen = min(t for t, _ in self.pending)
         robots = sorted({r for _, r in self.pending})
         self.pending = []
-        rp = Replanning(seen, robots)
+        rp = self._rp = Replanning(seen, robots)
         self.replanning.append(rp)
         rp.done_at = t0 = now
         if self.strategy == "none":
@@ -281,7 +320,8 @@ class MissionCore:
                 ho = handover.hand_over(self.free, paths, now_step, self.dead, covered,
                                         margin=margin, whole=whole,
                                         blocked=self.blocked, relayed=self.relayed,
-                                        relays=relays, pace=self.paces, reverse=reverse)
+                                        relays=relays, pace=self.paces, reverse=reverse,
+                                        auction=self._auction if self.exchange else None)
                 if ho is None:
                     if first_ho is None:
                         return self._new_membership(t0)   # (nothing to hand over)

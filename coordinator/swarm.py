@@ -41,6 +41,7 @@ from .core import CoordinatorCore, CoreConfig
 from .models import ModelChoice, auctions_in_rounds, is_travel
 from .plan import (PlanResult, RunConfig, build_plan, checked_faults, default_max_iter,
                    in_rounds)
+from .reauction import ZenohExchange
 
 
 MISSION_REPORTS = (Pose, Progress, Fault, MembersAck)
@@ -75,6 +76,9 @@ class SwarmOptions:
     mission_delay_ms: int = 500         # mission time 0 is this long after the Execute
     out: Path | None = None             # where timeline.csv goes, as the mission runs
     stuck_after: float = 5.0            # a robot this late for its next step is stuck
+    # a lost robot's work re-auctioned among the survivors' agents (False:
+    # the coordinator prices it itself; coordinator.handover)
+    reauction: bool = True
 
 
 def free_port() -> int:
@@ -591,6 +595,8 @@ async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptio
             try:
                 best.stats["execution"] = await _run_mission(
                     gm, starts, best, opts, mission, emit, wake, procs, exited, interrupted,
+                    ZenohExchange(bus, lambda: now_core["core"].epoch) if opts.reauction
+                    else None,
                     lambda r: bus.send(COORD, r, Exit("the mission is over for you"),
                                        now_core["core"].epoch))
             finally:
@@ -609,7 +615,7 @@ async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptio
 
 async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions,
                        mission: dict, emit, wake: asyncio.Event, procs, exited: set,
-                       interrupted: list, dismiss) -> dict:
+                       interrupted: list, exchange, dismiss) -> dict:
     """Every live robot drives its timed path; failures are handed over to
     the survivors as they come (coordinator.mission); the timeline goes to
     ``opts.out/timeline.csv`` as it grows.  Returns what plan.json's
@@ -624,7 +630,7 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
     # (a mixed fleet drives tick paths on one clock of ticks)
     paths, pace, steps_per_s = mission_clock(paths, opts.speeds or (opts.speed,))
     core = MissionCore(gm.free, list(starts), paths, speed=steps_per_s, paces=pace,
-                       delay_ms=opts.mission_delay_ms)
+                       delay_ms=opts.mission_delay_ms, exchange=exchange)
     out = Path(opts.out) if opts.out is not None else None
     timeline = TimelineWriter(out / "timeline.csv") if out else None
     failures = FailuresWriter(out / "failures.csv") if out else None
@@ -672,6 +678,8 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
                 written = len(core.tracker.failures)
             live.update(core.tracker, now)
     finally:
+        if exchange is not None:
+            exchange.close()
         live.close()
         rows = core.take_rows()
         if timeline:
@@ -694,6 +702,10 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
                           "may_be_in": [list(x) for x in f.may_be_in]}
                          for f in tr.failures],
             "replan_latency_s": latencies, "strategy": core.strategy,
+            # each hand-over's re-auction: its rounds of bids, the bids that
+            # came, and the bidders that missed a round (left out of the rest)
+            "reauction": [{"rounds": rp.rounds, "bids": rp.bids, "silent": sorted(rp.silent)}
+                          for rp in core.replanning],
             # each hand-over's membership: when its Members went out, who is in
             # it, and how long until every member had acknowledged it (null:
             # not all did, as one was lost before: the next one followed)

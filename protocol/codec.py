@@ -25,13 +25,15 @@ from dataclasses import dataclass
 
 import msgpack
 
-from .messages import COORD, PROTOCOL_VERSION, REGISTRY, SPECIAL_ENTRIES, Award, Release, Report
+from .messages import (COORD, PROTOCOL_VERSION, REGISTRY, SPECIAL_ENTRIES, Award, HandoverBid,
+                       Release, Report)
 
 CODES = {typ: spec.code for typ, spec in REGISTRY.items()}
 TYPES = {code: typ for typ, code in CODES.items()}
+BIG_CODES = {CODES[Report], CODES[HandoverBid]}   # (messages that may be up to MAX_REPORT)
 
 MAX_MESSAGE = 1 << 18   # bytes: a turn carries at most one batch of awards
-MAX_REPORT = 1 << 24    # a report carries a whole path
+MAX_REPORT = 1 << 24    # a report carries a whole path, a hand-over bid a table
 
 
 class DecodeError(ValueError):
@@ -128,10 +130,11 @@ def decode_envelope(raw: bytes, limits: Limits) -> tuple[int, int, int, object]:
 def _decode(raw: bytes, limits: Limits) -> tuple[int, int, int, object]:
     if len(raw) > MAX_REPORT:
         raise DecodeError(f"oversize message ({len(raw)} bytes)")
-    # Only a report may be big: tell from the envelope's first bytes (a
-    # 6-array, a small version, a small type code) before unpacking it all.
+    # Only a report or a bid may be big: tell from the envelope's first
+    # bytes (a 6-array, a small version, a small type code) before
+    # unpacking it all.
     if len(raw) > MAX_MESSAGE and not (len(raw) > 2 and raw[0] == 0x96
-                                       and raw[2] == CODES[Report]):
+                                       and raw[2] in BIG_CODES):
         raise DecodeError(f"oversize message ({len(raw)} bytes)")
     try:
         obj = msgpack.unpackb(raw, use_list=True, raw=False, strict_map_key=True)
@@ -145,7 +148,7 @@ def _decode(raw: bytes, limits: Limits) -> tuple[int, int, int, object]:
     typ = TYPES.get(code) if type(code) is int else None
     if typ is None:
         raise DecodeError(f"unknown message type {code!r}")
-    if typ is not Report and len(raw) > MAX_MESSAGE:
+    if CODES[typ] not in BIG_CODES and len(raw) > MAX_MESSAGE:
         raise DecodeError(f"oversize {typ.__name__} ({len(raw)} bytes)")
     if type(sender) is not int or not (sender == COORD or 0 <= sender < limits.robots):
         raise DecodeError(f"bad sender {sender!r}")
@@ -224,6 +227,14 @@ def _ids(x, hi: int, what: str) -> tuple[int, ...]:
     return tuple(_int(v, 0, hi, what) for v in x)
 
 
+def _table(x, L, name):
+    # (int16s, little-endian: a hand-over bid's travel costs; its shape is
+    # the call's, which the receiver checks)
+    if type(x) is not bytes or len(x) % 2:
+        raise DecodeError(f"bad {name}")
+    return x
+
+
 MAX_REACHED = 4096   # steps in one Progress
 
 
@@ -266,6 +277,7 @@ FIELD_KINDS = {
     "vertices": lambda x, L, name: _ids(x, L.vertices, "vertex"),
     "edges": lambda x, L, name: _pairs(x, L.vertices, "edge"),
     "cells": lambda x, L, name: _pairs(x, BIG, "cell"),
+    "table": _table,
     "entries": _entries,
     "reached": _reached,
 }

@@ -17,8 +17,8 @@ from typing import NamedTuple, Union
 
 # (4: a Replan may name "travel-rounds", which an agent of version 3 would plan
 # in the start model; 5: a mission's membership, Members and MembersAck, and
-# the epoch in a Splice)
-PROTOCOL_VERSION = 5
+# the epoch in a Splice; 6: a hand-over's re-auction, HandoverCall and HandoverBid)
+PROTOCOL_VERSION = 6
 
 # Destinations of an outgoing message, besides a robot id (>= 0).
 ALL = -1
@@ -389,6 +389,39 @@ class MembersAck(NamedTuple):
     """Agent -> coordinator: ``robot`` knows membership ``epoch``."""
     robot: int
     epoch: int
+
+
+@message(48, "robot", "count", "count", "count", "count", "cells", "cells", "cells",
+         from_coord=True)
+class HandoverCall(NamedTuple):
+    """Coordinator -> one survivor, when a robot is lost: the call of a
+    sealed-bid re-auction of its work left (coordinator.handover).  Bid
+    your travel costs for ``cells`` (the work: the cells nobody has covered,
+    which the lost robot was to): the steps from each of them to each cell
+    of ``path``, your path from step ``lo`` to ``hi + 1`` (from the first
+    step you can still be told to leave it at to the last before a lost
+    robot's cell), and to each of ``cells``, up to ``horizon`` steps, not
+    through ``blocked`` (cells lost robots may stand in)."""
+    robot: int
+    auction: int
+    horizon: int
+    lo: int
+    hi: int
+    cells: tuple[tuple[int, int], ...]
+    path: tuple[tuple[int, int], ...]
+    blocked: tuple[tuple[int, int], ...]
+
+
+@message(49, "robot", "count", "table", speaker="robot")
+class HandoverBid(NamedTuple):
+    """Survivor -> coordinator: its bid in re-auction ``auction``: row k of
+    ``table`` (little-endian int16, one row per cell of the call's
+    ``cells``) holds the steps from cell k to each cell of the call's
+    ``path``, then to each of its ``cells``; -1 where there is no way
+    within the horizon."""
+    robot: int
+    auction: int
+    table: bytes
 
 
 @message(44, "robot", "count", "count", "reason", speaker="robot")

@@ -112,6 +112,11 @@ class ZenohBus:
         self.defer_own = None
         self._deferred: deque[bytes] = deque()
         self._lock = threading.Lock()
+        # a message to this process that is taken on Zenoh's thread (``tap``
+        # says so), not by the loop: a re-auction's bids, which the
+        # coordinator waits for while its loop computes a hand-over
+        # (coordinator.reauction)
+        self.tap = None
 
     # -- receiving ----------------------------------------------------------
     def attach(self, endpoint: int, deliver) -> None:
@@ -133,6 +138,9 @@ class ZenohBus:
         raw = sample.payload.to_bytes()
         if TRACE is not None:
             TRACE.append((time.monotonic(), "cb", len(raw)))
+        tap = self.tap
+        if tap is not None and tap(raw):
+            return
         self._put_aside_or_hand_over(self.defer_own, raw)
 
     def _put_aside_or_hand_over(self, defer, raw: bytes) -> None:

@@ -19,6 +19,7 @@ import numpy as np
 
 from coordinator.mission import MissionCore
 from coordinator.replan import plan_in_memory
+from agents.handover_bids import StretchBidder
 from execution.executor import ExecConfig, Executor, SpliceError
 from execution.robot import SimulatedRobot
 from protocol.messages import COORD, Execute, Members, ProgressAck, Splice
@@ -56,9 +57,14 @@ def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list
                      faults: MissionFaults, *, speed: float = 20.0, seed: int = 0,
                      tick: float = 0.01, replan_latency: float = 0.05,
                      stuck_after: float = 0.5, time_limit: float = 600.0, check=None,
-                     strategy: str = "handover", speeds=None) -> MissionResult:
+                     strategy: str = "handover", speeds=None,
+                     auction: bool = True) -> MissionResult:
     """``strategy``: handover (ours), takeover, none (no re-planning), or
     full (the agents re-plan everything left, from where the robots are).
+    ``auction``: the hand-over's re-auction has each survivor's agent bid
+    (agents.handover_bids; a call or a bid may be lost on a lossy wire, and
+    a robot whose process does not run does not answer); False: the
+    coordinator prices the work itself.
     ``speeds``: a mixed fleet's speeds by robot id (cells/s; ``speed`` is
     then not used): ``paths`` are the plan's, in each robot's own steps, and
     the mission runs them as tick paths (``stc.speeds.mission_clock``)."""
@@ -69,6 +75,25 @@ def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list
     core = MissionCore(free, starts, {r: list(p) for r, p in paths.items()}, speed=speed,
                        delay_ms=0, margin_s=0.25, paces=pace,
                        strategy=strategy if strategy != "full" else "handover")
+    shared: dict = {}
+    bidders = {r: StretchBidder(r, free, shared) for r in paths}
+
+    def exchange(calls: list) -> list:
+        """A re-auction's call: each to its survivor, whose bid
+        comes back, at once (the simulated wire's delays are not waited:
+        the coordinator's hand-over is one step of the clock)."""
+        bids = []
+        for call in calls:
+            r = call.robot
+            if silent(r, t) or (faults.loss and rng.random() < faults.loss):
+                continue
+            bid = bidders[r].on_call(call)
+            if bid is not None and not (faults.loss and rng.random() < faults.loss):
+                bids.append(bid)
+        return bids
+
+    if auction:
+        core.exchange = exchange
     cfg = ExecConfig(stuck_after=stuck_after, resend_after=0.2)
     robots: dict[int, SimulatedRobot] = {}
     execs: dict[int, Executor] = {}

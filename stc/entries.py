@@ -190,6 +190,64 @@ def bfs_from(nbr: np.ndarray, sources: list[int], offsets: list[int]) -> np.ndar
     return dist
 
 
+def bfs_many(index: np.ndarray, sources: list[int], targets: np.ndarray | None = None,
+             depth: int | None = None) -> np.ndarray:
+    """Breadth-first distances from each source alone, all at once: row k
+    is ``bfs_from(cg.nbr, [sources[k]], [0])`` (at ``targets`` only, when
+    given: its columns are those cells), up to ``depth`` steps (-1 beyond).
+    ``index`` is a CellGraph's (row, col) -> cell index (-1: blocked).  64
+    sources share one word of every cell's frontier (bit k of word k // 64),
+    and a level is four shifts of the grid's words: a few array operations
+    for them all, not one search each (a hand-over's bidder wants the
+    distances from every cell of the work: on 100x100, 122 searches 76
+    steps deep in 14 ms, where one search alone takes about 2 to 5)."""
+    rows, cols = index.shape
+    V = int((index >= 0).sum())
+    S = len(sources)
+    tcols = np.arange(V) if targets is None else np.asarray(targets, dtype=np.int64)
+    out = np.full((S, len(tcols)), -1, dtype=np.int64)
+    if not S or not V:
+        return out
+    rc = np.argwhere(index >= 0)
+    rc = rc[np.argsort(index[rc[:, 0], rc[:, 1]])]   # cell index -> (row, col)
+    W = (S + 63) // 64
+    ones = np.uint64(0xFFFFFFFFFFFFFFFF)
+    free = np.where(index >= 0, ones, np.uint64(0))[:, :, None]
+    seen = np.zeros((rows, cols, W), dtype=np.uint64)
+    k = np.arange(S)
+    src = rc[np.asarray(sources, dtype=np.int64)]
+    np.bitwise_or.at(seen, (src[:, 0], src[:, 1], k // 64),
+                     np.left_shift(np.uint64(1), (k % 64).astype(np.uint64)))
+    front = seen.copy()
+    tr, tc = rc[tcols, 0], rc[tcols, 1]
+    pos = np.full(V, -1, dtype=np.int64)
+    pos[tcols] = np.arange(len(tcols))
+    at = pos[np.asarray(sources, dtype=np.int64)]
+    out[k[at >= 0], at[at >= 0]] = 0
+    d = 0
+    nxt = np.empty_like(front)
+    while depth is None or d < depth:
+        d += 1
+        nxt[:] = 0
+        nxt[1:] |= front[:-1]
+        nxt[:-1] |= front[1:]
+        nxt[:, 1:] |= front[:, :-1]
+        nxt[:, :-1] |= front[:, 1:]
+        nxt &= free
+        nxt &= ~seen
+        if not nxt.any():
+            break
+        seen |= nxt
+        front, nxt = nxt, front
+        th = front[tr, tc]
+        hit = np.flatnonzero(th.any(axis=1))
+        if hit.size:
+            bits = np.unpackbits(th[hit].view(np.uint8), axis=1, bitorder="little")[:, :S]
+            ri, si = np.nonzero(bits)
+            out[si, hit[ri]] = d
+    return out
+
+
 def walking_bound(free: np.ndarray, starts: list[Cell]) -> int:
     """E of issue 15: the longest, over the free cells the robots can reach,
     of the walk from the nearest start.  Some robot must walk to that cell,
