@@ -54,7 +54,7 @@ class StretchBidder:
         if full is None:
             self.shared.clear()   # (the last hand-over's: no one asks for it again)
             full = self.shared[key] = bfs_many(
-                cg.nbr, [cg.of(x) for x in cells], depth=min(call.horizon, TABLE_MAX))
+                cg.index, [cg.of(x) for x in cells], depth=min(call.horizon, TABLE_MAX))
         cols = np.array([cg.of(x) for x in path] + [cg.of(x) for x in cells], dtype=np.int64)
         table = np.full((len(cells), len(cols)), -1, dtype=np.int16)
         ok = cols >= 0

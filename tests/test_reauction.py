@@ -74,6 +74,14 @@ def test_a_bid_is_its_survivors_travel_costs_to_the_work():
         want = [(-1 if cg.of(y) < 0 or d[cg.of(y)] > 25 else d[cg.of(y)]) for y in path + work]
         assert table[k].tolist() == want
     assert (table[:, 10] == -1).all() and (table > 0).any()
+    # bidders in one process (the simulation) share their searches: the
+    # same bids, each its own
+    shared = {}
+    for r in (1, 1, 3):
+        other = call._replace(robot=r, path=tuple(path[r:]))
+        mine = StretchBidder(r, gm.free).on_call(other)
+        assert StretchBidder(r, gm.free, shared).on_call(other) == mine
+    assert len(shared) == 1
     assert bidder.on_call(call._replace(robot=2)) is None           # (not its call)
     assert bidder.on_call(call._replace(cells=(path[10],))) is None  # (work where none may go)
 
@@ -294,3 +302,21 @@ def test_a_simulated_mission_re_auctions_each_loss_and_covers_everything():
     assert tr.covered_count + len(m.core.unreached) >= tr.reachable - 6   # (the dead ones' cells)
     assert [rp.rounds >= 1 for rp in m.core.replanning] == [True, True]
     assert all(rp.bids >= 1 for rp in m.core.replanning)
+
+
+def test_a_simulated_mission_with_the_bids_is_the_one_with_the_coordinators_pricing():
+    """The simulation's bidders (sharing their searches) decide the same
+    hand-over as the coordinator's own pricing: the same timeline, to the
+    step (on two of the office's failures)."""
+    from sim.mission import MissionFaults, simulate_mission
+
+    gm, failures = _office_failures()
+    paths = failures[0][0]
+    T = max(len(p) for p in paths.values()) / 40.0
+    starts = [p[0] for p in paths.values()]
+    for at, victim in ((0.3, 0), (0.6, 3)):
+        got = [simulate_mission(gm.free, starts, paths, MissionFaults(kills=[(at * T, victim)]),
+                                speed=40.0, auction=auction) for auction in (True, False)]
+        assert [(e.t, e.robot, e.row, e.col) for e in got[0].rows] == \
+            [(e.t, e.robot, e.row, e.col) for e in got[1].rows]
+        assert got[0].core.replanning[0].bids == 5 and got[1].core.replanning[0].bids == 0
