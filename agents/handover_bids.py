@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from protocol.messages import HandoverBid, HandoverCall
-from stc.detours import TABLE_MAX, travel_table, walkable
+from stc.detours import TABLE_ENTRIES, TABLE_MAX, travel_table, walkable
 from stc.entries import CellGraph, bfs_many
 
 Cell = tuple[int, int]
@@ -34,8 +34,9 @@ class StretchBidder:
 
     def on_call(self, call: HandoverCall) -> HandoverBid | None:
         """Its bid (None: not its call, or a call it cannot answer)."""
-        if call.robot != self.robot or not call.cells:
-            return None
+        if call.robot != self.robot or not call.cells or \
+                len(call.cells) * (len(call.path) + len(call.cells)) > TABLE_ENTRIES:
+            return None   # (not its call, or a bid bigger than any called for)
         cg = CellGraph(walkable(self.free, call.blocked))
         cells = [tuple(x) for x in call.cells]
         if any(cg.of(x) < 0 for x in cells):

@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import asyncio
 import hmac
+import logging
 import os
 import signal
 import sys
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -275,6 +277,7 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
     session = await unless_stopped(asyncio.to_thread(zenoh.open, conf))
     bus = None
     driver = None
+    pool: list[ThreadPoolExecutor | None] = [None]   # (the bids' worker)
     try:
         token = session.liveliness().declare_token(keys.alive(robot))
 
@@ -340,7 +343,17 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
                                cfg=ExecConfig(stuck_after=spec.stuck_after),
                                free=np.array([[ch == "." for ch in row] for row in spec.grid],
                                              dtype=bool))
-        mission_msgs = (Execute, Members, ProgressAck, Splice, HandoverCall)
+        mission_msgs = (Execute, Members, ProgressAck, Splice)
+        # a hand-over's bid (its search of the map, agents.handover_bids)
+        # is computed beside the loop, which drives the robot meanwhile
+        bids = pool[0] = ThreadPoolExecutor(max_workers=1, thread_name_prefix="bids")
+
+        def bid_done(fut) -> None:
+            if fut.exception() is not None:
+                logging.getLogger(__name__).error("a hand-over bid failed: %r",
+                                                  fut.exception())
+            else:
+                send_all(fut.result())
 
         def hello() -> None:
             hello_at[0] = time.monotonic()
@@ -356,6 +369,10 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
             if isinstance(msg, mission_msgs):
                 send_all(driver.on_message(msg, time.monotonic()))
                 wake_now()   # (the mission's ticks are frequent: from now on)
+                return
+            if isinstance(msg, HandoverCall):
+                fut = bids.submit(driver.on_message, msg, time.monotonic())
+                fut.add_done_callback(lambda f: loop.call_soon_threadsafe(bid_done, f))
                 return
             if isinstance(msg, Replan):
                 if msg.epoch > me["agent"].epoch:
@@ -456,6 +473,8 @@ async def run_agent(*, connect: list[str], run: str, robot: int, config_file: Pa
         # robot must not drive on with nobody to tell where it is.
         if driver is not None:
             driver.halt()
+        if pool[0] is not None:
+            pool[0].shutdown(wait=False, cancel_futures=True)
         if bus is not None:
             bus.close()
         session.close()

@@ -35,6 +35,7 @@ import numpy as np
 
 from execution.mission import MissionTracker
 from execution.timeline import Entry
+from stc.detours import TABLE_ENTRIES
 from protocol.messages import (Execute, Fault, HandoverBid, HandoverCall, Members, MembersAck,
                                Pose, Progress, Splice)
 from stc.timing import Reservations
@@ -54,7 +55,25 @@ class Replanning:
     done_at: float | None = None
     rounds: int = 0                   # its re-auctions' calls (handover: one a try)
     bids: int = 0                     # the bids that came
-    silent: set[int] = field(default_factory=set)   # bidders that missed a round
+    silent: set[int] = field(default_factory=set)   # bidders that did not answer
+    tables: dict = field(default_factory=dict)       # the bids taken, by what they answered
+
+
+def _read_bid(bid: HandoverBid, call: HandoverCall) -> np.ndarray | None:
+    """A bid's table, or None if it is not one: not the call's shape, or a
+    distance that cannot be (past the horizon, below the cells' Manhattan
+    distance, a cell of the work not 0 from itself)."""
+    n, width = len(call.cells), len(call.path) + len(call.cells)
+    if len(bid.table) != 2 * n * width:
+        return None
+    t = np.frombuffer(bid.table, dtype="<i2").reshape(n, width)
+    a = np.array(call.cells, dtype=np.int64).reshape(n, 2)
+    b = np.array(call.path + call.cells, dtype=np.int64).reshape(width, 2)
+    manhattan = np.abs(a[:, None, :] - b[None, :, :]).sum(axis=2)
+    if (t < -1).any() or (t > call.horizon).any() or ((t >= 0) & (t < manhattan)).any() or \
+            (t[np.arange(n), len(call.path) + np.arange(n)] != 0).any():
+        return None
+    return t
 
 
 def _driven(given: list[list[Cell]], step: int, cell: Cell) -> list[list[Cell]]:
@@ -126,28 +145,33 @@ class MissionCore:
     def _auction(self, tender: handover.Tender) -> dict:
         """A hand-over's re-auction (coordinator.handover's ``Auction``):
         the call to each of its bidders that has not missed one in this
-        re-planning; returns each answer's travel costs."""
+        re-planning; returns each answer's travel costs.  A bidder that was
+        called for the same (the same work, cells blocked, horizon and
+        path) in this re-planning is not called again: its bid is kept."""
         self._auctions += 1
         tender.number = self._auctions
-        silent = self._rp.silent if self._rp is not None else set()
+        rp = self._rp if self._rp is not None else Replanning(0.0, [])
         cells = tuple(tuple(x) for x in tender.cells)
         blocked = tuple(sorted(tender.obstacles))
-        calls = [HandoverCall(r, tender.number, tender.horizon, lo, hi, cells,
-                              tuple(tuple(x) for x in path), blocked)
-                 for r, (path, lo, hi) in sorted(tender.takers.items()) if r not in silent]
-        bids = self.exchange(calls) if calls else []
-        out = {}
-        for b in bids:
-            if b.auction != tender.number or b.robot not in tender.takers:
-                continue
-            width = len(tender.takers[b.robot][0]) + len(cells)
-            if len(b.table) == 2 * len(cells) * width:
-                out[b.robot] = np.frombuffer(b.table, dtype="<i2").reshape(len(cells), width)
-        # (one that did not answer, or not so, is called no more this time)
-        silent.update({c.robot for c in calls} - set(out))
-        if self._rp is not None:
-            self._rp.rounds += 1
-            self._rp.bids += len(out)
+        out, calls = {}, []
+        for r, (path, lo, hi) in sorted(tender.takers.items()):
+            key = (r, cells, blocked, tender.horizon, tuple(path), lo, hi)
+            if key in rp.tables:
+                out[r] = rp.tables[key]
+            elif r not in rp.silent and \
+                    len(cells) * (len(path) + len(cells)) <= TABLE_ENTRIES:
+                calls.append((key, HandoverCall(r, tender.number, tender.horizon, lo, hi, cells,
+                                                tuple(tuple(x) for x in path), blocked)))
+        bids = self.exchange([c for _, c in calls]) if calls else []
+        for key, c in calls:
+            b = next((b for b in bids if b.robot == c.robot and b.auction == c.auction), None)
+            table = _read_bid(b, c) if b is not None else None
+            if table is None:
+                rp.silent.add(c.robot)   # (no bid, or not one to take: called no more)
+            else:
+                out[c.robot] = rp.tables[key] = table
+        rp.rounds += 1 if calls else 0
+        rp.bids += sum(1 for _, c in calls if c.robot in out)
         return out
 
     @property

@@ -19,22 +19,32 @@ from protocol.messages import COORD, HandoverBid, HandoverCall
 from protocol.zenoh_bus import ZenohBus
 
 BID_TIMEOUT_S = 0.5   # the call waits this long at most for a survivor's bid
+MAX_QUEUED = 64       # bids queued at most (a call goes to 8)
 
 
 class ZenohExchange:
     def __init__(self, bus: ZenohBus, epoch: Callable[[], int], timeout: float = BID_TIMEOUT_S):
         self.bus, self.epoch, self.timeout = bus, epoch, timeout
-        self._bids: queue.Queue[bytes] = queue.Queue()
+        # (bounded: a flood of bids is dropped, not kept for the mission)
+        self._bids: queue.Queue[bytes] = queue.Queue(maxsize=MAX_QUEUED)
+        self._open = False   # a call waits for its bids
         self.rounds = 0
-        self.late = 0   # bids that came after their round
+        self.late = 0   # bids that came after their call
         bus.tap = self._tap
 
     def _tap(self, raw: bytes) -> bool:
-        # (Zenoh's thread: a bid is queued for the round waiting, nothing else)
-        if peek_type(raw) is HandoverBid:
-            self._bids.put(raw)
-            return True
-        return False
+        # (Zenoh's thread: a bid is queued for the call waiting, nothing
+        # else; one that comes when none waits is dropped here)
+        if peek_type(raw) is not HandoverBid:
+            return False
+        if self._open:
+            try:
+                self._bids.put_nowait(raw)
+            except queue.Full:
+                pass
+        else:
+            self.late += 1
+        return True
 
     def close(self) -> None:
         self.bus.tap = None
@@ -42,6 +52,16 @@ class ZenohExchange:
     def __call__(self, calls: list[HandoverCall]) -> list[HandoverBid]:
         self.rounds += 1
         want = {c.robot: c for c in calls}
+        while not self._bids.empty():   # (an earlier call's, queued as it closed)
+            self._bids.get_nowait()
+            self.late += 1
+        self._open = True
+        try:
+            return self._collect(calls, want)
+        finally:
+            self._open = False
+
+    def _collect(self, calls, want) -> list[HandoverBid]:
         epoch = self.epoch()
         for c in calls:
             self.bus.send(COORD, c.robot, c, epoch)

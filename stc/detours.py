@@ -174,6 +174,22 @@ def travel_table(cg: CellGraph, cells: list[Cell], path: list[Cell], horizon: in
 
 
 TABLE_MAX = 32000   # the farthest a bid's table says (int16)
+TABLE_ENTRIES = 1 << 22   # the largest bid called for or made (8 MB; the codec takes 16)
+
+
+class _Row:
+    """Distances from one cell of the work at the cells a bid holds (the
+    bidder's path and the work), read as a whole row over cg is: by cell
+    index, -1 at any other (a full row for each cell and bidder would cost
+    the coordinator cells x bidders x cg's size)."""
+    __slots__ = ("row", "col")
+
+    def __init__(self, row: np.ndarray, col: np.ndarray):
+        self.row, self.col = row, col
+
+    def __getitem__(self, ix):
+        c = self.col[ix]
+        return np.where(c >= 0, self.row[np.maximum(c, 0)], -1)
 
 
 def table_distances(cg: CellGraph, cells: list[Cell], path: list[Cell], table: np.ndarray,
@@ -183,18 +199,19 @@ def table_distances(cg: CellGraph, cells: list[Cell], path: list[Cell], table: n
     ``path`` and ``cells`` are known (-1 elsewhere: what its taker asks of
     a stretch of the work); from any other cell, ``other``'s."""
     cols = np.array([cg.of(x) for x in path] + [cg.of(x) for x in cells], dtype=np.int64)
+    col = np.full(len(cg) + 1, -1, dtype=np.int64)   # cell index -> its column (-1: none)
     ok = cols >= 0
+    col[cols[ok]] = np.flatnonzero(ok)
+    col[-1] = -1   # (index -1, a cell not in cg: none)
     row = {x: k for k, x in enumerate(cells)}
-    memo: dict[Cell, np.ndarray] = {}
+    memo: dict[Cell, _Row] = {}
 
-    def dist_from(x: Cell) -> np.ndarray:
+    def dist_from(x: Cell):
         got = memo.get(x)
         if got is None:
             k = row.get(x)
             if k is None:
                 return other(x)
-            got = np.full(len(cg), -1, dtype=np.int64)
-            got[cols[ok]] = table[k, ok]
-            memo[x] = got
+            got = memo[x] = _Row(table[k].astype(np.int64), col)
         return got
     return dist_from

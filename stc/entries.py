@@ -200,14 +200,23 @@ def bfs_many(index: np.ndarray, sources: list[int], targets: np.ndarray | None =
     and a level is four shifts of the grid's words: a few array operations
     for them all, not one search each (a hand-over's bidder wants the
     distances from every cell of the work: on 100x100, 122 searches 76
-    steps deep in 14 ms, where one search alone takes about 2 to 5)."""
+    steps deep in 14 ms, where one search alone takes about 2 to 5).  It
+    stops once every target's distance from every source is found."""
     rows, cols = index.shape
     V = int((index >= 0).sum())
     S = len(sources)
-    tcols = np.arange(V) if targets is None else np.asarray(targets, dtype=np.int64)
+    if targets is None:
+        tcols, inv = np.arange(V), None
+    else:   # (each cell once: a cell asked for twice gets its distances twice)
+        tcols, inv = np.unique(np.asarray(targets, dtype=np.int64), return_inverse=True)
     out = np.full((S, len(tcols)), -1, dtype=np.int64)
-    if not S or not V:
-        return out
+    if S and V and len(tcols):
+        _search_many(index, rows, cols, V, S, np.asarray(sources, dtype=np.int64), tcols,
+                     depth, out)
+    return out if inv is None else out[:, inv.reshape(-1)]
+
+
+def _search_many(index, rows, cols, V, S, sources, tcols, depth, out) -> None:
     rc = np.argwhere(index >= 0)
     rc = rc[np.argsort(index[rc[:, 0], rc[:, 1]])]   # cell index -> (row, col)
     W = (S + 63) // 64
@@ -215,18 +224,19 @@ def bfs_many(index: np.ndarray, sources: list[int], targets: np.ndarray | None =
     free = np.where(index >= 0, ones, np.uint64(0))[:, :, None]
     seen = np.zeros((rows, cols, W), dtype=np.uint64)
     k = np.arange(S)
-    src = rc[np.asarray(sources, dtype=np.int64)]
+    src = rc[sources]
     np.bitwise_or.at(seen, (src[:, 0], src[:, 1], k // 64),
                      np.left_shift(np.uint64(1), (k % 64).astype(np.uint64)))
     front = seen.copy()
     tr, tc = rc[tcols, 0], rc[tcols, 1]
     pos = np.full(V, -1, dtype=np.int64)
     pos[tcols] = np.arange(len(tcols))
-    at = pos[np.asarray(sources, dtype=np.int64)]
+    at = pos[sources]
     out[k[at >= 0], at[at >= 0]] = 0
+    left = S * len(tcols) - int((at >= 0).sum())   # (distances still to find)
     d = 0
     nxt = np.empty_like(front)
-    while depth is None or d < depth:
+    while left and (depth is None or d < depth):
         d += 1
         nxt[:] = 0
         nxt[1:] |= front[:-1]
@@ -245,7 +255,7 @@ def bfs_many(index: np.ndarray, sources: list[int], targets: np.ndarray | None =
             bits = np.unpackbits(th[hit].view(np.uint8), axis=1, bitorder="little")[:, :S]
             ri, si = np.nonzero(bits)
             out[si, hit[ri]] = d
-    return out
+            left -= len(ri)
 
 
 def walking_bound(free: np.ndarray, starts: list[Cell]) -> int:

@@ -12,7 +12,7 @@ import pytest
 from agents.handover_bids import StretchBidder
 from agents.mission import MissionDriver
 from coordinator import handover
-from coordinator.mission import MissionCore
+from coordinator.mission import MissionCore, Replanning
 from coordinator.reauction import ZenohExchange
 from protocol.codec import DecodeError, Limits, decode_envelope, encode
 from protocol.messages import COORD, Execute, HandoverBid, HandoverCall, Members
@@ -47,8 +47,8 @@ def test_many_searches_at_once_are_each_search_alone(name):
         [rng.randrange(len(cg)) for _ in range(30)]   # (clustered, then anywhere; > 64)
     alone = np.stack([bfs_from(cg.nbr, [s], [0]) for s in src])
     assert np.array_equal(bfs_many(cg.index, src), alone)
-    at = np.array(sorted(rng.sample(range(len(cg)), 50)))
-    assert np.array_equal(bfs_many(cg.index, src, at), alone[:, at])
+    at = np.array(sorted(rng.sample(range(len(cg)), 50)) + src[:3] + [src[0]])
+    assert np.array_equal(bfs_many(cg.index, src, at), alone[:, at])   # (twice: both)
     assert np.array_equal(bfs_many(cg.index, src, depth=7), np.where(alone <= 7, alone, -1))
     assert (alone > 7).any()   # (the depth cut something)
 
@@ -126,16 +126,9 @@ def _bidders_exchange(free, drop=(), log=None):
     return exchange
 
 
-class _Replanning:   # (what MissionCore._auction counts in)
-    rounds = bids = 0
-
-    def __init__(self):
-        self.silent = set()
-
-
 def _core(gm, paths, exchange):
     core = MissionCore(gm.free, [p[0] for p in paths.values()], dict(paths), exchange=exchange)
-    core._rp = _Replanning()
+    core._rp = Replanning(0.0, [])   # (the re-planning MissionCore._auction counts in)
     return core
 
 
@@ -158,22 +151,45 @@ def test_the_survivors_bids_give_the_plan_the_coordinators_own_searches_give(mon
 
 def test_a_bidder_that_does_not_answer_takes_nothing_and_is_not_called_again():
     """A survivor that does not answer (dead unseen, or frozen) takes none
-    of the work; the others take all of it; the next try of the same
-    re-planning does not call it again."""
+    of the work, not even a relay of another's; the others take all of it;
+    the next try of the same re-planning does not call it again (each
+    survivor muted in turn, on three of the office's failures)."""
     gm, failures = _office_failures()
-    paths, now, dead, covered = failures[4]
-    mine = handover.hand_over(gm.free, paths, now, dead, covered)
-    mute = max(mine.pieces, key=lambda r: len(mine.pieces[r]))   # a winner
-    log = []
-    core = _core(gm, paths, _bidders_exchange(gm.free, drop={mute}, log=log))
-    for _ in range(2):
-        ho = handover.hand_over(gm.free, paths, now, dead, covered, auction=core._auction)
-        assert not ho.pieces.get(mute)
+    for paths, now, dead, covered in failures[::4]:
         left = {x for w in handover.orphaned_walks(paths, now, dead, covered,
                                                    handover.dead_obstacles(paths, dead))
                 for x in w}
-        assert left <= {x for ps in ho.pieces.values() for w in ps for x in w}
-    assert log.count(mute) == 1 and core._rp.silent == {mute}
+        for mute in (r for r in paths if r not in dead):
+            log = []
+            core = _core(gm, paths, _bidders_exchange(gm.free, drop={mute}, log=log))
+            for _ in range(2):
+                ho = handover.hand_over(gm.free, paths, now, dead, covered,
+                                        auction=core._auction)
+                assert not ho.pieces.get(mute)
+                assert left <= {x for ps in ho.pieces.values() for w in ps for x in w}
+            assert log.count(mute) == 1 and core._rp.silent == {mute}
+
+
+def test_a_bid_that_cannot_be_is_not_taken_and_a_bid_is_asked_for_once():
+    """A bid whose distances cannot be (below the cells' Manhattan distance:
+    a bidder claiming ways it does not have, or past the horizon) is not
+    taken: its bidder takes nothing.  A second try of the same re-planning
+    with the same call does not call again: the bids are kept."""
+    gm, failures = _office_failures()
+    paths, now, dead, covered = failures[4]
+    honest = _bidders_exchange(gm.free)
+    liar, log = 2, []
+
+    def exchange(calls):
+        log.extend(c.robot for c in calls)
+        bids = honest(calls)
+        return [b._replace(table=bytes(len(b.table))) if b.robot == liar else b for b in bids]
+    core = _core(gm, paths, exchange)
+    for _ in range(2):
+        ho = handover.hand_over(gm.free, paths, now, dead, covered, auction=core._auction)
+        assert not ho.pieces.get(liar)
+    assert core._rp.silent == {liar} and sorted(log) == sorted(r for r in paths if r not in dead)
+    assert core._rp.rounds == 1 and core._rp.bids == 4
 
 
 def test_with_no_bid_at_all_the_coordinator_prices_the_work_itself():
@@ -273,11 +289,15 @@ def test_a_call_over_the_bus_waits_for_every_bid_and_no_longer_than_its_timeout(
     calls = [HandoverCall(r, 3, 50, 0, 5, ((2, 1), (2, 2)), path, ()) for r in (1, 2, 3)]
     bus = _LoopbackBus(gm.free, mute={2})
     ex = ZenohExchange(bus, lambda: 1, timeout=0.3)
+    honest = bus.bidders[1].on_call(calls[0])
+    # a bid that comes while no call waits is dropped, not taken later
+    assert bus.tap(encode(honest._replace(table=bytes(len(honest.table))), 1))
     bids = ex(calls)
     for th in bus.threads:
         th.join()
     assert sorted(b.robot for b in bids) == [1, 3]              # the mute one left out
-    assert all(b.auction == 3 for b in bids) and ex.late == 2   # the stale ones dropped
+    assert all(b.auction == 3 for b in bids) and ex.late == 3   # the stale ones dropped
+    assert [b for b in bids if b.robot == 1] == [honest]
     ex.close()
     assert bus.tap is None
 
