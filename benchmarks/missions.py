@@ -17,7 +17,10 @@ core; mission time is simulated, 40 cells/s).  Strategies:
 * full: the agents re-plan everything left, from where the robots are (a
   new planning problem of the travel model, coordinator.replan);
 * ours: pieces of the dead robot's remaining walk, each a detour of the
-  survivor that can take it with the least delay (coordinator.handover).
+  survivor that can take it with the least delay (coordinator.handover),
+  re-auctioned: the survivors' bidders price them (agents.handover_bids);
+* priced: the same, the coordinator pricing the work itself (no bids:
+  ``--handover coordinator``).
 
 With --mixed, a mixed fleet too (issue 16, item 3): robot i at 1 cell/s for
 even i, 2 for odd i (planned so), on the mission 40 and 80 cells/s, on one
@@ -59,7 +62,9 @@ from stc.maps import load_map, random_starts  # noqa: E402
 from stc.maps.starts import docked_starts  # noqa: E402
 
 SPEED = 40.0
-STRATEGIES = ("none", "takeover", "full", "ours")
+# ("priced": ours with the coordinator pricing the work itself, no bids:
+# ``--handover coordinator``)
+STRATEGIES = ("none", "takeover", "full", "ours", "priced")
 
 
 def cases(quick: bool, mixed: bool = False):
@@ -94,8 +99,10 @@ def run_case(name, gm, starts, victims, speeds=None):
                 t0 = time.perf_counter()
                 m = simulate_mission(gm.free, starts, paths,
                                      MissionFaults(kills=[(t_fail, victim)]),
-                                     speed=SPEED, strategy="handover" if strategy == "ours"
-                                     else strategy, speeds=v if speeds else None)
+                                     speed=SPEED, strategy="handover"
+                                     if strategy in ("ours", "priced") else strategy,
+                                     speeds=v if speeds else None,
+                                     auction=strategy != "priced")
                 wall = time.perf_counter() - t0
                 chk = check_timeline(m.rows, gm.free, {r: starts[r] for r in paths}, m.failures,
                                      tolerance=0.002 if speeds else 0.0,
@@ -175,6 +182,8 @@ def main(argv=None) -> int:
         take = [r["takeover"]["end_over_ideal"] for r in rs]
         faster = statistics.median(1 - a / b for a, b in zip(ours, take))
         print(f"| {name} | ours vs takeover | {faster:.1%} faster at the median | | | | |")
+        same = sum(r["ours"]["end_over_ideal"] == r["priced"]["end_over_ideal"] for r in rs)
+        print(f"| {name} | ours vs priced | the same completion on {same}/{len(rs)} | | | | |")
     if args.zenoh:
         # the re-auction and the coordinator's own pricing, side by side
         # (alternating, so a loaded machine weighs on both alike)
