@@ -32,7 +32,7 @@ from typing import Callable
 
 import numpy as np
 
-from stc.detours import TABLE_MAX, UNREACHED, Offer, Taker, table_distances, walkable
+from stc.detours import TABLE_ENTRIES, TABLE_MAX, UNREACHED, Offer, Taker, table_distances, walkable
 from stc.entries import CellGraph, bfs_from, bfs_many
 from stc.timing import Reservations, moves
 
@@ -327,7 +327,11 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
         tender = Tender(cells, obstacles, horizon,
                         {r: (paths[r][first[r]:last_ok[r] + 2], first[r], last_ok[r])
                          for r in near})
-        tables = auction(tender)
+        # (a bid bigger than TABLE_ENTRIES is not called for: that work is
+        # priced here, for everyone alike)
+        fits = all(len(cells) * (len(p) + len(cells)) <= TABLE_ENTRIES
+                   for p, _, _ in tender.takers.values())
+        tables = auction(tender) if fits else {}
         answered = [r for r in near if r in tables and tables[r].shape ==
                     (len(cells), len(tender.takers[r][0]) + len(cells))]
         for r in answered:

@@ -35,7 +35,6 @@ import numpy as np
 
 from execution.mission import MissionTracker
 from execution.timeline import Entry
-from stc.detours import TABLE_ENTRIES
 from protocol.messages import (Execute, Fault, HandoverBid, HandoverCall, Members, MembersAck,
                                Pose, Progress, Splice)
 from stc.timing import Reservations
@@ -158,8 +157,7 @@ class MissionCore:
             key = (r, cells, blocked, tender.horizon, tuple(path), lo, hi)
             if key in rp.tables:
                 out[r] = rp.tables[key]
-            elif r not in rp.silent and \
-                    len(cells) * (len(path) + len(cells)) <= TABLE_ENTRIES:
+            elif r not in rp.silent:
                 calls.append((key, HandoverCall(r, tender.number, tender.horizon, lo, hi, cells,
                                                 tuple(tuple(x) for x in path), blocked)))
         bids = self.exchange([c for _, c in calls]) if calls else []

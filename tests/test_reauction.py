@@ -192,6 +192,20 @@ def test_a_bid_that_cannot_be_is_not_taken_and_a_bid_is_asked_for_once():
     assert core._rp.rounds == 1 and core._rp.bids == 4
 
 
+def test_work_too_big_for_a_bid_is_priced_by_the_coordinator_for_everyone(monkeypatch):
+    """When a bid would be bigger than TABLE_ENTRIES for any bidder, nobody
+    is called (not some called and the rest left out): the coordinator
+    prices the work itself, for all."""
+    gm, failures = _office_failures()
+    paths, now, dead, covered = failures[0]
+    called = []
+    core = _core(gm, paths, lambda calls: called.extend(calls) or [])
+    monkeypatch.setattr(handover, "TABLE_ENTRIES", 1000)
+    ho = handover.hand_over(gm.free, paths, now, dead, covered, auction=core._auction)
+    mine = handover.hand_over(gm.free, paths, now, dead, covered)
+    assert called == [] and (ho.pieces, ho.finish) == (mine.pieces, mine.finish)
+
+
 def test_with_no_bid_at_all_the_coordinator_prices_the_work_itself():
     gm, failures = _office_failures()
     paths, now, dead, covered = failures[0]
