@@ -179,7 +179,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="on the mission, a lost robot's work goes to the survivors by a "
                           "re-auction: the nearest bid their travel costs to it from their own "
                           "processes (auction, the default); or the coordinator prices it "
-                          "itself (the same plans, but for the bids' horizon)")
+                          "itself, weighing 24 survivors where the auction calls 8 (plans "
+                          "that may differ a little)")
     _add_zenoh_args(run)
     run.add_argument("--no-spawn", action="store_true",
                      help="do not start agents here: wait for `astc-swarm agent` processes")

@@ -204,7 +204,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     search of the map from its path, up to a horizon: stc.detours), and
     every stretch it is offered below is priced from its bid, as this
     function would price it from its own searches.  A bidder that does not
-    answer takes nothing.  The relays of a survivor's own path after the
+    answer is priced here.  The relays of a survivor's own path after the
     shares are priced here."""
     obstacles = dead_obstacles(paths, dead, blocked)
     walks = orphaned_walks(paths, now, dead, covered, obstacles, relayed)
@@ -318,7 +318,6 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     # the re-auction: the nearest survivors bid their travel costs to the
     # work, which price their stretches from here on (``bid_dist``)
     bid_dist: dict[int, Callable[[Cell], np.ndarray]] = {}
-    mute: frozenset[int] = frozenset()   # bidders that did not answer
     if auction is not None and not whole and near:
         cells = sorted({x for w in walks for x in w})
         spans = [max(x[k] for x in cells) - min(x[k] for x in cells) for k in (0, 1)]
@@ -341,11 +340,10 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
             # within the same horizon, not one search each)
             rows = bfs_many(cg.index, [cg.of(x) for x in cells], depth=horizon)
             bfs.update({x: rows[k] for k, x in enumerate(cells)})
-        # (those that did not answer take nothing, not even a relay; if none
-        # did, the work is priced here, for all)
-        everyone, near = near, answered or near
-        if answered:
-            mute = frozenset(set(everyone) - set(answered))
+        # (one that did not answer in time, or whose bid was not one, is
+        # priced here, as without an auction: a slow survivor, on a loaded
+        # machine, is not left out; a dead one not yet seen takes work, as
+        # it would without, which goes on to another once it is seen)
 
     pricers: dict[int, Taker] = {}
 
@@ -544,7 +542,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
             fin.update({r: f for r, (_, _, f, _) in used.items()})
             finish = _relay(paths, fin, pieces, starts, backs, cut, tails, first, end,
                             reroute | late, obstacles, cg, dist_from, detour, back_to, relays,
-                            q_of if paced else None, nearest, mute)
+                            q_of if paced else None, nearest)
         for r in reroute - set(pieces):
             pieces[r], starts[r] = [], last_ok[r]
         return Handover(pieces, starts, obstacles, finish, cut, tails)
@@ -553,11 +551,10 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
     if got is None and bid_dist:
         # no share of the bids covers the work: a piece beyond every
         # bidder's horizon (fuzzed: the last survivor of 4, its way back
-        # past it), or only a silent bidder's to take: priced here instead
+        # past it): priced here instead
         bid_dist.clear()
         pricers.clear()
         bfs.clear()   # (and the relays' searches within the horizon)
-        near = [r for r in everyone if r not in mute]
         got = bisection(walks)
     if got is None:   # (a piece no survivor can reach: the re-routes still go)
         return None if whole else reroutes_only()
@@ -581,7 +578,7 @@ def hand_over(free: np.ndarray, paths: dict[int, list[Cell]], now: int, dead: di
 
 
 def _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, fixed, obstacles, cg,
-           dist_from, detour, back_to, relays: int, q_of, nearest, mute=frozenset()) -> int:
+           dist_from, detour, back_to, relays: int, q_of, nearest) -> int:
     """After the bisection: the survivor that would finish last hands the
     end of its work (L cells) to a survivor that takes nothing yet, as a
     detour of that one's path, when both then finish before the giver did:
@@ -596,9 +593,7 @@ def _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, fixed, obs
     one more piece after its last (``backs``: each taker's way back from its
     last piece to its path).  ``q_of``: a mixed fleet's pace per robot (its
     paths are tick paths, ``hand_over``): what the giver saves is in its
-    ticks, what the taker pays in its own.  ``mute``: survivors that take
-    nothing (a re-auction's bidders that did not answer).  Returns the
-    latest finish."""
+    ticks, what the taker pays in its own.  Returns the latest finish."""
     for _ in range(relays):
         g = max(fin, key=lambda r: (fin[r], -r))
         if g in fixed:
@@ -629,7 +624,7 @@ def _relay(paths, fin, pieces, starts, backs, cut, tails, first, end, fixed, obs
 
         best = None
         for s in fin:
-            if s == g or s in fixed or s in mute:
+            if s == g or s in fixed:
                 continue
             qs = q_of(s) if q_of else 1
             # what the taker pays per entry given: its pace per cell (an

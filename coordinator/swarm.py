@@ -702,6 +702,9 @@ async def _run_mission(gm: GridMap, starts, best: PlanResult, opts: SwarmOptions
                           "may_be_in": [list(x) for x in f.may_be_in]}
                          for f in tr.failures],
             "replan_latency_s": latencies, "strategy": core.strategy,
+            # who priced the lost robots' work: the survivors' bids, or the
+            # coordinator itself (--handover)
+            "handover": "auction" if exchange is not None else "coordinator",
             # each hand-over's re-auction: its rounds of bids, the bids that
             # came, and the bidders that missed a round (left out of the rest)
             "reauction": [{"rounds": rp.rounds, "bids": rp.bids, "silent": sorted(rp.silent)}

@@ -105,7 +105,7 @@ def test_a_robot_killed_while_it_covers_is_replaced(tmp_path, map_args, n):
     # the survivors re-auctioned its work, bids coming from their own
     # processes over Zenoh (one slow on a loaded machine may miss the call)
     [auction] = ex["reauction"]
-    assert auction["rounds"] >= 1 and auction["bids"] >= 1
+    assert auction["rounds"] >= 1 and auction["bids"] >= 1 and ex["handover"] == "auction"
     assert (out / "rosbag2" / "metadata.yaml").exists()
     # the survivors agreed on who is left: one membership, every survivor
     # acknowledged it

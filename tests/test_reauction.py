@@ -149,32 +149,32 @@ def test_the_survivors_bids_give_the_plan_the_coordinators_own_searches_give(mon
             assert core._rp.rounds == 1 and core._rp.bids == 5   # (every survivor bid)
 
 
-def test_a_bidder_that_does_not_answer_takes_nothing_and_is_not_called_again():
-    """A survivor that does not answer (dead unseen, or frozen) takes none
-    of the work, not even a relay of another's; the others take all of it;
-    the next try of the same re-planning does not call it again (each
-    survivor muted in turn, on three of the office's failures)."""
+def test_a_bidder_that_does_not_answer_is_priced_by_the_coordinator_and_called_once():
+    """A survivor that does not answer in time (slow on a loaded machine,
+    or dead unseen) is priced by the coordinator's own searches, as without
+    an auction, not left out: the plan is the coordinator's (each survivor
+    muted in turn, on three of the office's failures); the next try of the
+    same re-planning does not call it again."""
     gm, failures = _office_failures()
     for paths, now, dead, covered in failures[::4]:
-        left = {x for w in handover.orphaned_walks(paths, now, dead, covered,
-                                                   handover.dead_obstacles(paths, dead))
-                for x in w}
+        mine = handover.hand_over(gm.free, paths, now, dead, covered)
         for mute in (r for r in paths if r not in dead):
             log = []
             core = _core(gm, paths, _bidders_exchange(gm.free, drop={mute}, log=log))
             for _ in range(2):
                 ho = handover.hand_over(gm.free, paths, now, dead, covered,
                                         auction=core._auction)
-                assert not ho.pieces.get(mute)
-                assert left <= {x for ps in ho.pieces.values() for w in ps for x in w}
+                assert (ho.pieces, ho.starts, ho.finish) == \
+                    (mine.pieces, mine.starts, mine.finish)
             assert log.count(mute) == 1 and core._rp.silent == {mute}
 
 
 def test_a_bid_that_cannot_be_is_not_taken_and_a_bid_is_asked_for_once():
     """A bid whose distances cannot be (below the cells' Manhattan distance:
     a bidder claiming ways it does not have, or past the horizon) is not
-    taken: its bidder takes nothing.  A second try of the same re-planning
-    with the same call does not call again: the bids are kept."""
+    taken: its bidder is priced by the coordinator, and the plan is the one
+    honest bids give.  A second try of the same re-planning with the same
+    call does not call again: the bids are kept."""
     gm, failures = _office_failures()
     paths, now, dead, covered = failures[4]
     honest = _bidders_exchange(gm.free)
@@ -185,9 +185,11 @@ def test_a_bid_that_cannot_be_is_not_taken_and_a_bid_is_asked_for_once():
         bids = honest(calls)
         return [b._replace(table=bytes(len(b.table))) if b.robot == liar else b for b in bids]
     core = _core(gm, paths, exchange)
+    mine = handover.hand_over(gm.free, paths, now, dead, covered)
     for _ in range(2):
         ho = handover.hand_over(gm.free, paths, now, dead, covered, auction=core._auction)
-        assert not ho.pieces.get(liar)
+        assert (ho.pieces, ho.finish) == (mine.pieces, mine.finish)
+    assert ho.pieces.get(liar)   # (zeros would have won it everything, or nothing)
     assert core._rp.silent == {liar} and sorted(log) == sorted(r for r in paths if r not in dead)
     assert core._rp.rounds == 1 and core._rp.bids == 4
 
