@@ -22,6 +22,12 @@ Cells a dead robot stopped in, or may have driven into unheard before it
 stopped (``blocked``), are obstacles for good: no piece and no walk goes
 through them.  Steps are one cell each (every robot at the same speed), or,
 for a mixed fleet, ticks (``pace``: each robot holds a cell for its pace).
+
+Who prices the stretches: in a mission, the survivors (``auction``: a
+sealed-bid re-auction, each bids its travel costs to the work, searched
+from its own path in its own process: agents.handover_bids); else, or for
+one that does not bid, this module from its own searches.  Either way the
+prices are stc.detours's.
 """
 from __future__ import annotations
 
