@@ -30,8 +30,10 @@ re-planning times every robot alike).
 For each: the completion time over the ideal (the failure time plus the
 cells left then over the survivors' total speed), the cells never covered,
 repeated coverage (entries of covered cells over covered cells, minus 1),
-and the wall seconds of the whole simulated mission here (its re-planning
-with it; "none" shows the rest).  With --zenoh, real `astc-swarm run
+the wall seconds the re-planning computed (the coordinator's, and here, in
+one process, the agents' too: their bids, or their planning for "full"),
+and those of the whole simulated mission (its re-planning with it; "none"
+shows the rest).  With --zenoh, real `astc-swarm run
 --execute` runs at 60 robots, one robot SIGKILLed mid-way, three with the
 survivors' re-auction and three with the coordinator pricing the work
 itself (``--handover coordinator``), alternating: the re-plan latency
@@ -118,6 +120,7 @@ def run_case(name, gm, starts, victims, speeds=None):
                     ideal = ideal_completion(seen, left, [v[r] for r in paths if r != victim])
                 entered = sum(1 for e in m.rows)
                 rec[strategy] = {"end_over_ideal": round(m.end / ideal, 4),
+                                 "compute_s": round(sum(m.compute_s), 3),
                                  "lost": tr.reachable - tr.covered_count,
                                  "repeated": round(entered / max(1, tr.covered_count) - 1, 4),
                                  "replan_s": round(wall, 3), "ok": chk.ok}
@@ -165,8 +168,9 @@ def main(argv=None) -> int:
         allrows += run_case(name, gm, starts, victims=(0, 3, 5), speeds=speeds)
     print()
     print("| case | strategy | completion / ideal (median, worst) | cells lost (max) | "
-          "repeated coverage (median) | simulated mission, wall s (median) | timelines ok |")
-    print("|---|---|---|---|---|---|---|")
+          "repeated coverage (median) | re-plan compute, s (median) | "
+          "simulated mission, wall s (median) | timelines ok |")
+    print("|---|---|---|---|---|---|---|---|")
     for name in dict.fromkeys(r["case"] for r in allrows):
         rs = [r for r in allrows if r["case"] == name]
         for s in STRATEGIES:
@@ -176,14 +180,15 @@ def main(argv=None) -> int:
             print(f"| {name} | {s} | {statistics.median(e):.3f}, {max(e):.3f} | "
                   f"{max(r[s]['lost'] for r in rs)} | "
                   f"{statistics.median(r[s]['repeated'] for r in rs):.3f} | "
+                  f"{statistics.median(r[s]['compute_s'] for r in rs):.3f} | "
                   f"{statistics.median(r[s]['replan_s'] for r in rs):.2f} | "
                   f"{sum(r[s]['ok'] for r in rs)}/{len(rs)} |")
         ours = [r["ours"]["end_over_ideal"] for r in rs]
         take = [r["takeover"]["end_over_ideal"] for r in rs]
         faster = statistics.median(1 - a / b for a, b in zip(ours, take))
-        print(f"| {name} | ours vs takeover | {faster:.1%} faster at the median | | | | |")
+        print(f"| {name} | ours vs takeover | {faster:.1%} faster at the median | | | | | |")
         same = sum(r["ours"]["end_over_ideal"] == r["priced"]["end_over_ideal"] for r in rs)
-        print(f"| {name} | ours vs priced | the same completion on {same}/{len(rs)} | | | | |")
+        print(f"| {name} | ours vs priced | the same completion on {same}/{len(rs)} | | | | | |")
     if args.zenoh:
         # the re-auction and the coordinator's own pricing, side by side
         # (alternating, so a loaded machine weighs on both alike)

@@ -13,6 +13,7 @@ spliced in ``replan_latency`` s later.  ``check`` is called after every tick.
 from __future__ import annotations
 
 import random
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -51,6 +52,10 @@ class MissionResult:
     # where each robot lost really stopped (its executor's cell), which the
     # coordinator may not know: it drove on unheard after its last report
     stopped: dict = field(default_factory=dict)
+    # wall seconds each re-planning computed here (the coordinator's part,
+    # and, in this one process, the agents': their bids, or their planning
+    # of the work left for "full")
+    compute_s: list = field(default_factory=list)
 
 
 def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list[Cell]],
@@ -116,6 +121,8 @@ def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list
     wire: list[tuple[float, int, int, object]] = []   # (arrive, src, dest, msg)
     waiting: list[tuple[float, object, dict]] = []    # re-plannings in flight: (due, rp, tours)
     latencies: list[float] = []
+    compute: list[float] = []   # (MissionResult.compute_s)
+    planning: dict[int, float] = {}   # the agents' planning of a "full" re-planning in flight
     refused: list[tuple[float, int]] = []             # splices that came too late
     rows = []
 
@@ -179,10 +186,14 @@ def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list
         if strategy == "full":
             rp = core.next_problem(t)
             if rp is not None:
+                c0 = time.perf_counter()
                 waiting.append((t + replan_latency, rp, plan_in_memory(rp.problem)))
+                planning[id(rp)] = time.perf_counter() - c0
         elif core.pending:
             seen = min(tt for tt, _ in core.pending)
+            c0 = time.perf_counter()
             splices = core.replan(t)
+            compute.append(time.perf_counter() - c0)
             waiting.append((t + replan_latency, None, (seen, splices)))
         for item in [w for w in waiting if w[0] <= t]:
             waiting.remove(item)
@@ -190,7 +201,9 @@ def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list
             if rp is None:
                 seen, out = got
             else:
+                c0 = time.perf_counter()
                 seen, out = rp.seen_at, core.on_replanned(rp, got, t)
+                compute.append(planning.pop(id(rp)) + time.perf_counter() - c0)
             for dest, msg in out:
                 if isinstance(msg, Members):
                     send(COORD, dest, msg, t)   # (lossy: sent again until acknowledged)
@@ -208,4 +221,4 @@ def simulate_mission(free: np.ndarray, starts: list[Cell], paths: dict[int, list
     rows.extend(core.take_rows())
     stopped = {r: execs[r].path[execs[r].step] for r in core.dead if r in execs}
     return MissionResult(rows, list(core.tracker.failures), end if end is not None else t,
-                         core, latencies, refused, stopped)
+                         core, latencies, refused, stopped, compute)
