@@ -302,6 +302,20 @@ async def _woken(event: asyncio.Event, timeout: float | None) -> None:
         waiter.cancel()
 
 
+def _on_sigint(loop: asyncio.AbstractEventLoop, handler, interrupted: list) -> None:
+    """Ctrl-C: ``handler`` on the loop, and ``interrupted`` marked at once.
+    The terminal's SIGINT reaches the agents too, and their tokens go: when
+    the loop was busy (a hand-over, the timeline), the tokens' callbacks
+    could be queued before the loop's own for the signal, and every robot
+    was taken for lost (a new user's trial; CI).  A Python handler runs
+    before the next callback does; the loop's still comes (its wake-up)."""
+    loop.add_signal_handler(signal.SIGINT, handler)
+
+    def at_once(signum, frame) -> None:
+        interrupted.append(True)
+    signal.signal(signal.SIGINT, at_once)
+
+
 async def _off_the_loop(fn, interrupted: list, wake: asyncio.Event):
     """``fn()`` on a thread of its own, the loop free meanwhile: building a
     plan can take a minute (the timed walks home of --return), and Ctrl-C
@@ -510,7 +524,7 @@ async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptio
         bus.attach(COORD, on_coord)
         held.append(session.liveliness().declare_subscriber(keys.alive_any, on_alive,
                                                             history=True))
-        loop.add_signal_handler(signal.SIGINT, on_sigint)
+        _on_sigint(loop, on_sigint, interrupted)
         progress = _Progress(opts.progress, n, g.size - n, max_iter)
         exited: set[int] = set()
         phases: dict = {}
@@ -591,7 +605,7 @@ async def _plan_over_zenoh(gm: GridMap, starts, cfg: RunConfig, opts: SwarmOptio
         if opts.on_plan is not None:
             opts.on_plan(best)   # (its files are written before it is published and held)
         if opts.execute:
-            loop.add_signal_handler(signal.SIGINT, on_sigint)
+            _on_sigint(loop, on_sigint, interrupted)
             try:
                 best.stats["execution"] = await _run_mission(
                     gm, starts, best, opts, mission, emit, wake, procs, exited, interrupted,
