@@ -30,7 +30,6 @@ class StretchBidder:
         self.robot = robot
         self.free = free
         self.shared = shared
-        self.bids = 0
 
     def on_call(self, call: HandoverCall) -> HandoverBid | None:
         """Its bid (None: not its call, or a call it cannot answer)."""
@@ -46,7 +45,6 @@ class StretchBidder:
             table = self._shared_table(cg, cells, path, call)
         else:
             table = travel_table(cg, cells, path, call.horizon)
-        self.bids += 1
         return HandoverBid(self.robot, call.auction, table.astype("<i2").tobytes())
 
     def _shared_table(self, cg: CellGraph, cells, path, call) -> np.ndarray:
@@ -56,8 +54,4 @@ class StretchBidder:
             self.shared.clear()   # (the last hand-over's: no one asks for it again)
             full = self.shared[key] = bfs_many(
                 cg.index, [cg.of(x) for x in cells], depth=min(call.horizon, TABLE_MAX))
-        cols = np.array([cg.of(x) for x in path] + [cg.of(x) for x in cells], dtype=np.int64)
-        table = np.full((len(cells), len(cols)), -1, dtype=np.int16)
-        ok = cols >= 0
-        table[:, ok] = full[:, cols[ok]]
-        return table
+        return travel_table(cg, cells, path, call.horizon, rows=full)

@@ -109,9 +109,9 @@ class MissionCore:
     margin_s: float = 1.0             # a cut path goes on this long before its new tail
     strategy: str = "handover"        # handover | takeover | none (see replan)
     replanning: list[Replanning] = field(default_factory=list)
-    # the survivors' re-auction of a lost robot's work: the calls for offers
-    # of one round -> the bids that came back (the transport's: over Zenoh
-    # each survivor's agent answers; None: the coordinator prices the work
+    # the survivors' re-auction of a lost robot's work: one call to each
+    # bidder -> the bids that came back (the transport's: over Zenoh each
+    # survivor's agent answers; None: the coordinator prices the work
     # itself, with the same code, coordinator.handover)
     exchange: Callable[[list[HandoverCall]], list[HandoverBid]] | None = None
 

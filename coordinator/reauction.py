@@ -28,7 +28,6 @@ class ZenohExchange:
         # (bounded: a flood of bids is dropped, not kept for the mission)
         self._bids: queue.Queue[bytes] = queue.Queue(maxsize=MAX_QUEUED)
         self._open = False   # a call waits for its bids
-        self.rounds = 0
         self.late = 0   # bids that came after their call
         bus.tap = self._tap
 
@@ -50,7 +49,6 @@ class ZenohExchange:
         self.bus.tap = None
 
     def __call__(self, calls: list[HandoverCall]) -> list[HandoverBid]:
-        self.rounds += 1
         want = {c.robot: c for c in calls}
         while not self._bids.empty():   # (an earlier call's, queued as it closed)
             self._bids.get_nowait()

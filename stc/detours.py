@@ -158,18 +158,25 @@ class Taker:
         return (kb - 1) * self.q if kb >= 0 else None
 
 
-def travel_table(cg: CellGraph, cells: list[Cell], path: list[Cell], horizon: int) -> np.ndarray:
+def _columns(cg: CellGraph, cells: list[Cell], path: list[Cell]) -> np.ndarray:
+    """A bid's columns: the cg index of each cell of ``path``, then of each
+    of ``cells`` (-1: a cell not in cg)."""
+    return np.array([cg.of(x) for x in path] + [cg.of(x) for x in cells], dtype=np.int64)
+
+
+def travel_table(cg: CellGraph, cells: list[Cell], path: list[Cell], horizon: int,
+                 rows: np.ndarray | None = None) -> np.ndarray:
     """A bidder's travel costs (agents.handover_bids): row k, the steps
     from cells[k] to each cell of ``path``, then to each of ``cells``, over
     cg, up to ``horizon`` (-1 beyond it, or where a cell is not in cg);
-    int16, so ``horizon`` is at most TABLE_MAX."""
-    src = [cg.of(x) for x in cells]
-    cols = np.array([cg.of(x) for x in path] + src, dtype=np.int64)
+    int16, so ``horizon`` is at most TABLE_MAX.  ``rows``: those distances
+    to every cell of cg, searched already (bidders that share them)."""
+    cols = _columns(cg, cells, path)
     ok = cols >= 0
     table = np.full((len(cells), len(cols)), -1, dtype=np.int16)
-    if src and ok.any():
-        d = bfs_many(cg.index, src, cols[ok], depth=min(horizon, TABLE_MAX))
-        table[:, ok] = d
+    if cells and ok.any():
+        table[:, ok] = rows[:, cols[ok]] if rows is not None else bfs_many(
+            cg.index, [cg.of(x) for x in cells], cols[ok], depth=min(horizon, TABLE_MAX))
     return table
 
 
@@ -198,7 +205,7 @@ def table_distances(cg: CellGraph, cells: list[Cell], path: list[Cell], table: n
     of ``cells``, the steps to every cell of cg, where only the cells of
     ``path`` and ``cells`` are known (-1 elsewhere: what its taker asks of
     a stretch of the work); from any other cell, ``other``'s."""
-    cols = np.array([cg.of(x) for x in path] + [cg.of(x) for x in cells], dtype=np.int64)
+    cols = _columns(cg, cells, path)
     col = np.full(len(cg) + 1, -1, dtype=np.int64)   # cell index -> its column (-1: none)
     ok = cols >= 0
     col[cols[ok]] = np.flatnonzero(ok)
